@@ -1,0 +1,3 @@
+"""gvgraster: Generalized-Voronoi-Graph coverage control on occupancy images."""
+
+__version__ = "0.1.0"

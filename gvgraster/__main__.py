@@ -1,0 +1,5 @@
+import sys
+
+from gvgraster.cli import main
+
+sys.exit(main())

@@ -1,0 +1,109 @@
+"""Writing results: an output folder that appears whole or not at all.
+
+Files are written into a temporary folder beside the destination, which is
+renamed into place only when every file is complete, so a killed run leaves
+no half-written result; a folder that already holds files is never touched
+unless the caller asks for it to be replaced.
+"""
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from gvgraster.exceptions import OutputError
+
+__all__ = ["check_output_dir", "atomic_output_dir", "write_json", "write_png"]
+
+
+def check_output_dir(path, *, force=False):
+    """Refuse an output folder that cannot or may not be written.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    force : bool
+        Allow replacing a folder that already holds files.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OutputError
+        If ``path`` is a file, or a non-empty folder without ``force``.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"--out {path} is a file, not a folder; name a folder")
+    if path.is_dir() and any(path.iterdir()) and not force:
+        raise OutputError(
+            f"{path} already holds a result; pass --force to replace it, or choose another --out")
+    parent = path.resolve().parent
+    if parent.exists() and not os.access(parent, os.W_OK):
+        raise OutputError(f"cannot write in {parent}; choose another --out")
+    return path
+
+
+class atomic_output_dir:
+    """Context manager yielding a temporary folder that becomes ``path``.
+
+    On success the temporary folder replaces ``path`` (an existing folder is
+    removed only then, so ``force`` replaces it whole); on an exception it is
+    deleted and ``path`` is left as it was.
+    """
+
+    def __init__(self, path, *, force=False):
+        self.path = check_output_dir(path, force=force)
+        self.tmp = None
+
+    def __enter__(self):
+        parent = self.path.resolve().parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=parent))
+        except OSError as exc:
+            raise OutputError(f"cannot create the output folder {self.path}: {exc.strerror}") from exc
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return False
+        old = None
+        if self.path.exists():
+            old = self.path.with_name(f".{self.path.name}.old-{os.getpid()}")
+            os.replace(self.path, old)
+        os.replace(self.tmp, self.path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        return False
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
+def write_json(path, data):
+    """Write ``data`` as indented JSON with a final newline."""
+    Path(path).write_text(json.dumps(data, indent=1, default=_plain, allow_nan=False) + "\n")
+
+
+def write_png(path, image):
+    """Write an 8- or 16-bit single-channel PNG, or an RGB uint8 image."""
+    image = np.ascontiguousarray(image)
+    if image.ndim == 3:
+        image = image[..., ::-1]  # cv2 writes BGR
+    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 3]):
+        raise OutputError(f"could not write {path}")

@@ -1,0 +1,294 @@
+"""The cells stage: one GVG cell per GVG edge.
+
+The cell of an edge is the set of free points that retract onto it (the
+paper's Lemma 2; DESIGN.md): from a free point, ascend the clearance by moving
+straight away from the nearest obstacle point until the GVG is met. Away from
+the GVG that path is a straight ray from the nearest obstacle point, so a
+cell's boundaries are the segments from each end node to its closest points.
+
+On the raster every free pixel gets a *parent*: its 8-neighbour in the
+direction away from its nearest blocked pixel (the feature of the EDT), or,
+where that does not increase the clearance (on a ridge between two parts of
+one obstacle), its neighbour of largest clearance. Clearance increases
+strictly along parents, so the parent pointers form a forest whose roots are
+the GVG band and the local maxima; pointer jumping finds every pixel's root
+in O(log depth) whole-array passes. A band pixel takes the label of the
+nearest GVG edge that separates the same two obstacles, which settles the
+pixels near a node on the correct side of the node's cut segments.
+
+Shapes: (H, W) the image; E edges (= cells).
+"""
+
+import cv2
+import networkx as nx
+import numpy as np
+from scipy.spatial import cKDTree
+from skimage.segmentation import watershed
+
+from gvgraster.gvg import RING
+
+__all__ = ["gvg_cells", "cell_adjacency", "cell_areas"]
+
+_TAN_22_5 = np.tan(np.pi / 8)
+_SPLIT, _NO_BAND = -1, -2  # provisional labels
+
+
+def _angles(idx, feat, width):
+    """Angle in [0, 2 pi) of the ray from each feature to its pixel."""
+    rows, cols = np.divmod(idx, width)
+    fr, fc = np.divmod(feat, width)
+    return np.arctan2(rows - fr, cols - fc) + np.pi
+
+
+def _fan_labels(idx, feat, band_idx, feat_b, band_label, split_features, width):
+    """Labels of pixels whose feature's band pixels disagree: the label of
+    the band pixel of the same feature at the nearest angle from it."""
+    rank = np.full(split_features.max() + 1, -1, np.int64)
+    rank[split_features] = np.arange(split_features.size)
+    sel = np.flatnonzero((feat_b <= split_features.max()) & (rank[np.minimum(feat_b, split_features.max())] >= 0))
+    keys_b = rank[feat_b[sel]] * 8.0 + _angles(band_idx[sel], feat_b[sel], width)
+    order = np.argsort(keys_b, kind="stable")
+    keys_b, lab_b = keys_b[order], band_label[sel][order]
+    keys = rank[feat] * 8.0 + _angles(idx, feat, width)
+    pos = np.searchsorted(keys_b, keys)
+    lo = np.clip(pos - 1, 0, keys_b.size - 1)
+    hi = np.clip(pos, 0, keys_b.size - 1)
+    same_lo = np.floor(keys_b[lo] / 8.0) == rank[feat]
+    same_hi = np.floor(keys_b[hi] / 8.0) == rank[feat]
+    gap_lo = np.where(same_lo, np.abs(keys - keys_b[lo]), np.inf)
+    gap_hi = np.where(same_hi, np.abs(keys_b[hi] - keys), np.inf)
+    return np.where(gap_lo <= gap_hi, lab_b[lo], lab_b[hi])
+
+
+def gvg_cells(gvg):
+    """Label every free pixel with the id of the GVG edge it retracts onto.
+
+    Parameters
+    ----------
+    gvg : gvgraster.gvg.GVG
+
+    Returns
+    -------
+    cells : (H, W) int32
+        1..E on the free pixels of ``gvg.free``, 0 on blocked pixels. Every
+        edge's own pixels carry its id.
+
+    Notes
+    -----
+    O(H W log D) for a retraction depth of D pixels, whole-array work only.
+    Pixels whose ascent ends at a local maximum of the clearance that is not
+    on the GVG (a pocket of a single obstacle) are labelled by a watershed of
+    the negated clearance from the labelled pixels around them.
+    """
+    shape = gvg.band_p.shape
+    width = shape[1]
+    dist = gvg.dist_p.ravel()
+    near = gvg.near_p.ravel()
+    band = gvg.band_p.ravel()
+    edge_labels = gvg.edge_labels_p.ravel()
+
+    # Band pixels: the nearest edge that separates the same two obstacles.
+    band_idx = np.flatnonzero(band)
+    band_label = _band_labels(band_idx, near, edge_labels, width, gvg.edges())
+    on_edge = edge_labels[band_idx] > 0
+    band_label[on_edge] = edge_labels[band_idx[on_edge]]
+
+    # The ray from a blocked pixel c through a pixel ends on the band at
+    # pixels whose feature is c. So a pixel whose feature c is the feature of
+    # band pixels of one label only takes that label (one gather for most
+    # pixels); where they disagree (the wide fan of a convex corner that a
+    # node's cut segment splits), it takes the label of the band pixel of c
+    # seen from c at the nearest angle. Features that no band pixel has (rays
+    # that end on a ridge of one obstacle) are left to the ray ascent below.
+    feature = gvg.feature_p.ravel()
+    feat_b = feature[band_idx]
+    order = np.lexsort((band_label, feat_b))
+    fb, lb = feat_b[order], band_label[order]
+    starts = np.flatnonzero(np.r_[True, fb[1:] != fb[:-1]])
+    last = np.r_[starts[1:], fb.size] - 1
+    unique = lb[starts] == lb[last]
+    by_feature = np.full(dist.size, _NO_BAND, np.int32)
+    by_feature[fb[starts]] = np.where(unique, lb[starts], _SPLIT)
+    labels = by_feature[feature]
+    labels[band_idx] = band_label
+    labels[near < 0] = 0
+    split = np.flatnonzero(labels == _SPLIT)
+    if split.size:
+        labels[split] = _fan_labels(split, feature[split], band_idx, feat_b, band_label,
+                                    fb[starts[~unique]], width)
+
+    # The rest ascend along their rays to a labelled pixel (pointer jumping).
+    idx = np.flatnonzero(labels == _NO_BAND).astype(np.int32)
+    if idx.size:
+        parent = np.arange(dist.size, dtype=np.int32)
+        parent[idx] = _ray_parents(idx, feature[idx], dist, near, width)
+        while True:  # labelled pixels are roots (their own parents)
+            hop = parent[idx]
+            jumped = parent[hop]
+            if np.array_equal(hop, jumped):
+                break
+            parent[idx] = jumped
+        labels[idx] = np.maximum(labels[hop], 0)
+
+    cells = labels.reshape(shape)
+    free = gvg.near_p >= 0
+    stuck = free & (cells == 0)
+    if stuck.any():
+        _fill_pockets(cells, stuck, gvg.dist_p, free)
+    return cells[1:-1, 1:-1].copy()
+
+
+def _ray_parents(idx, feat, dist, near, width):
+    """Parents along the retraction rays of the free pixels ``idx``.
+
+    A pixel q with nearest blocked pixel c retracts along the ray from c
+    through q. Its parent is the pixel nearest q + f (q - c), for the largest
+    f in 1, 1/2, 1/4, ... that keeps c a nearest point (to within one pixel),
+    keeps the nearest obstacle and increases the clearance: long jumps make
+    the rounding to pixels negligible, where unit steps would follow the
+    eight compass directions instead of the ray. Failing all, a unit step in
+    the ray's compass direction, or else the steepest ascent of the
+    clearance. The clearance increases strictly from a pixel to its parent,
+    so the parents form a forest.
+
+    Parameters
+    ----------
+    idx : (N,) int32
+        Flat indices (padded image) of the pixels.
+    feat : (N,) int32
+        Flat indices of their nearest blocked pixels.
+    dist, near : (H' W',) float64, int32
+        Clearance in pixels and nearest obstacle id of every pixel (flat).
+    width : int
+
+    Returns
+    -------
+    (N,) int32
+        Flat index of each pixel's parent (itself where none exists).
+    """
+    parent = idx.copy()
+    rows, cols = np.divmod(idx, width)
+    fr, fc = np.divmod(feat, width)
+    todo = np.arange(idx.size)
+    vr, vc = rows - fr, cols - fc
+    d = dist[idx]
+    f = 1.0
+    while todo.size:
+        todo = todo[f * d[todo] >= 1.5]
+        if not todo.size:
+            break
+        t_r, t_c = vr[todo], vc[todo]
+        if f != 1.0:
+            t_r = np.rint(t_r * f).astype(np.int32)
+            t_c = np.rint(t_c * f).astype(np.int32)
+        p = idx[todo] + t_r * width + t_c
+        dp = dist[p]
+        ok = (near[p] == near[idx[todo]]) & (dp > d[todo])
+        ok &= (vr[todo] + t_r) ** 2 + (vc[todo] + t_c) ** 2 <= (dp + 1.0) ** 2
+        parent[todo[ok]] = p[ok]
+        todo = todo[~ok]
+        f /= 2
+    rest = np.flatnonzero(parent == idx)
+    if rest.size:
+        ar, ac = np.abs(vr[rest]), np.abs(vc[rest])
+        step = (np.sign(vr[rest]) * (ar > _TAN_22_5 * ac)) * width + np.sign(vc[rest]) * (ac > _TAN_22_5 * ar)
+        q = idx[rest]
+        p = q + step.astype(np.int32)
+        ok = (near[p] >= 0) & (dist[p] > dist[q])
+        parent[rest[ok]] = p[ok]
+        bad = rest[~ok]
+        if bad.size:
+            parent[bad] = _steepest_ascent(idx[bad], dist, near, width)
+    return parent
+
+
+def _steepest_ascent(idx, dist, near, width):
+    """The 8-neighbour of largest clearance, or the pixel itself if none is higher."""
+    offsets = RING[:, 0] * width + RING[:, 1]
+    cand = idx[:, None] + offsets[None, :]
+    value = np.where(near[cand] >= 0, dist[cand], -np.inf)
+    best = np.argmax(value, axis=1)
+    higher = value[np.arange(idx.size), best] > dist[idx]
+    return np.where(higher, cand[np.arange(idx.size), best], idx)
+
+
+def _band_labels(band_idx, near, edge_labels, width, edges):
+    """Label band pixels with the nearest edge separating the same obstacles.
+
+    A band pixel lies between its own nearest obstacle and that of a
+    4-neighbour. Among the edge pixels within one pixel, then within three
+    (in order of distance), the first whose edge separates that pair wins,
+    else the nearest edge pixel of any pair. The frame keeps every window
+    inside the padded image for the first search; the second clips.
+    """
+    own = near[band_idx]
+    other = np.full(band_idx.size, -1, np.int32)
+    for off in (1, -1, width, -width):
+        nb = near[band_idx + off]
+        take = (other < 0) & (nb >= 0) & (nb != own)
+        other[take] = nb[take]
+    lo, hi = np.minimum(own, other), np.maximum(own, other)
+    pair = np.full((len(edges) + 1, 2), -2, np.int64)
+    for d in edges:
+        pair[d["id"]] = d["obstacles"]
+
+    out = np.zeros(band_idx.size, np.int32)
+    todo = np.arange(band_idx.size)
+    for radius in (1, 3):
+        dr, dc = np.mgrid[-radius:radius + 1, -radius:radius + 1]
+        order = np.argsort((dr ** 2 + dc ** 2).ravel(), kind="stable")
+        offsets = (dr * width + dc).ravel()[order]
+        cand = np.clip(band_idx[todo, None] + offsets[None, :], 0, edge_labels.size - 1)
+        labels = edge_labels[cand]
+        match = (pair[labels, 0] == lo[todo, None]) & (pair[labels, 1] == hi[todo, None])
+        hit = match.any(axis=1)
+        out[todo[hit]] = labels[hit, np.argmax(match[hit], axis=1)]
+        if radius == 3:
+            near_any = ~hit & (labels > 0).any(axis=1)
+            out[todo[near_any]] = labels[near_any, np.argmax(labels[near_any] > 0, axis=1)]
+        todo = todo[out[todo] == 0]
+        if not todo.size:
+            return out
+    epix = np.flatnonzero(edge_labels)
+    tree = cKDTree(np.stack(np.divmod(epix, width), axis=1))
+    _, k = tree.query(np.stack(np.divmod(band_idx[todo], width), axis=1))
+    out[todo] = edge_labels[epix[k]]
+    return out
+
+
+def _fill_pockets(cells, stuck, dist, free):
+    """Label the pixels of clearance pockets, in place: a watershed of the
+    negated clearance from the labelled pixels, in each pocket's bounding box."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(stuck.view(np.uint8), connectivity=8)
+    for k in range(1, n):  # one small crop per pocket
+        x, y, w, h = stats[k, :4]
+        box = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
+        filled = watershed(-dist[box], markers=cells[box], mask=free[box])
+        pocket = lab[box] == k
+        cells[box][pocket] = filled[pocket]
+
+
+def cell_adjacency(graph):
+    """The cell adjacency graph: cells whose edges share a node are adjacent.
+
+    Parameters
+    ----------
+    graph : networkx.MultiGraph
+        The GVG (edge attribute ``id``).
+
+    Returns
+    -------
+    networkx.Graph
+        Nodes are the edge ids 1..E; an edge joins two cells that share a node.
+    """
+    adj = nx.Graph()
+    adj.add_nodes_from(sorted(d["id"] for _, _, d in graph.edges(data=True)))
+    for node in graph.nodes:
+        ids = sorted({d["id"] for _, _, d in graph.edges(node, data=True)})
+        adj.add_edges_from((a, b) for i, a in enumerate(ids) for b in ids[i + 1:])
+    return adj
+
+
+def cell_areas(cells, n_cells, *, pixel_area=1.0):
+    """Area of each cell, (E,) float, in world units (index 0 is cell 1)."""
+    return np.bincount(cells.ravel(), minlength=n_cells + 1)[1:] * float(pixel_area)

@@ -1,0 +1,643 @@
+"""The GVG stage: obstacles, clearance, the GVG curves and their graph.
+
+The generalized Voronoi graph (GVG) of the paper is the set of free points
+equidistant to two distinct obstacles. On a raster it is found with one exact
+Euclidean distance transform that also returns, for every free pixel, its
+nearest blocked pixel (its *feature*), hence its nearest obstacle. The pixels
+whose nearest obstacle differs from a 4-neighbour's form a band about two
+pixels wide along the GVG; the band is thinned to 8-connected curves one pixel
+wide, and the curves become a :class:`networkx.MultiGraph`.
+
+Shapes: (H, W) the image; V nodes; E edges; P pixels of one edge.
+
+Conventions
+-----------
+* Pixels are addressed by (row, col), row 0 at the top. World coordinates
+  (x right, y up) appear only in node and edge attributes, through
+  :func:`gvgraster.occupancy.pixel_to_world`.
+* Everything outside the image is blocked. It forms obstacle 0, ``C0``,
+  together with every blocked component touching the image border; the other
+  8-connected blocked components are the holes ``1..M``.
+* Distances are measured between pixel centres: the clearance of a free pixel
+  is the distance from its centre to the centre of the nearest blocked pixel.
+"""
+
+from dataclasses import dataclass
+
+import cv2
+import networkx as nx
+import numpy as np
+from scipy import ndimage as ndi
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, depth_first_order
+
+from gvgraster.exceptions import NoGVGError
+from gvgraster.occupancy import pixel_to_world
+
+__all__ = ["GVG", "free_components", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
+
+# The 8-neighbourhood in ring order: bit k of a neighbourhood code is the
+# neighbour at RING[k] (E, NE, N, NW, W, SW, S, SE).
+RING = np.array([(0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1)])
+
+#: Leaf edges shorter than this many pixels are thinning artefacts and pruned.
+SPUR_PIXELS = 3
+
+
+@dataclass(frozen=True)
+class GVG:
+    """The GVG of one free component and the fields it was built from.
+
+    The fields hold the arrays on the image padded by a one-pixel blocked
+    frame (the outside of the image, part of C0), shape (H + 2, W + 2); the
+    properties give them on the image itself.
+
+    Attributes
+    ----------
+    free : (H, W) bool
+        The processed free space (one 4-connected component).
+    n_obstacles : int
+        M + 1, the number of obstacles including C0.
+    graph : networkx.MultiGraph
+        See :func:`extract_gvg` for the schema.
+    resolution : float
+    origin : tuple of float
+    obstacles_p : (H + 2, W + 2) int32
+        Obstacle id of every blocked pixel (0 = C0, 1..M holes), -1 on free pixels.
+    dist_p : (H + 2, W + 2) float64
+        Distance to the nearest blocked pixel, in pixels.
+    feature_p : (H + 2, W + 2) int32
+        Flat index (row * (W + 2) + col) of the nearest blocked pixel.
+    near_p : (H + 2, W + 2) int32
+        Obstacle id of the nearest blocked pixel of every free pixel; -1 on blocked pixels.
+    band_p : (H + 2, W + 2) bool
+        Free pixels whose nearest obstacle differs from a free 4-neighbour's.
+    edge_labels_p : (H + 2, W + 2) int32
+        Id (1..E) of the edge owning each GVG pixel, 0 elsewhere. Junction
+        pixels that no edge path passes through are 0.
+    """
+
+    free: np.ndarray
+    n_obstacles: int
+    graph: nx.MultiGraph
+    resolution: float
+    origin: tuple
+    obstacles_p: np.ndarray
+    dist_p: np.ndarray
+    feature_p: np.ndarray
+    near_p: np.ndarray
+    band_p: np.ndarray
+    edge_labels_p: np.ndarray
+
+    @property
+    def obstacles(self):
+        """(H, W) int32 obstacle ids, -1 on free pixels."""
+        return self.obstacles_p[1:-1, 1:-1]
+
+    @property
+    def clearance(self):
+        """(H, W) float64 distance to the nearest obstacle in world units (0 on obstacles)."""
+        return self.dist_p[1:-1, 1:-1] * self.resolution
+
+    @property
+    def nearest_obstacle(self):
+        """(H, W) int32 id of the nearest obstacle of every free pixel, -1 on obstacles."""
+        return self.near_p[1:-1, 1:-1]
+
+    @property
+    def feature(self):
+        """(2, H, W) int32 (row, col) of the nearest blocked pixel; -1, H or W on the frame."""
+        rows, cols = np.divmod(self.feature_p[1:-1, 1:-1], self.feature_p.shape[1])
+        return np.stack([rows - 1, cols - 1]).astype(np.int32)
+
+    @property
+    def band(self):
+        """(H, W) bool GVG band."""
+        return self.band_p[1:-1, 1:-1]
+
+    @property
+    def edge_labels(self):
+        """(H, W) int32 edge id of every GVG pixel, 0 elsewhere."""
+        return self.edge_labels_p[1:-1, 1:-1]
+
+    @property
+    def n_edges(self):
+        return self.graph.number_of_edges()
+
+    def edges(self):
+        """Edge attribute dicts sorted by id (1..E)."""
+        return sorted((d for _, _, d in self.graph.edges(data=True)), key=lambda d: d["id"])
+
+    def junctions(self):
+        """(node, attributes) of the nodes that are exported (junctions and ends)."""
+        return [(n, d) for n, d in sorted(self.graph.nodes(data=True)) if d["kind"] != "anchor"]
+
+
+def free_components(free):
+    """The 4-connected components of the free space, largest first.
+
+    Parameters
+    ----------
+    free : (H, W) bool
+
+    Returns
+    -------
+    labels : (H, W) int32
+        0 on blocked pixels, 1..n on the components, 1 the largest (ties go
+        to the component met first in raster order).
+    sizes : (n,) int64
+        Pixel count of each component, in label order (non-increasing).
+    """
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(free, dtype=np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    areas = stats[1:, cv2.CC_STAT_AREA].astype(np.int64)
+    order = np.argsort(-areas, kind="stable")
+    remap = np.zeros(n, np.int32)
+    remap[order + 1] = np.arange(1, n, dtype=np.int32)
+    return remap[lab], areas[order]
+
+
+def obstacle_labels(free):
+    """Label the obstacles: 8-connected components of blocked pixels.
+
+    Parameters
+    ----------
+    free : (H, W) bool
+
+    Returns
+    -------
+    obstacles : (H, W) int32
+        0 for C0 (the outside and every component touching the border),
+        1..M for the holes in raster order of their first pixel, -1 on free pixels.
+    n_obstacles : int
+        M + 1.
+
+    Examples
+    --------
+    >>> free = np.ones((5, 5), bool); free[2, 2] = False
+    >>> obstacle_labels(free)[0][2]
+    array([-1, -1,  1, -1, -1], dtype=int32)
+    """
+    padded = _padded_obstacles(free)
+    return np.ascontiguousarray(padded[1:-1, 1:-1]), int(padded.max()) + 1
+
+
+def _padded_obstacles(free):
+    blocked = np.pad(~free, 1, constant_values=True).view(np.uint8)
+    n, lab = cv2.connectedComponents(blocked, connectivity=8, ltype=cv2.CV_32S)
+    outer = lab[0, 0]
+    mapping = np.full(n, -1, np.int32)
+    holes = np.arange(1, n)
+    holes = holes[holes != outer]
+    mapping[outer] = 0
+    mapping[holes] = np.arange(1, holes.size + 1, dtype=np.int32)
+    return mapping[lab]
+
+
+def _removable_lut():
+    """Codes of 8-neighbourhoods whose centre may be deleted by thinning.
+
+    A pixel may go when it is simple (Yokoi's 8-connectivity number is 1: its
+    removal changes neither the 8-connected foreground nor the 4-connected
+    background) and it is not an end point (it has two neighbours or more).
+    """
+    codes = np.arange(256)
+    x = (codes[:, None] >> np.arange(8)) & 1
+    nx_ = 1 - x
+    yokoi = sum(nx_[:, k] - nx_[:, k] * nx_[:, k + 1] * nx_[:, (k + 2) % 8] for k in (0, 2, 4, 6))
+    return (yokoi == 1) & (x.sum(axis=1) >= 2)
+
+
+_REMOVABLE = _removable_lut()
+
+
+def thin(mask):
+    """Thin a binary image to 8-connected curves one pixel wide.
+
+    Parallel thinning over four sub-fields (pixels of equal row and column
+    parity): no two pixels of one sub-field are 8-adjacent, so deleting all
+    their simple points at once preserves topology. End points are kept.
+    Only foreground pixels are visited, so the cost is proportional to the
+    number of foreground pixels times the number of passes, not to H * W.
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+        Must be False on the image border.
+
+    Returns
+    -------
+    (H, W) bool
+    """
+    img = np.ascontiguousarray(mask, dtype=np.uint8)
+    if img[0].any() or img[-1].any() or img[:, 0].any() or img[:, -1].any():
+        raise ValueError("thin: mask must be False on the image border")
+    width = img.shape[1]
+    flat = img.ravel()
+    offsets = RING[:, 0] * width + RING[:, 1]
+    idx = np.flatnonzero(flat)
+    while idx.size:
+        parity = (idx // width % 2) * 2 + idx % 2
+        changed = False
+        for sub in range(4):
+            cand = idx[parity == sub]
+            code = np.zeros(cand.size, np.uint8)
+            for k, off in enumerate(offsets):
+                code |= flat[cand + off] << k
+            gone = cand[_REMOVABLE[code]]
+            if gone.size:
+                flat[gone] = 0
+                changed = True
+        if not changed:
+            break
+        idx = idx[flat[idx] == 1]
+    return img.view(bool)
+
+
+def _band(free_p, near_p):
+    """Free pixels whose nearest obstacle differs from a free 4-neighbour's."""
+    band = np.zeros_like(free_p)
+    for axis in (0, 1):
+        a = [slice(None)] * 2
+        b = [slice(None)] * 2
+        a[axis] = slice(1, None)
+        b[axis] = slice(None, -1)
+        a, b = tuple(a), tuple(b)
+        change = (near_p[a] != near_p[b]) & free_p[a] & free_p[b]
+        band[a] |= change
+        band[b] |= change
+    return band
+
+
+def _fill_pinholes(band, free_p, max_area=8):
+    """Fill the tiny 4-connected free holes of the band, so that thinning
+    makes no spurious small loops at junctions."""
+    rest = (free_p & ~band).view(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(rest, connectivity=4, ltype=cv2.CV_32S)
+    small = stats[:, cv2.CC_STAT_AREA] <= max_area
+    small[0] = False
+    if small[1:].any():
+        band = band | small[lab]
+    return band
+
+
+def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
+    """Extract the paper-literal GVG of a free space.
+
+    Parameters
+    ----------
+    free : (H, W) bool
+        The free space. Usually one 4-connected component; blocked pixels
+        and everything outside the image are obstacles.
+    resolution : float, optional
+        World units per pixel.
+    origin : (float, float), optional
+        World coordinates of the image's lower-left corner.
+
+    Returns
+    -------
+    GVG
+        Its ``graph`` is a :class:`networkx.MultiGraph` with integer nodes:
+        0..V-1 the junctions and ends in raster order of their pixel, then
+        the anchors of loops without a node. Node attributes:
+
+        ``kind``
+            ``"junction"`` (three or more obstacles are nearest), ``"end"``
+            (a GVG curve ends there) or ``"anchor"`` (a placeholder that
+            carries a closed loop without a node; not a GVG node).
+        ``pixel``
+            (row, col).
+        ``xy``
+            World (x, y) of the pixel centre.
+        ``radius``
+            The node circle's radius: the clearance, in world units.
+        ``closest``
+            List of (obstacle id, x, y): the nearest blocked pixel of each
+            obstacle that touches the node circle.
+
+        Edge attributes (key = id):
+
+        ``id``
+            1..E, in raster order of the edge's first pixel.
+        ``pixels``
+            (P, 2) int, the ordered (row, col) path from node ``u`` to ``v``,
+            without the nodes' own pixels.
+        ``points``
+            (P + 2, 2) float world polyline: ``u``'s position, the path,
+            ``v``'s position (for a loop without a node, the path closed on
+            its first point).
+        ``length``
+            Length of ``points`` in world units.
+        ``obstacles``
+            (i, j), i < j: the two obstacles the edge separates.
+        ``loop``
+            True for a closed loop without a node.
+
+    Raises
+    ------
+    NoGVGError
+        If the free space touches fewer than two obstacles, or no curve survives.
+
+    Notes
+    -----
+    One exact EDT with feature indices, O(H W); the rest is O(H W) array
+    work and O(G) on the G band pixels, with Python loops only over edges.
+    """
+    free = np.asarray(free, dtype=bool)
+    free_p = np.pad(free, 1)
+    height_p, width_p = free_p.shape
+    obstacles_p = _padded_obstacles(free)
+    n_obstacles = int(obstacles_p.max()) + 1
+
+    dist, feature = ndi.distance_transform_edt(free_p, return_indices=True)
+    feature_flat = feature[0] * width_p + feature[1]
+    del feature
+    near_p = obstacles_p.ravel()[feature_flat]
+    near_p[~free_p] = -1
+
+    band_p = _band(free_p, near_p)
+    if not band_p.any():
+        raise NoGVGError(
+            f"the free space touches only {n_obstacles} obstacle, so its GVG (points "
+            "equidistant to two distinct obstacles) is empty; the map needs at least "
+            "one obstacle that does not touch the outer wall"
+        )
+    skeleton = thin(_fill_pinholes(band_p, free_p))
+
+    frame = _Frame(height_p - 2, resolution, origin)
+    graph, edge_labels_p = _build_graph(skeleton, near_p, dist, feature_flat, frame)
+    if graph.number_of_edges() == 0:
+        raise NoGVGError("no GVG curve survived thinning and pruning; the free space is too small")
+
+    return GVG(
+        free=free,
+        n_obstacles=n_obstacles,
+        graph=graph,
+        resolution=float(resolution),
+        origin=(float(origin[0]), float(origin[1])),
+        obstacles_p=obstacles_p,
+        dist_p=dist,
+        feature_p=feature_flat,
+        near_p=near_p,
+        band_p=band_p,
+        edge_labels_p=edge_labels_p,
+    )
+
+
+@dataclass(frozen=True)
+class _Frame:
+    height: int
+    resolution: float
+    origin: tuple
+
+    def world(self, pixels_p):
+        """World (x, y) of padded (row, col) pixel centres, shape (N, 2)."""
+        rows = pixels_p[..., 0] - 1
+        cols = pixels_p[..., 1] - 1
+        x, y = pixel_to_world(rows, cols, height=self.height,
+                              resolution=self.resolution, origin=self.origin)
+        return np.stack([x, y], axis=-1)
+
+
+def _build_graph(skeleton, near_p, dist, feature_flat, frame):
+    """Turn 1-px curves into a MultiGraph; returns (graph, padded edge label image)."""
+    width = skeleton.shape[1]
+    offsets = RING[:, 0] * width + RING[:, 1]
+    pix = np.flatnonzero(skeleton.ravel())
+    n = pix.size
+    pos = np.full(skeleton.size, -1, np.int64)
+    pos[pix] = np.arange(n)
+    nbr = pos[pix[:, None] + offsets[None, :]]  # (n, 8) neighbour indices or -1
+    degree = (nbr >= 0).sum(axis=1)
+    is_junction = degree >= 3
+
+    # Junction clusters: 8-connected groups of junction pixels, one node each.
+    rows, cols = np.nonzero(nbr >= 0)
+    nb = nbr[rows, cols]
+    jj = is_junction[rows] & is_junction[nb]
+    n_clusters, cluster = connected_components(
+        coo_matrix((np.ones(jj.sum()), (rows[jj], nb[jj])), shape=(n, n)), directed=False)
+    cluster = np.where(is_junction, cluster, -1)
+    # Renumber clusters 0..C-1 over junction pixels only.
+    used = np.unique(cluster[is_junction])
+    remap = np.full(n_clusters, -1)
+    remap[used] = np.arange(used.size)
+    cluster[is_junction] = remap[cluster[is_junction]]
+    n_clusters = used.size
+
+    # Paths: components of the non-junction pixels, ordered by one DFS from a
+    # super root linked to one end of every component.
+    pp = ~is_junction[rows] & ~is_junction[nb]
+    sub = coo_matrix((np.ones(pp.sum()), (rows[pp], nb[pp])), shape=(n, n)).tocsr()
+    sub_degree = np.diff(sub.indptr)
+    n_comp, comp = connected_components(sub, directed=False)
+    path_px = np.flatnonzero(~is_junction)
+    start = np.full(n_comp, -1)
+    ends = path_px[sub_degree[path_px] <= 1]
+    start[comp[ends[::-1]]] = ends[::-1]  # lowest end pixel wins
+    no_end = start < 0
+    first_px = np.full(n_comp, n)
+    np.minimum.at(first_px, comp[path_px], path_px)
+    start[no_end] = first_px[no_end]
+    comps = np.unique(comp[path_px])
+    root = n
+    links = start[comps]
+    full = coo_matrix(
+        (np.ones(pp.sum() + 2 * links.size),
+         (np.r_[rows[pp], np.full(links.size, root), links],
+          np.r_[nb[pp], links, np.full(links.size, root)])),
+        shape=(n + 1, n + 1)).tocsr()
+    order = depth_first_order(full, root, directed=False, return_predecessors=False)[1:]
+    order_comp = comp[order]
+    cuts = np.flatnonzero(np.diff(order_comp)) + 1
+    runs = np.split(order, cuts)
+
+    # Node pixel of each cluster: the one nearest the cluster's mean.
+    jpx = np.flatnonzero(is_junction)
+    node_pixel = np.empty(n_clusters, np.int64)
+    if n_clusters:
+        rc = np.stack(np.divmod(pix[jpx], width), axis=1).astype(float)
+        cnt = np.bincount(cluster[jpx], minlength=n_clusters)
+        mean = np.stack([np.bincount(cluster[jpx], rc[:, k], n_clusters) for k in (0, 1)], 1)
+        mean /= cnt[:, None]
+        d2 = ((rc - mean[cluster[jpx]]) ** 2).sum(axis=1)
+        key = np.lexsort((pix[jpx], d2, cluster[jpx]))
+        firsts = np.r_[0, np.flatnonzero(np.diff(cluster[jpx][key])) + 1]
+        node_pixel[:] = pix[jpx][key][firsts]
+
+    # Raw edges: (u, v, path of flat padded pixels); node ids: clusters, then ends.
+    raw = []
+    nodes = {c: ("junction", node_pixel[c]) for c in range(n_clusters)}
+
+    def attached(i):
+        c = cluster[nbr[i][nbr[i] >= 0]]
+        return sorted(set(c[c >= 0].tolist()))
+
+    for run in runs:
+        a, b = run[0], run[-1]
+        if sub_degree[a] == 2 and not attached(a):  # closed loop without a node
+            anchor = len(nodes)
+            nodes[anchor] = ("anchor", pix[a])
+            raw.append([anchor, anchor, pix[run], True])
+            continue
+        ca, cb = attached(a), attached(b)
+        if run.size == 1:  # one pixel between two clusters, or a one-pixel spur
+            ca, cb = ca[:1], ca[1:2]
+        u = ca[0] if ca else None
+        v = cb[0] if cb else None
+        if u is None:
+            u = len(nodes)
+            nodes[u] = ("end", pix[a])
+        if v is None:
+            v = len(nodes)
+            nodes[v] = ("end", pix[b])
+        raw.append([u, v, pix[run], False])
+
+    raw = _prune_and_merge(raw, nodes)
+    return _assemble(raw, nodes, near_p, dist, feature_flat, frame, skeleton.shape)
+
+
+def _prune_and_merge(raw, nodes):
+    """Drop short leaf edges (thinning spurs), then merge edges through
+    nodes left with degree 2. Python loops over edges and nodes only."""
+    while True:
+        degree = {}
+        for u, v, _, _ in raw:
+            degree[u] = degree.get(u, 0) + 1
+            degree[v] = degree.get(v, 0) + 1
+        spurs = [e for e in raw if e[2].size < SPUR_PIXELS and not e[3] and e[0] != e[1]
+                 and (nodes[e[0]][0] == "end" or nodes[e[1]][0] == "end")
+                 and len(raw) > 1]
+        if not spurs:
+            break
+        spur = spurs[0]
+        raw.remove(spur)
+        for w in (spur[0], spur[1]):
+            if nodes[w][0] == "end":
+                del nodes[w]
+    while True:
+        degree = {}
+        for u, v, _, _ in raw:
+            degree[u] = degree.get(u, 0) + 1
+            degree[v] = degree.get(v, 0) + 1
+        twos = [w for w, d in degree.items() if d == 2 and nodes[w][0] == "junction"]
+        if not twos:
+            return raw
+        w = twos[0]
+        incident = [e for e in raw if e[0] == w or e[1] == w]
+        node_px = np.array([nodes[w][1]])
+        if len(incident) == 1:  # a loop through w only: it becomes a loop without a node
+            e = incident[0]
+            nodes[w] = ("anchor", nodes[w][1])
+            e[2] = np.r_[node_px, e[2]]
+            e[3] = True
+            continue
+        e1, e2 = incident
+        p1 = e1[2] if e1[1] == w else e1[2][::-1]
+        o1 = e1[0] if e1[1] == w else e1[1]
+        p2 = e2[2] if e2[0] == w else e2[2][::-1]
+        o2 = e2[1] if e2[0] == w else e2[0]
+        raw.remove(e1)
+        raw.remove(e2)
+        raw.append([o1, o2, np.r_[p1, node_px, p2], False])
+        del nodes[w]
+
+
+def _assemble(raw, nodes, near_p, dist, feature_flat, frame, shape):
+    height_p, width_p = shape
+    res = frame.resolution
+    # Renumber nodes in raster order of their pixel, edges by their first pixel.
+    old = sorted(nodes, key=lambda k: (nodes[k][0] == "anchor", nodes[k][1]))
+    new_id = {k: i for i, k in enumerate(old)}
+    graph = nx.MultiGraph()
+    for k in old:
+        kind, p = nodes[k]
+        rc = np.array(divmod(int(p), width_p))
+        graph.add_node(new_id[k], kind=kind, pixel=(int(rc[0] - 1), int(rc[1] - 1)),
+                       xy=tuple(frame.world(rc.astype(float))),
+                       radius=float(dist.flat[p] * res),
+                       closest=_closest_points(rc, near_p, feature_flat, frame) if kind != "anchor" else [])
+
+    near_flat = near_p.ravel()
+    edge_labels = np.zeros(shape, np.int32)
+    raw.sort(key=lambda e: int(e[2].min()))
+    for eid, (u, v, path, loop) in enumerate(raw, start=1):
+        u, v = new_id[u], new_id[v]
+        if u > v:
+            u, v, path = v, u, path[::-1]
+        rc = np.stack(np.divmod(path, width_p), axis=1)
+        world = frame.world(rc.astype(float))
+        if loop and graph.nodes[u]["kind"] == "anchor":
+            points = np.r_[world, world[:1]]
+        else:
+            points = np.r_[[graph.nodes[u]["xy"]], world, [graph.nodes[v]["xy"]]]
+        edge_labels.flat[path] = eid
+        graph.add_edge(u, v, key=eid, id=eid, pixels=rc - 1, points=points,
+                       length=float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()),
+                       obstacles=_edge_pair(path, near_flat, width_p), loop=bool(loop))
+    return graph, edge_labels
+
+
+def _window_ids(flat_idx, near_flat, width, radius=1):
+    offs = np.arange(-radius, radius + 1)
+    offs = (offs[:, None] * width + offs[None, :]).ravel()
+    return near_flat[flat_idx[:, None] + offs[None, :]]
+
+
+def _edge_pair(path, near_flat, width):
+    """The pair of obstacles most often seen around the edge's pixels."""
+    ids = _window_ids(path, near_flat, width)
+    big = np.where(ids >= 0, ids, np.iinfo(np.int32).max)
+    lo, hi = big.min(axis=1), ids.max(axis=1)
+    ok = lo != hi
+    if not ok.any():
+        return (int(lo[0]), int(hi[0]))
+    codes, counts = np.unique(lo[ok].astype(np.int64) * (1 << 32) + hi[ok], return_counts=True)
+    best = codes[np.argmax(counts)]
+    return (int(best >> 32), int(best & 0xFFFFFFFF))
+
+
+def _closest_points(rc, near_p, feature_flat, frame, radius=2):
+    """One closest point per obstacle touching a node circle: among the
+    features of the free pixels around the node, the one nearest the node."""
+    r0, c0 = int(rc[0]), int(rc[1])
+    win = (slice(max(r0 - radius, 0), r0 + radius + 1), slice(max(c0 - radius, 0), c0 + radius + 1))
+    ids = near_p[win].ravel()
+    fr, fc = np.divmod(feature_flat[win].ravel(), near_p.shape[1])
+    keep = ids >= 0
+    ids, fr, fc = ids[keep], fr[keep], fc[keep]
+    d2 = (fr - r0) ** 2 + (fc - c0) ** 2
+    out = []
+    for obstacle in np.unique(ids):
+        sel = np.flatnonzero(ids == obstacle)
+        k = sel[np.lexsort((fc[sel], fr[sel], d2[sel]))[0]]
+        x, y = frame.world(np.array([fr[k], fc[k]], float))
+        out.append((int(obstacle), float(x), float(y)))
+    return out
+
+
+def gvg_to_dict(gvg):
+    """The GVG as the plain data of ``gvg.json`` (world coordinates).
+
+    ``{"map": {"width", "height", "resolution", "origin": [x0, y0]},
+    "nodes": [{"id", "x", "y", "radius", "kind", "closest": [[obstacle, x, y], ...]}],
+    "edges": [{"id", "u", "v", "obstacles": [i, j], "length", "points": [[x, y], ...]}]}``;
+    ``u`` and ``v`` are null for a loop without a node.
+    """
+    height, width = gvg.free.shape
+
+    def r(v):
+        return round(float(v), 9)
+
+    nodes = [{"id": int(n), "x": r(d["xy"][0]), "y": r(d["xy"][1]), "radius": r(d["radius"]),
+              "kind": d["kind"], "closest": [[o, r(x), r(y)] for o, x, y in d["closest"]]}
+             for n, d in gvg.junctions()]
+    edges = []
+    for u, v, d in sorted(gvg.graph.edges(data=True), key=lambda e: e[2]["id"]):
+        anchor = gvg.graph.nodes[u]["kind"] == "anchor"
+        edges.append({"id": d["id"], "u": None if anchor else int(u), "v": None if anchor else int(v),
+                      "obstacles": list(d["obstacles"]), "length": r(d["length"]),
+                      "points": np.round(d["points"], 9).tolist()})
+    return {"map": {"width": width, "height": height, "resolution": gvg.resolution,
+                    "origin": list(gvg.origin)},
+            "nodes": nodes, "edges": edges}

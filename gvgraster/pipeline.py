@@ -1,0 +1,108 @@
+"""The jobs behind the command line: map in, files out.
+
+Each job is a chain of the pure stage functions (occupancy -> gvg -> cells
+-> ...) plus the writing of its files; the command line only parses flags
+and reports errors.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gvgraster._output import write_json, write_png
+from gvgraster.cells import gvg_cells
+from gvgraster.exceptions import MapError
+from gvgraster.gvg import extract_gvg, free_components, gvg_to_dict
+
+__all__ = ["MapGVG", "build_map_gvg", "write_gvg_files", "gvg_summary"]
+
+
+@dataclass
+class MapGVG:
+    """A map's GVG and cells, with what was chosen on the way.
+
+    Attributes
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    component_sizes : (n,) int64
+        Pixel counts of the free components, largest first.
+    gvg : gvgraster.gvg.GVG
+        The GVG of the processed (largest) component.
+    cells : (H, W) int32
+    seconds : dict
+        Seconds spent per stage.
+    """
+
+    occupancy: object
+    component_sizes: np.ndarray
+    gvg: object
+    cells: np.ndarray
+    seconds: dict = field(default_factory=dict)
+
+
+def build_map_gvg(occupancy, *, progress=None):
+    """Pick the largest free component, extract its GVG and its cells.
+
+    Parameters
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    progress : callable(str), optional
+        Called with a short message before each stage.
+
+    Returns
+    -------
+    MapGVG
+
+    Raises
+    ------
+    MapError
+        If the map has no free pixel.
+    gvgraster.exceptions.NoGVGError
+        If the processed component has no GVG.
+    """
+    say = progress or (lambda message: None)
+    seconds = {}
+    t = time.perf_counter()
+    labels, sizes = free_components(occupancy.free)
+    if sizes.size == 0:
+        raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
+    free = labels == 1
+    seconds["components"] = time.perf_counter() - t
+    say(f"GVG of {int(sizes[0])} free pixels")
+    t = time.perf_counter()
+    gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin)
+    seconds["gvg"] = time.perf_counter() - t
+    say(f"cells of {gvg.n_edges} edges")
+    t = time.perf_counter()
+    cells = gvg_cells(gvg)
+    seconds["cells"] = time.perf_counter() - t
+    return MapGVG(occupancy, sizes, gvg, cells, seconds)
+
+
+def write_gvg_files(folder, result, *, figures=True):
+    """Write gvg.json, cells.png, free.png (and fig_gvg.png) into ``folder``."""
+    if result.gvg.n_edges > np.iinfo(np.uint16).max:
+        raise MapError(f"{result.gvg.n_edges} cells do not fit a 16-bit cells.png")
+    write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
+    write_png(folder / "cells.png", result.cells.astype(np.uint16))
+    write_png(folder / "free.png", np.where(result.occupancy.free, 255, 0).astype(np.uint8))
+    if figures:
+        from gvgraster.figures import fig_gvg
+
+        fig_gvg(folder / "fig_gvg.png", result.gvg, result.cells)
+
+
+def gvg_summary(result, name):
+    """One line: obstacles, nodes, edges, cells, seconds, and the free
+    components left out."""
+    gvg = result.gvg
+    nodes = sum(1 for _ in gvg.junctions())
+    line = (f"{name}: {gvg.n_obstacles} obstacles, {nodes} nodes, {gvg.n_edges} edges, "
+            f"{gvg.n_edges} cells, {sum(result.seconds.values()):.2f} s")
+    others = result.component_sizes[1:]
+    if others.size:
+        shown = ", ".join(str(int(s)) for s in others[:5]) + (", ..." if others.size > 5 else "")
+        line += (f"; processed the largest of {others.size + 1} free components "
+                 f"({int(result.component_sizes[0])} px), left out {others.size} ({shown} px)")
+    return line

@@ -1,0 +1,1 @@
+# a map YAML with nothing in it

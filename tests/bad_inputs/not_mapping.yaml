@@ -1,0 +1,2 @@
+- image: tiny.pgm
+- resolution: 0.05

@@ -1,0 +1,212 @@
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+
+from gvgraster.exceptions import NoGVGError
+from gvgraster.gvg import (
+    RING,
+    _removable_lut,
+    extract_gvg,
+    free_components,
+    gvg_to_dict,
+    obstacle_labels,
+    thin,
+)
+from references import random_hole_map, read_free, symmetric_distances, voronoi_gvg
+
+HOLE_MAPS = {"paper_four_holes": 4, "corridor": 2, "t_junction": 3}
+
+
+def junction_degrees(gvg):
+    return [gvg.graph.degree(n) for n, d in gvg.graph.nodes(data=True) if d["kind"] == "junction"]
+
+
+def test_obstacle_labels_outer_boundary_and_holes():
+    free = np.ones((7, 9), bool)
+    free[0, 3] = False  # touches the border: part of C0
+    free[3, 2] = False  # hole 1
+    free[3, 6] = free[4, 7] = False  # hole 2, diagonal pixels are one obstacle
+    obstacles, n = obstacle_labels(free)
+    assert n == 3
+    assert obstacles[0, 3] == 0
+    assert obstacles[3, 2] == 1
+    assert obstacles[3, 6] == obstacles[4, 7] == 2
+    assert (obstacles[free] == -1).all()
+
+
+def test_free_components_largest_first():
+    free = np.zeros((5, 9), bool)
+    free[1:4, 0:2] = True  # 6 px
+    free[1:4, 4:9] = True  # 15 px
+    free[0, 3] = True  # 1 px, 4-separated from the others
+    labels, sizes = free_components(free)
+    assert sizes.tolist() == [15, 6, 1]
+    assert (labels[1:4, 4:9] == 1).all() and (labels[1:4, 0:2] == 2).all()
+
+
+def test_removable_lut_matches_brute_force_simple_points():
+    """Deletable = removing the centre changes neither the 8-connected
+    foreground nor the 4-connected background of the 3x3 window (a simple
+    point), and the centre is not an end point."""
+    lut = _removable_lut()
+    four = ndi.generate_binary_structure(2, 1)
+    for code in range(256):
+        win = np.zeros((3, 3), bool)
+        for k, (dr, dc) in enumerate(RING):
+            win[1 + dr, 1 + dc] = bool(code >> k & 1)
+        with_c = win.copy()
+        with_c[1, 1] = True
+        # simple point test on a 5x5 canvas, background padded around
+        a = np.pad(with_c, 1)
+        b = np.pad(win, 1)
+        fg_a = ndi.label(a, np.ones((3, 3)))[1]
+        fg_b = ndi.label(b, np.ones((3, 3)))[1]
+        bg_a = ndi.label(~a, four)[1]
+        bg_b = ndi.label(~b, four)[1]
+        neighbours = int(win.sum())
+        simple = fg_a == fg_b and bg_a == bg_b and neighbours > 0
+        assert lut[code] == (simple and neighbours >= 2), code
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_thin_preserves_topology_and_is_thin(seed):
+    rng = np.random.default_rng(seed)
+    mask = ndi.binary_dilation(rng.random((60, 80)) < 0.02, iterations=int(rng.integers(1, 4)))
+    mask[[0, -1], :] = mask[:, [0, -1]] = False
+    out = thin(mask)
+    assert not (out & ~mask).any()
+    eight, four = np.ones((3, 3)), ndi.generate_binary_structure(2, 1)
+    assert ndi.label(out, eight)[1] == ndi.label(mask, eight)[1]
+    assert ndi.label(~out, four)[1] == ndi.label(~mask, four)[1]
+    # nothing left to delete: no removable pixel remains
+    lut = _removable_lut()
+    rows, cols = np.nonzero(out)
+    code = sum(out[rows + dr, cols + dc].astype(int) << k for k, (dr, dc) in enumerate(RING))
+    assert not lut[code].any()
+
+
+def test_thin_does_not_modify_input():
+    mask = np.zeros((10, 10), bool)
+    mask[3:7, 2:8] = True
+    before = mask.copy()
+    thin(mask)
+    assert (mask == before).all()
+
+
+def test_single_hole_is_one_loop_without_node():
+    gvg = extract_gvg(read_free("single_hole"))
+    assert gvg.n_edges == 1
+    assert junction_degrees(gvg) == []
+    (edge,) = gvg.edges()
+    assert edge["loop"] and edge["obstacles"] == (0, 1)
+    data = gvg_to_dict(gvg)
+    assert data["nodes"] == []
+    assert data["edges"][0]["u"] is None and data["edges"][0]["v"] is None
+    # a closed polyline
+    assert data["edges"][0]["points"][0] == data["edges"][0]["points"][-1]
+
+
+@pytest.mark.parametrize("name", HOLE_MAPS)
+def test_bundled_hole_maps_have_euler_counts(name):
+    m = HOLE_MAPS[name]
+    gvg = extract_gvg(read_free(name))
+    assert gvg.n_obstacles == m + 1
+    assert gvg.n_edges == 3 * m - 3
+    assert junction_degrees(gvg) == [3] * (2 * m - 2)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_hole_maps_have_euler_counts(seed):
+    """Euler: E - V = M - 1 for a connected plane graph with M + 1 faces, and
+    with every node of degree 3, E = 3M - 3 and V = 2M - 2. Two nodes closer
+    than about two pixels (four obstacles nearly on one circle) merge into one
+    node of degree 4, which keeps E - V."""
+    free, m = random_hole_map(seed, holes=int(np.random.default_rng(seed).integers(2, 7)))
+    gvg = extract_gvg(free)
+    assert gvg.n_obstacles == m + 1
+    degrees = junction_degrees(gvg)
+    assert min(degrees) >= 3
+    assert gvg.n_edges - len(degrees) == m - 1
+    if max(degrees) == 3:
+        assert gvg.n_edges == 3 * m - 3 and len(degrees) == 2 * m - 2
+    else:  # a merged node: it touches four obstacles
+        for n, d in gvg.junctions():
+            if gvg.graph.degree(n) == 4:
+                assert len({o for o, _, _ in d["closest"]}) == 4
+
+
+@pytest.mark.parametrize("name", list(HOLE_MAPS) + ["single_hole", "rooms_doors"])
+def test_gvg_matches_polygon_voronoi_reference(name):
+    free = read_free(name)
+    gvg = extract_gvg(free)
+    ours = np.argwhere(gvg.edge_labels > 0).astype(float)
+    ref = voronoi_gvg(free)
+    d_ours, d_ref = symmetric_distances(ours, ref)
+    assert np.percentile(d_ours, 95) <= 1.5
+    assert np.percentile(d_ref, 95) <= 1.5
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_maps_match_polygon_voronoi_reference(seed):
+    free, _ = random_hole_map(100 + seed, holes=5)
+    gvg = extract_gvg(free)
+    d_ours, d_ref = symmetric_distances(np.argwhere(gvg.edge_labels > 0).astype(float), voronoi_gvg(free))
+    assert np.percentile(d_ours, 95) <= 1.5
+    assert np.percentile(d_ref, 95) <= 1.5
+
+
+def test_graph_schema_and_frame():
+    free = read_free("paper_four_holes")
+    gvg = extract_gvg(free, resolution=0.5, origin=(-10.0, 20.0))
+    height = free.shape[0]
+    for n, d in gvg.junctions():
+        r, c = d["pixel"]
+        assert free[r, c]
+        assert d["xy"] == pytest.approx((-10 + (c + 0.5) * 0.5, 20 + (height - r - 0.5) * 0.5))
+        assert d["radius"] == pytest.approx(gvg.clearance[r, c])
+        # one closest point on each of the three obstacles, on the node circle
+        assert len({o for o, _, _ in d["closest"]}) == 3
+        for _, x, y in d["closest"]:
+            assert np.hypot(x - d["xy"][0], y - d["xy"][1]) == pytest.approx(d["radius"], abs=1.5 * 0.5)
+    for u, v, d in gvg.graph.edges(data=True):
+        path = d["pixels"]
+        assert free[path[:, 0], path[:, 1]].all()
+        assert (np.abs(np.diff(path, axis=0)).max(axis=1) == 1).all()  # 8-connected, in order
+        assert (gvg.edge_labels[path[:, 0], path[:, 1]] == d["id"]).all()
+        assert np.allclose(d["points"][0], gvg.graph.nodes[u]["xy"])
+        assert np.allclose(d["points"][-1], gvg.graph.nodes[v]["xy"])
+        assert d["length"] == pytest.approx(np.linalg.norm(np.diff(d["points"], axis=0), axis=1).sum())
+        assert d["obstacles"][0] < d["obstacles"][1]
+    assert sorted(d["id"] for d in gvg.edges()) == list(range(1, gvg.n_edges + 1))
+
+
+def test_edge_obstacle_pairs_are_the_nearest_obstacles_along_the_edge():
+    gvg = extract_gvg(read_free("t_junction"))
+    near = gvg.nearest_obstacle
+    for d in gvg.edges():
+        r, c = d["pixels"][len(d["pixels"]) // 2]
+        seen = set(near[r - 1:r + 2, c - 1:c + 2].ravel()) - {-1}
+        assert seen == set(d["obstacles"])
+
+
+def test_no_hole_means_no_gvg():
+    free = np.ones((30, 40), bool)
+    with pytest.raises(NoGVGError, match="only 1 obstacle"):
+        extract_gvg(free)
+
+
+def test_extract_gvg_does_not_modify_input():
+    free = read_free("corridor")
+    before = free.copy()
+    extract_gvg(free)
+    assert (free == before).all()
+
+
+def test_degree_two_pixels_never_become_nodes():
+    gvg = extract_gvg(read_free("paper_four_holes"))
+    skeleton = gvg.edge_labels > 0
+    for n, d in gvg.junctions():
+        r, c = d["pixel"]
+        win = skeleton[r - 1:r + 2, c - 1:c + 2]
+        assert win.sum() >= 3  # three edges leave every node
+    assert all(d["kind"] != "end" for _, d in gvg.junctions())
