@@ -1,0 +1,134 @@
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from gvgraster.cli import main
+from references import MAPS
+
+BAD = sorted((MAPS.parent / "tests" / "bad_inputs").glob("*"))
+BAD = [p for p in BAD if p.suffix != ".md" and p.name != "tiny.pgm" and p.is_file()]
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error_line(err):
+    lines = err.strip().splitlines()
+    assert lines and lines[-1].startswith("gvgraster: error: "), err
+    assert "Traceback" not in err
+    return lines[-1]
+
+
+def test_gvg_writes_its_files(tmp_path, capsys):
+    out = tmp_path / "res"
+    code, stdout, _ = run(["gvg", MAPS / "paper_four_holes.png", "--out", out], capsys)
+    assert code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["cells.png", "fig_gvg.png", "free.png", "gvg.json"]
+    assert stdout.count("\n") == 1 and "5 obstacles, 6 nodes, 9 edges, 9 cells" in stdout
+    data = json.loads((out / "gvg.json").read_text())
+    assert data["map"] == {"width": 372, "height": 247, "resolution": 1.0, "origin": [0.0, 0.0]}
+    assert [e["id"] for e in data["edges"]] == list(range(1, 10))
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    free = cv2.imread(str(out / "free.png"), cv2.IMREAD_UNCHANGED)
+    src = cv2.imread(str(MAPS / "paper_four_holes.png"), cv2.IMREAD_GRAYSCALE)
+    assert cells.dtype == np.uint16 and free.dtype == np.uint8
+    assert ((free == 255) == (src > 127)).all()
+    assert ((cells > 0) == (free == 255)).all()
+    assert set(np.unique(cells)) == set(range(10))
+
+
+def test_gvg_default_out_and_no_figures(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, _ = run(["gvg", MAPS / "corridor.png", "--no-figures"], capsys)
+    assert code == 0
+    assert sorted(p.name for p in (tmp_path / "gvgraster-out" / "corridor").iterdir()) == [
+        "cells.png", "free.png", "gvg.json"]
+
+
+def test_gvg_world_frame_from_flags(tmp_path, capsys):
+    out = tmp_path / "res"
+    code, _, _ = run(["gvg", MAPS / "corridor.png", "--out", out, "--no-figures",
+                      "--resolution", "0.05", "--origin", "-1", "2"], capsys)
+    assert code == 0
+    data = json.loads((out / "gvg.json").read_text())
+    assert data["map"]["resolution"] == 0.05 and data["map"]["origin"] == [-1.0, 2.0]
+    xs = [p[0] for e in data["edges"] for p in e["points"]]
+    ys = [p[1] for e in data["edges"] for p in e["points"]]
+    assert -1 < min(xs) and max(xs) < -1 + 200 * 0.05
+    assert 2 < min(ys) and max(ys) < 2 + 60 * 0.05
+
+
+def test_existing_result_is_kept_unless_force(tmp_path, capsys):
+    out = tmp_path / "res"
+    assert run(["gvg", MAPS / "corridor.png", "--out", out, "--no-figures"], capsys)[0] == 0
+    (out / "mine.txt").write_text("keep me")
+    code, _, err = run(["gvg", MAPS / "t_junction.png", "--out", out, "--no-figures"], capsys)
+    assert code == 2 and "--force" in one_error_line(err)
+    assert (out / "mine.txt").read_text() == "keep me"
+    assert run(["gvg", MAPS / "t_junction.png", "--out", out, "--no-figures", "--force"], capsys)[0] == 0
+    assert not (out / "mine.txt").exists()  # replaced whole
+    assert len(json.loads((out / "gvg.json").read_text())["edges"]) == 6
+
+
+def test_out_naming_a_file_is_refused(tmp_path, capsys):
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    code, _, err = run(["gvg", MAPS / "corridor.png", "--out", target], capsys)
+    assert code == 2 and "is a file" in one_error_line(err)
+    assert target.read_text() == "x"
+
+
+def test_map_without_gvg_is_a_clean_error(tmp_path, capsys):
+    empty = tmp_path / "empty.png"
+    cv2.imwrite(str(empty), np.full((40, 50), 255, np.uint8))
+    out = tmp_path / "res"
+    code, _, err = run(["gvg", empty, "--out", out], capsys)
+    assert code == 2 and "GVG" in one_error_line(err)
+    assert not out.exists()
+    assert not list(tmp_path.glob(".res*"))  # no temporary folder left behind
+
+
+@pytest.mark.parametrize("path", BAD, ids=[p.name for p in BAD])
+def test_bad_map_files_exit_2_with_one_line(path, tmp_path, capsys):
+    out = tmp_path / "res"
+    code, stdout, err = run(["gvg", path, "--out", out], capsys)
+    assert code == 2
+    one_error_line(err)
+    assert stdout == ""
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["gvg"], "the following arguments are required: map"),
+    (["gvg", "x.png", "--bogus"], "unrecognized arguments: --bogus"),
+    (["gvg", "x.png", "--resolution", "-1"], "must be a positive"),
+    (["gvg", "x.png", "--resolution", "abc"], "expected a number"),
+    (["gvg", "x.png", "--max-pixels", "0"], "must be positive"),
+    (["nothing"], "invalid choice"),
+], ids=["missing-map", "unknown-flag", "negative-resolution", "bad-resolution", "zero-max-pixels",
+        "unknown-command"])
+def test_usage_errors(argv, fragment, capsys):
+    code, _, err = run(argv, capsys)
+    assert code == 2
+    assert fragment in one_error_line(err)
+
+
+def test_oversized_image_refused_before_decoding(tmp_path, capsys):
+    big = tmp_path / "big.png"
+    cv2.imwrite(str(big), np.full((300, 400), 255, np.uint8))
+    code, _, err = run(["gvg", big, "--max-pixels", "1000", "--out", tmp_path / "r"], capsys)
+    assert code == 2 and "120000 pixels, more than max_pixels=1000" in one_error_line(err)
+
+
+def test_python_dash_m_entry_point(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "gvgraster", "gvg", str(MAPS / "single_hole.png"),
+                           "--out", str(tmp_path / "r"), "--no-figures"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "1 edges" in proc.stdout

@@ -1,0 +1,42 @@
+"""Regenerate the pixel-exact goldens under tests/golden/ from maps/.
+
+Run from the repository root after a deliberate change of output:
+
+    python tools/regen_goldens.py
+
+For every map in maps/*.png it writes tests/golden/<map>/ with
+``gvg_edges.png`` (16-bit: the edge id of every GVG pixel), ``cells.png`` and
+``gvg.json``, as ``gvgraster gvg`` computes them. Review the diff before
+committing: a golden is only as good as the change that produced it.
+"""
+
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+GOLDEN = ROOT / "tests" / "golden"
+
+
+def main():
+    sys.path.insert(0, str(ROOT))
+    from gvgraster._output import write_json, write_png
+    from gvgraster.gvg import gvg_to_dict
+    from gvgraster.occupancy import read_map
+    from gvgraster.pipeline import build_map_gvg
+
+    for path in sorted((ROOT / "maps").glob("*.png")):
+        result = build_map_gvg(read_map(path))
+        out = GOLDEN / path.stem
+        shutil.rmtree(out, ignore_errors=True)
+        out.mkdir(parents=True)
+        write_png(out / "gvg_edges.png", result.gvg.edge_labels.astype(np.uint16))
+        write_png(out / "cells.png", result.cells.astype(np.uint16))
+        write_json(out / "gvg.json", gvg_to_dict(result.gvg))
+        print(out.relative_to(ROOT), f"{result.gvg.n_edges} edges")
+
+
+if __name__ == "__main__":
+    main()
