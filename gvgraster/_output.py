@@ -96,8 +96,9 @@ def _plain(value):
 
 
 def write_json(path, data):
-    """Write ``data`` as indented JSON with a final newline."""
-    Path(path).write_text(json.dumps(data, indent=1, default=_plain, allow_nan=False) + "\n")
+    """Write ``data`` as compact JSON with a final newline (compact, so that
+    the C encoder writes large point lists fast)."""
+    Path(path).write_text(json.dumps(data, separators=(",", ":"), default=_plain, allow_nan=False) + "\n")
 
 
 def write_png(path, image):
@@ -105,5 +106,5 @@ def write_png(path, image):
     image = np.ascontiguousarray(image)
     if image.ndim == 3:
         image = image[..., ::-1]  # cv2 writes BGR
-    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 3]):
+    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
         raise OutputError(f"could not write {path}")

@@ -19,9 +19,10 @@ pixels near a node on the correct side of the node's cut segments.
 Shapes: (H, W) the image; E edges (= cells).
 """
 
-import cv2
 import networkx as nx
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
@@ -33,30 +34,30 @@ _TAN_22_5 = np.tan(np.pi / 8)
 _SPLIT, _NO_BAND = -1, -2  # provisional labels
 
 
-def _angles(idx, feat, width):
-    """Angle in [0, 2 pi) of the ray from each feature to its pixel."""
+def _pseudo_angles(idx, feat, width):
+    """A cheap increasing function of the angle of the ray from each feature
+    to its pixel, in [0, 4) (the "diamond angle")."""
     rows, cols = np.divmod(idx, width)
     fr, fc = np.divmod(feat, width)
-    return np.arctan2(rows - fr, cols - fc) + np.pi
+    dy = (rows - fr).astype(np.float64)
+    dx = (cols - fc).astype(np.float64)
+    p = dy / (np.abs(dx) + np.abs(dy))
+    return np.where(dx >= 0, np.where(dy >= 0, p, 4.0 + p), 2.0 - p)
 
 
-def _fan_labels(idx, feat, band_idx, feat_b, band_label, split_features, width):
+def _fan_labels(idx, feat, band_idx, feat_b, band_label, width):
     """Labels of pixels whose feature's band pixels disagree: the label of
     the band pixel of the same feature at the nearest angle from it."""
-    rank = np.full(split_features.max() + 1, -1, np.int64)
-    rank[split_features] = np.arange(split_features.size)
-    sel = np.flatnonzero((feat_b <= split_features.max()) & (rank[np.minimum(feat_b, split_features.max())] >= 0))
-    keys_b = rank[feat_b[sel]] * 8.0 + _angles(band_idx[sel], feat_b[sel], width)
+    keys_b = feat_b * 8.0 + _pseudo_angles(band_idx, feat_b, width)
     order = np.argsort(keys_b, kind="stable")
-    keys_b, lab_b = keys_b[order], band_label[sel][order]
-    keys = rank[feat] * 8.0 + _angles(idx, feat, width)
+    keys_b, lab_b = keys_b[order], band_label[order]
+    group_b = feat_b[order]
+    keys = feat * 8.0 + _pseudo_angles(idx, feat, width)
     pos = np.searchsorted(keys_b, keys)
-    lo = np.clip(pos - 1, 0, keys_b.size - 1)
-    hi = np.clip(pos, 0, keys_b.size - 1)
-    same_lo = np.floor(keys_b[lo] / 8.0) == rank[feat]
-    same_hi = np.floor(keys_b[hi] / 8.0) == rank[feat]
-    gap_lo = np.where(same_lo, np.abs(keys - keys_b[lo]), np.inf)
-    gap_hi = np.where(same_hi, np.abs(keys_b[hi] - keys), np.inf)
+    lo = np.maximum(pos - 1, 0)
+    hi = np.minimum(pos, keys_b.size - 1)
+    gap_lo = np.where(group_b[lo] == feat, np.abs(keys - keys_b[lo]), np.inf)
+    gap_hi = np.where(group_b[hi] == feat, np.abs(keys_b[hi] - keys), np.inf)
     return np.where(gap_lo <= gap_hi, lab_b[lo], lab_b[hi])
 
 
@@ -82,7 +83,7 @@ def gvg_cells(gvg):
     """
     shape = gvg.band_p.shape
     width = shape[1]
-    dist = gvg.dist_p.ravel()
+    sq = gvg.sqdist_p.ravel()
     near = gvg.near_p.ravel()
     band = gvg.band_p.ravel()
     edge_labels = gvg.edge_labels_p.ravel()
@@ -107,21 +108,20 @@ def gvg_cells(gvg):
     starts = np.flatnonzero(np.r_[True, fb[1:] != fb[:-1]])
     last = np.r_[starts[1:], fb.size] - 1
     unique = lb[starts] == lb[last]
-    by_feature = np.full(dist.size, _NO_BAND, np.int32)
+    by_feature = np.full(sq.size, _NO_BAND, np.int32)
     by_feature[fb[starts]] = np.where(unique, lb[starts], _SPLIT)
     labels = by_feature[feature]
     labels[band_idx] = band_label
     labels[near < 0] = 0
     split = np.flatnonzero(labels == _SPLIT)
     if split.size:
-        labels[split] = _fan_labels(split, feature[split], band_idx, feat_b, band_label,
-                                    fb[starts[~unique]], width)
+        labels[split] = _fan_labels(split, feature[split], band_idx, feat_b, band_label, width)
 
     # The rest ascend along their rays to a labelled pixel (pointer jumping).
     idx = np.flatnonzero(labels == _NO_BAND).astype(np.int32)
     if idx.size:
-        parent = np.arange(dist.size, dtype=np.int32)
-        parent[idx] = _ray_parents(idx, feature[idx], dist, near, width)
+        parent = np.arange(sq.size, dtype=np.int32)
+        parent[idx] = _ray_parents(idx, feature[idx], sq, near, width)
         while True:  # labelled pixels are roots (their own parents)
             hop = parent[idx]
             jumped = parent[hop]
@@ -134,11 +134,11 @@ def gvg_cells(gvg):
     free = gvg.near_p >= 0
     stuck = free & (cells == 0)
     if stuck.any():
-        _fill_pockets(cells, stuck, gvg.dist_p, free)
+        _fill_pockets(cells, stuck, gvg.sqdist_p, free)
     return cells[1:-1, 1:-1].copy()
 
 
-def _ray_parents(idx, feat, dist, near, width):
+def _ray_parents(idx, feat, sq, near, width):
     """Parents along the retraction rays of the free pixels ``idx``.
 
     A pixel q with nearest blocked pixel c retracts along the ray from c
@@ -157,8 +157,8 @@ def _ray_parents(idx, feat, dist, near, width):
         Flat indices (padded image) of the pixels.
     feat : (N,) int32
         Flat indices of their nearest blocked pixels.
-    dist, near : (H' W',) float64, int32
-        Clearance in pixels and nearest obstacle id of every pixel (flat).
+    sq, near : (H' W',) int32
+        Squared clearance in pixels and nearest obstacle id of every pixel (flat).
     width : int
 
     Returns
@@ -171,7 +171,8 @@ def _ray_parents(idx, feat, dist, near, width):
     fr, fc = np.divmod(feat, width)
     todo = np.arange(idx.size)
     vr, vc = rows - fr, cols - fc
-    d = dist[idx]
+    sq_q = sq[idx]
+    d = np.sqrt(sq_q)
     f = 1.0
     while todo.size:
         todo = todo[f * d[todo] >= 1.5]
@@ -182,9 +183,9 @@ def _ray_parents(idx, feat, dist, near, width):
             t_r = np.rint(t_r * f).astype(np.int32)
             t_c = np.rint(t_c * f).astype(np.int32)
         p = idx[todo] + t_r * width + t_c
-        dp = dist[p]
-        ok = (near[p] == near[idx[todo]]) & (dp > d[todo])
-        ok &= (vr[todo] + t_r) ** 2 + (vc[todo] + t_c) ** 2 <= (dp + 1.0) ** 2
+        sq_p = sq[p]
+        ok = (near[p] == near[idx[todo]]) & (sq_p > sq_q[todo])
+        ok &= (vr[todo] + t_r) ** 2 + (vc[todo] + t_c) ** 2 <= (np.sqrt(sq_p) + 1.0) ** 2
         parent[todo[ok]] = p[ok]
         todo = todo[~ok]
         f /= 2
@@ -194,21 +195,21 @@ def _ray_parents(idx, feat, dist, near, width):
         step = (np.sign(vr[rest]) * (ar > _TAN_22_5 * ac)) * width + np.sign(vc[rest]) * (ac > _TAN_22_5 * ar)
         q = idx[rest]
         p = q + step.astype(np.int32)
-        ok = (near[p] >= 0) & (dist[p] > dist[q])
+        ok = (near[p] >= 0) & (sq[p] > sq[q])
         parent[rest[ok]] = p[ok]
         bad = rest[~ok]
         if bad.size:
-            parent[bad] = _steepest_ascent(idx[bad], dist, near, width)
+            parent[bad] = _steepest_ascent(idx[bad], sq, near, width)
     return parent
 
 
-def _steepest_ascent(idx, dist, near, width):
+def _steepest_ascent(idx, sq, near, width):
     """The 8-neighbour of largest clearance, or the pixel itself if none is higher."""
     offsets = RING[:, 0] * width + RING[:, 1]
     cand = idx[:, None] + offsets[None, :]
-    value = np.where(near[cand] >= 0, dist[cand], -np.inf)
+    value = np.where(near[cand] >= 0, sq[cand], -1)
     best = np.argmax(value, axis=1)
-    higher = value[np.arange(idx.size), best] > dist[idx]
+    higher = value[np.arange(idx.size), best] > sq[idx]
     return np.where(higher, cand[np.arange(idx.size), best], idx)
 
 
@@ -256,16 +257,29 @@ def _band_labels(band_idx, near, edge_labels, width, edges):
     return out
 
 
-def _fill_pockets(cells, stuck, dist, free):
+def _fill_pockets(cells, stuck, sq, free):
     """Label the pixels of clearance pockets, in place: a watershed of the
-    negated clearance from the labelled pixels, in each pocket's bounding box."""
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(stuck.view(np.uint8), connectivity=8)
-    for k in range(1, n):  # one small crop per pocket
-        x, y, w, h = stats[k, :4]
-        box = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
-        filled = watershed(-dist[box], markers=cells[box], mask=free[box])
-        pocket = lab[box] == k
-        cells[box][pocket] = filled[pocket]
+    negated clearance from the labelled pixels, in each pocket's bounding box.
+    The pockets are found among the stuck pixels only, never over the image."""
+    width = stuck.shape[1]
+    idx = np.flatnonzero(stuck)
+    rows, cols = np.divmod(idx, width)
+    src, dst = [], []
+    for dr, dc in RING[:4]:  # each 8-adjacent pair once
+        nb = idx + dr * width + dc
+        pos = np.minimum(np.searchsorted(idx, nb), idx.size - 1)
+        hit = idx[pos] == nb
+        src.append(np.flatnonzero(hit))
+        dst.append(pos[hit])
+    src, dst = np.concatenate(src), np.concatenate(dst)
+    n, comp = connected_components(coo_matrix((np.ones(src.size), (src, dst)), shape=(idx.size,) * 2),
+                                   directed=False)
+    order = np.argsort(comp, kind="stable")
+    for members in np.split(order, np.flatnonzero(np.diff(comp[order])) + 1):  # one crop per pocket
+        r, c = rows[members], cols[members]
+        box = (slice(max(r.min() - 1, 0), r.max() + 2), slice(max(c.min() - 1, 0), c.max() + 2))
+        filled = watershed(-np.sqrt(sq[box]), markers=cells[box], mask=free[box])
+        cells[r, c] = filled[r - box[0].start, c - box[1].start]
 
 
 def cell_adjacency(graph):

@@ -42,6 +42,8 @@ RING = np.array([(0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (
 
 #: Leaf edges shorter than this many pixels are thinning artefacts and pruned.
 SPUR_PIXELS = 3
+#: Loops at a node shorter than this enclose no obstacle (EDT ties): pruned.
+TINY_LOOP_PIXELS = 8
 
 
 @dataclass(frozen=True)
@@ -64,8 +66,8 @@ class GVG:
     origin : tuple of float
     obstacles_p : (H + 2, W + 2) int32
         Obstacle id of every blocked pixel (0 = C0, 1..M holes), -1 on free pixels.
-    dist_p : (H + 2, W + 2) float64
-        Distance to the nearest blocked pixel, in pixels.
+    sqdist_p : (H + 2, W + 2) int32
+        Squared distance to the nearest blocked pixel, in pixels (exact).
     feature_p : (H + 2, W + 2) int32
         Flat index (row * (W + 2) + col) of the nearest blocked pixel.
     near_p : (H + 2, W + 2) int32
@@ -83,7 +85,7 @@ class GVG:
     resolution: float
     origin: tuple
     obstacles_p: np.ndarray
-    dist_p: np.ndarray
+    sqdist_p: np.ndarray
     feature_p: np.ndarray
     near_p: np.ndarray
     band_p: np.ndarray
@@ -97,7 +99,7 @@ class GVG:
     @property
     def clearance(self):
         """(H, W) float64 distance to the nearest obstacle in world units (0 on obstacles)."""
-        return self.dist_p[1:-1, 1:-1] * self.resolution
+        return np.sqrt(self.sqdist_p[1:-1, 1:-1]) * self.resolution
 
     @property
     def nearest_obstacle(self):
@@ -142,19 +144,18 @@ def free_components(free):
 
     Returns
     -------
-    labels : (H, W) int32
-        0 on blocked pixels, 1..n on the components, 1 the largest (ties go
-        to the component met first in raster order).
+    largest : (H, W) bool
+        The largest component (ties go to the one met first in raster order);
+        all False if there is no free pixel.
     sizes : (n,) int64
-        Pixel count of each component, in label order (non-increasing).
+        Pixel counts of the components, largest first.
     """
     n, lab, stats, _ = cv2.connectedComponentsWithStats(
         np.ascontiguousarray(free, dtype=np.uint8), connectivity=4, ltype=cv2.CV_32S)
     areas = stats[1:, cv2.CC_STAT_AREA].astype(np.int64)
-    order = np.argsort(-areas, kind="stable")
-    remap = np.zeros(n, np.int32)
-    remap[order + 1] = np.arange(1, n, dtype=np.int32)
-    return remap[lab], areas[order]
+    if not areas.size:
+        return np.zeros(free.shape, bool), areas
+    return lab == 1 + int(np.argmax(areas)), -np.sort(-areas)
 
 
 def obstacle_labels(free):
@@ -269,15 +270,16 @@ def _band(free_p, near_p):
     return band
 
 
-def _fill_pinholes(band, free_p, max_area=8):
-    """Fill the tiny 4-connected free holes of the band, so that thinning
-    makes no spurious small loops at junctions."""
-    rest = (free_p & ~band).view(np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(rest, connectivity=4, ltype=cv2.CV_32S)
-    small = stats[:, cv2.CC_STAT_AREA] <= max_area
-    small[0] = False
-    if small[1:].any():
-        band = band | small[lab]
+def _fill_pinholes(band, free_p):
+    """Fill the free pixels whose four 4-neighbours are all band pixels (EDT
+    ties make such one-pixel holes), so that thinning makes no tiny loop
+    around them. Larger holes are caught as short loops by the graph."""
+    inner = (slice(1, -1), slice(1, -1))
+    hole = free_p[inner] & ~band[inner]
+    hole &= band[:-2, 1:-1] & band[2:, 1:-1] & band[1:-1, :-2] & band[1:-1, 2:]
+    if hole.any():
+        band = band.copy()
+        band[inner] |= hole
     return band
 
 
@@ -349,8 +351,19 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
     obstacles_p = _padded_obstacles(free)
     n_obstacles = int(obstacles_p.max()) + 1
 
-    dist, feature = ndi.distance_transform_edt(free_p, return_indices=True)
-    feature_flat = feature[0] * width_p + feature[1]
+    # The feature transform alone; distances follow exactly, in int32 and in
+    # place, at a fraction of the memory of scipy's float64 distances.
+    feature = ndi.distance_transform_edt(free_p, return_distances=False, return_indices=True)
+    sqdist = feature[0] - np.arange(height_p, dtype=np.int32)[:, None]
+    sqdist *= sqdist
+    dc = feature[1] - np.arange(width_p, dtype=np.int32)[None, :]
+    dc *= dc
+    sqdist += dc
+    del dc
+    feature_flat = feature[0]
+    feature_flat *= width_p
+    feature_flat += feature[1]
+    feature_flat = feature_flat.copy()
     del feature
     near_p = obstacles_p.ravel()[feature_flat]
     near_p[~free_p] = -1
@@ -365,7 +378,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
     skeleton = thin(_fill_pinholes(band_p, free_p))
 
     frame = _Frame(height_p - 2, resolution, origin)
-    graph, edge_labels_p = _build_graph(skeleton, near_p, dist, feature_flat, frame)
+    graph, edge_labels_p = _build_graph(skeleton, near_p, sqdist, feature_flat, frame)
     if graph.number_of_edges() == 0:
         raise NoGVGError("no GVG curve survived thinning and pruning; the free space is too small")
 
@@ -376,7 +389,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
         resolution=float(resolution),
         origin=(float(origin[0]), float(origin[1])),
         obstacles_p=obstacles_p,
-        dist_p=dist,
+        sqdist_p=sqdist,
         feature_p=feature_flat,
         near_p=near_p,
         band_p=band_p,
@@ -399,7 +412,7 @@ class _Frame:
         return np.stack([x, y], axis=-1)
 
 
-def _build_graph(skeleton, near_p, dist, feature_flat, frame):
+def _build_graph(skeleton, near_p, sqdist, feature_flat, frame):
     """Turn 1-px curves into a MultiGraph; returns (graph, padded edge label image)."""
     width = skeleton.shape[1]
     offsets = RING[:, 0] * width + RING[:, 1]
@@ -494,7 +507,7 @@ def _build_graph(skeleton, near_p, dist, feature_flat, frame):
         raw.append([u, v, pix[run], False])
 
     raw = _prune_and_merge(raw, nodes)
-    return _assemble(raw, nodes, near_p, dist, feature_flat, frame, skeleton.shape)
+    return _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, skeleton.shape)
 
 
 def _prune_and_merge(raw, nodes):
@@ -505,9 +518,9 @@ def _prune_and_merge(raw, nodes):
         for u, v, _, _ in raw:
             degree[u] = degree.get(u, 0) + 1
             degree[v] = degree.get(v, 0) + 1
-        spurs = [e for e in raw if e[2].size < SPUR_PIXELS and not e[3] and e[0] != e[1]
-                 and (nodes[e[0]][0] == "end" or nodes[e[1]][0] == "end")
-                 and len(raw) > 1]
+        spurs = [e for e in raw if len(raw) > 1 and not e[3] and (
+            (e[2].size < SPUR_PIXELS and e[0] != e[1] and "end" in (nodes[e[0]][0], nodes[e[1]][0]))
+            or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
         if not spurs:
             break
         spur = spurs[0]
@@ -520,6 +533,8 @@ def _prune_and_merge(raw, nodes):
         for u, v, _, _ in raw:
             degree[u] = degree.get(u, 0) + 1
             degree[v] = degree.get(v, 0) + 1
+        for w in [w for w in nodes if w not in degree and nodes[w][0] == "junction"]:
+            del nodes[w]
         twos = [w for w, d in degree.items() if d == 2 and nodes[w][0] == "junction"]
         if not twos:
             return raw
@@ -543,20 +558,23 @@ def _prune_and_merge(raw, nodes):
         del nodes[w]
 
 
-def _assemble(raw, nodes, near_p, dist, feature_flat, frame, shape):
+def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, shape):
     height_p, width_p = shape
     res = frame.resolution
     # Renumber nodes in raster order of their pixel, edges by their first pixel.
     old = sorted(nodes, key=lambda k: (nodes[k][0] == "anchor", nodes[k][1]))
     new_id = {k: i for i, k in enumerate(old)}
+    node_px = np.array([nodes[k][1] for k in old], np.int64)
+    node_rc = np.stack(np.divmod(node_px, width_p), axis=1)
+    node_xy = frame.world(node_rc.astype(float))
+    closest = _closest_points(node_px, near_p, feature_flat, frame)
     graph = nx.MultiGraph()
-    for k in old:
-        kind, p = nodes[k]
-        rc = np.array(divmod(int(p), width_p))
-        graph.add_node(new_id[k], kind=kind, pixel=(int(rc[0] - 1), int(rc[1] - 1)),
-                       xy=tuple(frame.world(rc.astype(float))),
-                       radius=float(dist.flat[p] * res),
-                       closest=_closest_points(rc, near_p, feature_flat, frame) if kind != "anchor" else [])
+    for i, k in enumerate(old):
+        kind = nodes[k][0]
+        graph.add_node(i, kind=kind, pixel=(int(node_rc[i, 0] - 1), int(node_rc[i, 1] - 1)),
+                       xy=(float(node_xy[i, 0]), float(node_xy[i, 1])),
+                       radius=float(np.sqrt(sqdist.flat[node_px[i]]) * res),
+                       closest=closest[i] if kind != "anchor" else [])
 
     near_flat = near_p.ravel()
     edge_labels = np.zeros(shape, np.int32)
@@ -597,22 +615,29 @@ def _edge_pair(path, near_flat, width):
     return (int(best >> 32), int(best & 0xFFFFFFFF))
 
 
-def _closest_points(rc, near_p, feature_flat, frame, radius=2):
-    """One closest point per obstacle touching a node circle: among the
-    features of the free pixels around the node, the one nearest the node."""
-    r0, c0 = int(rc[0]), int(rc[1])
-    win = (slice(max(r0 - radius, 0), r0 + radius + 1), slice(max(c0 - radius, 0), c0 + radius + 1))
-    ids = near_p[win].ravel()
-    fr, fc = np.divmod(feature_flat[win].ravel(), near_p.shape[1])
+def _closest_points(node_px, near_p, feature_flat, frame, radius=2):
+    """One closest point per obstacle touching each node circle: among the
+    features of the free pixels within ``radius`` of the node, the nearest
+    to the node, for each obstacle. Returns a list of [(obstacle, x, y)]."""
+    width = near_p.shape[1]
+    dr, dc = np.mgrid[-radius:radius + 1, -radius:radius + 1]
+    window = node_px[:, None] + (dr * width + dc).ravel()[None, :]
+    window = np.clip(window, 0, near_p.size - 1)
+    ids = near_p.ravel()[window]
+    fr, fc = np.divmod(feature_flat.ravel()[window], width)
+    nr, nc = np.divmod(node_px, width)
+    d2 = (fr - nr[:, None]) ** 2 + (fc - nc[:, None]) ** 2
+    node = np.repeat(np.arange(node_px.size), window.shape[1])
+    ids, fr, fc, d2 = ids.ravel(), fr.ravel(), fc.ravel(), d2.ravel()
     keep = ids >= 0
-    ids, fr, fc = ids[keep], fr[keep], fc[keep]
-    d2 = (fr - r0) ** 2 + (fc - c0) ** 2
-    out = []
-    for obstacle in np.unique(ids):
-        sel = np.flatnonzero(ids == obstacle)
-        k = sel[np.lexsort((fc[sel], fr[sel], d2[sel]))[0]]
-        x, y = frame.world(np.array([fr[k], fc[k]], float))
-        out.append((int(obstacle), float(x), float(y)))
+    node, ids, fr, fc, d2 = node[keep], ids[keep], fr[keep], fc[keep], d2[keep]
+    order = np.lexsort((fc, fr, d2, ids, node))
+    node, ids, fr, fc = node[order], ids[order], fr[order], fc[order]
+    first = np.r_[True, (node[1:] != node[:-1]) | (ids[1:] != ids[:-1])]
+    xy = frame.world(np.stack([fr[first], fc[first]], axis=1).astype(float))
+    out = [[] for _ in range(node_px.size)]
+    for n, o, (x, y) in zip(node[first], ids[first], xy):
+        out[n].append((int(o), float(x), float(y)))
     return out
 
 

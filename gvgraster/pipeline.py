@@ -64,10 +64,9 @@ def build_map_gvg(occupancy, *, progress=None):
     say = progress or (lambda message: None)
     seconds = {}
     t = time.perf_counter()
-    labels, sizes = free_components(occupancy.free)
+    free, sizes = free_components(occupancy.free)
     if sizes.size == 0:
         raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
-    free = labels == 1
     seconds["components"] = time.perf_counter() - t
     say(f"GVG of {int(sizes[0])} free pixels")
     t = time.perf_counter()

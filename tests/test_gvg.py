@@ -39,9 +39,9 @@ def test_free_components_largest_first():
     free[1:4, 0:2] = True  # 6 px
     free[1:4, 4:9] = True  # 15 px
     free[0, 3] = True  # 1 px, 4-separated from the others
-    labels, sizes = free_components(free)
+    largest, sizes = free_components(free)
     assert sizes.tolist() == [15, 6, 1]
-    assert (labels[1:4, 4:9] == 1).all() and (labels[1:4, 0:2] == 2).all()
+    assert (largest == (np.arange(9) >= 4)[None, :] & free).all()
 
 
 def test_removable_lut_matches_brute_force_simple_points():
