@@ -58,6 +58,16 @@ def _positive_float(text):
     return value
 
 
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
 def _map_options(p):
     p.add_argument("map", help="PNG/PGM/JPEG image, ROS map_server YAML, or MovingAI .map")
     p.add_argument("--out", help="output folder (default gvgraster-out/<map stem>/)")
@@ -85,6 +95,37 @@ def _parser():
     _map_options(p)
     _common(p)
     p.set_defaults(func=_cmd_gvg)
+
+    p = sub.add_parser("balance", help="allocate robots over an abstract cell graph (JSON)")
+    p.add_argument("graph", help='JSON {"cells": [{"id", "mass", "initial"}], "adjacency": [[id, id], ...]}')
+    p.add_argument("--robots", type=_positive_int,
+                   help="number of robots; must equal the sum of the initial counts (default: that sum)")
+    p.add_argument("--method", choices=("paper", "ideal"), default="paper",
+                   help="paper: Algorithms 1 and 2; ideal: then relay robots to the ideal configuration")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random tie-break (default 0)")
+    p.add_argument("--rounds", type=_positive_int, default=80,
+                   help="rounds of Algorithm 2 before it runs on until balanced (default 80, the paper's)")
+    _common(p)
+    p.set_defaults(func=_cmd_balance)
+
+    p = sub.add_parser("cover", help="the whole method: GVG, cells, balancing, transfers, coverage")
+    _map_options(p)
+    p.add_argument("--config", help="TOML file of settings (flags override it)")
+    p.add_argument("--robots", type=_positive_int, help="number of robots (default 20)")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--density", help="density phi in world x, y, e.g. '1e-8*((x-186)**2+(y-86)**2)' "
+                                         "(default uniform)")
+    group.add_argument("--density-image", help="grey image of the map's size: phi = value / max value")
+    p.add_argument("--method", choices=("paper", "ideal"), help="balancing method (default paper)")
+    p.add_argument("--seed", type=_seed, help="seed of every random choice (default 0)")
+    p.add_argument("--steps", type=_positive_int, help="most coverage steps (default 400)")
+    p.add_argument("--gain", type=_positive_float, help="controller gain k_g (default 0.1, the paper's)")
+    p.add_argument("--dt", type=_positive_float, help="time step of the controller (default 1)")
+    p.add_argument("--rounds", type=_positive_int, help="rounds of Algorithm 2 (default 80)")
+    p.add_argument("--start", help="CSV of initial robot positions x,y in world units (default: "
+                                   "uniformly random free pixels)")
+    _common(p)
+    p.set_defaults(func=_cmd_cover)
     return parser
 
 
@@ -118,6 +159,123 @@ def _cmd_gvg(args):
     with atomic_output_dir(out, force=args.force) as tmp:
         write_gvg_files(tmp, result, figures=not args.no_figures)
     print(gvg_summary(result, Path(args.map).name))
+    return 0
+
+
+def _cmd_balance(args):
+    import json
+
+    from gvgraster.balance import allocation_to_dict, balance, load_cell_graph
+
+    ids, masses, initial, graph = load_cell_graph(args.graph)
+    total = int(initial.sum())
+    if args.robots is not None and args.robots != total:
+        raise UsageError(f"--robots {args.robots} but the initial counts in {args.graph} sum to "
+                         f"{total}; make them agree")
+    alloc = balance(masses, graph, initial, method=args.method, rounds2=args.rounds, rng=args.seed)
+    print(json.dumps(allocation_to_dict(alloc, ids), indent=1))
+    return 0
+
+
+_CONFIG_TYPES = {
+    "robots": _positive_int, "steps": _positive_int, "rounds": _positive_int, "seed": _seed,
+    "gain": _positive_float, "dt": _positive_float, "density": str, "density_image": str,
+    "start": str, "method": str, "unknown": str, "resolution": _positive_float,
+    "out": str, "figures": bool, "max_pixels": _positive_int,
+}
+_PATH_KEYS = ("density_image", "start", "out")
+
+
+def _read_config(path):
+    """Settings from a TOML file; paths in it are relative to its folder."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise UsageError(f"cannot read --config {path}: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--config {path} is not valid TOML: {exc}") from None
+    settings = {}
+    for key, value in data.items():
+        name = key.replace("-", "_")
+        if name == "origin":
+            if not (isinstance(value, list) and len(value) == 2
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                raise UsageError(f"--config {path}: origin must be two numbers [x0, y0]")
+            settings[name] = [float(v) for v in value]
+            continue
+        if name not in _CONFIG_TYPES:
+            known = ", ".join(sorted(_CONFIG_TYPES) + ["origin"])
+            raise UsageError(f"--config {path}: unknown setting {key!r}; known: {known}")
+        kind = _CONFIG_TYPES[name]
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise UsageError(f"--config {path}: {key} must be true or false, got {value!r}")
+        elif kind is str:
+            if not isinstance(value, str):
+                raise UsageError(f"--config {path}: {key} must be a string, got {value!r}")
+            if name in _PATH_KEYS:
+                value = str(path.parent / value)
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise UsageError(f"--config {path}: {key} must be a number, got {value!r}")
+            try:
+                value = kind(str(value))
+            except argparse.ArgumentTypeError as exc:
+                raise UsageError(f"--config {path}: {key} {exc}") from None
+        settings[name] = value
+    if "method" in settings and settings["method"] not in ("paper", "ideal"):
+        raise UsageError(f"--config {path}: method must be 'paper' or 'ideal', got {settings['method']!r}")
+    if "unknown" in settings and settings["unknown"] not in ("blocked", "free"):
+        raise UsageError(f"--config {path}: unknown must be 'blocked' or 'free'")
+    if "density" in settings and "density_image" in settings:
+        raise UsageError(f"--config {path}: give density or density_image, not both")
+    return settings
+
+
+def _cover_settings(args):
+    """Defaults < config file < flags."""
+    from gvgraster.simulate import DEFAULTS
+
+    settings = dict(DEFAULTS, unknown="blocked", resolution=None, origin=None, out=None,
+                    figures=True, max_pixels=100_000_000)
+    if args.config:
+        config = _read_config(args.config)
+        if ("density" in config or "density_image" in config) and (args.density or args.density_image):
+            config.pop("density", None)
+            config.pop("density_image", None)
+        settings.update(config)
+    flags = {k: getattr(args, k) for k in settings if getattr(args, k, None) is not None}
+    if args.unknown != "blocked":
+        flags["unknown"] = args.unknown
+    if args.max_pixels != 100_000_000:
+        flags["max_pixels"] = args.max_pixels
+    if args.no_figures:
+        flags["figures"] = False
+    settings.update(flags)
+    return settings
+
+
+def _cmd_cover(args):
+    from gvgraster._output import atomic_output_dir, check_output_dir
+    from gvgraster.simulate import DEFAULTS, cover_summary, run_cover, write_cover_files
+
+    settings = _cover_settings(args)
+    args.unknown, args.max_pixels = settings["unknown"], settings["max_pixels"]
+    args.resolution, args.origin = settings["resolution"], settings["origin"]
+    out = Path(settings["out"]) if settings["out"] else Path("gvgraster-out") / Path(args.map).stem
+    out = check_output_dir(out, force=args.force)
+    progress = _Progress(args.quiet)
+    occupancy = _read(args)
+    run = run_cover(occupancy, {k: settings[k] for k in DEFAULTS}, progress=progress)
+    progress(f"writing {out}")
+    with atomic_output_dir(out, force=args.force) as tmp:
+        write_cover_files(tmp, run, figures=settings["figures"])
+    print(cover_summary(run, Path(args.map).name))
     return 0
 
 

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-__all__ = ["cell_colours", "fig_gvg"]
+__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost"]
 
 _DPI = 110
 _METADATA = {"Software": None}
@@ -86,4 +86,86 @@ def fig_gvg(path, gvg, cells, *, title=None):
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_title(title or f"GVG: {gvg.n_edges} edges, {gvg.n_edges} cells")
+    _save(fig, path)
+
+
+def fig_balance(path, history, ideal):
+    """After the paper's Fig. 3: robots K_i of every cell per round of
+    Algorithm 2 (and the ideal method's relays), ideal K*_i dotted."""
+    history = np.asarray(history)
+    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    colours = cell_colours(history.shape[1])[1:] * 0.8  # darker than the map's
+    rounds = np.arange(history.shape[0])
+    for k in range(history.shape[1]):
+        ax.step(rounds, history[:, k], where="post", color=colours[k], label=f"cell {k + 1}")
+        ax.axhline(ideal[k], color=colours[k], linestyle=":", linewidth=0.8)
+    ax.set_xlabel("round")
+    ax.set_ylabel("robots $K_i$ (dotted: ideal $K_i^*$)")
+    if history.shape[1] <= 20:
+        ax.legend(fontsize=7, ncol=2, loc="upper right")
+    ax.set_title("Load balancing: robots per cell")
+    _save(fig, path)
+
+
+def fig_allocation(path, ideal, final):
+    """After the paper's Fig. 4: actual and ideal numbers of robots per cell."""
+    ideal, final = np.asarray(ideal), np.asarray(final)
+    cells = np.arange(1, ideal.size + 1)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    ax.bar(cells - 0.2, final, width=0.4, label="actual $K_i$", color="tab:blue")
+    ax.bar(cells + 0.2, ideal, width=0.4, label="ideal $K_i^*$", color="tab:orange")
+    ax.set_xlabel("cell")
+    ax.set_ylabel("robots")
+    if ideal.size <= 40:
+        ax.set_xticks(cells)
+    ax.legend()
+    ax.set_title("Actual and ideal robots per cell")
+    _save(fig, path)
+
+
+def _robots(ax, xy, **style):
+    if len(xy):
+        ax.plot(xy[:, 0], xy[:, 1], linestyle="none", **style)
+
+
+def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final):
+    """After the paper's Fig. 5: (a) the initial robots as green triangles,
+    (b) after load balancing, (c) the trajectories, (d) the final
+    configuration over contours of the density."""
+    height, width = cells.shape
+    aspect = height / width
+    fig, axes = plt.subplots(2, 2, figsize=(10.0, max(3.0, 10.0 * aspect) + 0.8))
+    extent = _extent(cells.shape, gvg.resolution, gvg.origin)
+    panels = [("(a) initial configuration", initial), ("(b) after load balancing", balanced),
+              ("(c) trajectories", None), ("(d) final configuration and density", final)]
+    for ax, (title, xy) in zip(axes.ravel(), panels):
+        draw_map(ax, cells, resolution=gvg.resolution, origin=gvg.origin)
+        draw_gvg(ax, gvg, circles=False)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+        ax.set_title(title, fontsize=10)
+        if xy is not None:
+            _robots(ax, xy, marker="^", color="green", markersize=6, markeredgecolor="black")
+    ax = axes[1, 0]
+    lines = np.swapaxes(np.asarray(trajectory), 0, 1)  # (K, T, 2)
+    ax.add_collection(LineCollection(lines, colors="blue", linewidths=0.8, zorder=5))
+    _robots(ax, np.asarray(trajectory)[-1], marker="o", color="blue", markersize=3)
+    ax = axes[1, 1]
+    xs = extent[0] + (np.arange(width) + 0.5) * gvg.resolution
+    ys = extent[3] - (np.arange(height) + 0.5) * gvg.resolution
+    masked = np.ma.masked_where(cells == 0, phi)
+    ax.contour(xs, ys, masked, levels=8, cmap="viridis", linewidths=0.8, zorder=4)
+    _save(fig, path)
+
+
+def fig_cost(path, cost, *, scale=1.0):
+    """After the paper's Fig. 6: the cost H over the coverage steps (the
+    paper plots 1e-3 H; ``scale`` says what is plotted)."""
+    cost = np.asarray(cost)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    ax.plot(np.arange(cost.size), cost * scale, color="tab:red")
+    ax.set_xlabel("coverage step")
+    ax.set_ylabel("H" if scale == 1.0 else f"{scale:g} H")
+    ax.set_title("Coverage cost H")
+    ax.grid(alpha=0.3)
     _save(fig, path)

@@ -1,0 +1,366 @@
+"""The whole run behind ``gvgraster cover``: map, GVG, cells, allocation,
+transfers and coverage, and the files it writes.
+
+Every random choice flows from one seed: ``numpy.random.SeedSequence(seed)``
+spawns one generator for the initial positions and one for the balancing's
+tie-breaks, so the same command gives the same files.
+
+Shapes: K robots; E cells; T steps.
+"""
+
+import csv
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gvgraster._output import write_json
+from gvgraster.balance import allocation_to_dict, balance
+from gvgraster.cells import cell_adjacency
+from gvgraster.control import run_coverage
+from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
+from gvgraster.exceptions import BalanceError, MapError
+from gvgraster.frenet import build_cell_frame
+from gvgraster.occupancy import pixel_to_world, world_to_pixel
+from gvgraster.pipeline import build_map_gvg, write_gvg_files
+from gvgraster.transfers import net_transfers, plan_transfers
+
+__all__ = ["DEFAULTS", "CoverRun", "run_cover", "write_cover_files", "cover_summary", "PAPER_DENSITY"]
+
+#: The settings of a run and their defaults (the command line's flags).
+DEFAULTS = {
+    "robots": 20,
+    "density": None,         # expression in world x, y; None = uniform
+    "density_image": None,   # path of a grey image of the map's size
+    "method": "paper",
+    "seed": 0,
+    "steps": 400,
+    "gain": 0.1,
+    "dt": 1.0,
+    "rounds": 80,            # rounds of Algorithm 2 before it runs on until balanced
+    "start": None,           # CSV of initial world positions x,y
+    "drive_step": 1.0,       # pixels a transferred robot drives per balance step
+}
+
+
+@dataclass
+class CoverRun:
+    """Everything a cover run computed (see :func:`run_cover`)."""
+
+    settings: dict
+    map_gvg: object
+    phi: np.ndarray
+    masses: np.ndarray
+    allocation: object
+    routes: list
+    balance_positions: np.ndarray  # (T_b + 1, K, 2)
+    balance_cells: np.ndarray      # (T_b + 1, K)
+    coverage: object
+    robot_order: np.ndarray        # robot id of every coverage column
+    seconds: dict = field(default_factory=dict)
+
+
+def _pixel_centres(gvg, rows, cols):
+    x, y = pixel_to_world(rows, cols, height=gvg.free.shape[0], resolution=gvg.resolution,
+                          origin=gvg.origin)
+    return np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=-1)
+
+
+def density_map(gvg, cells, settings):
+    """phi on every pixel of the map (0 off the free space)."""
+    phi = np.zeros(cells.shape)
+    free = cells > 0
+    if settings["density_image"] is not None:
+        phi = density_from_image(settings["density_image"], cells.shape) * free
+    else:
+        rows, cols = np.nonzero(free)
+        xy = _pixel_centres(gvg, rows, cols)
+        expr = settings["density"] if settings["density"] is not None else "1"
+        phi[rows, cols] = evaluate_density(expr, xy[:, 0], xy[:, 1])
+    return phi
+
+
+def initial_positions(gvg, cells, robots, rng, start=None):
+    """(K, 2) world positions: distinct free pixel centres drawn uniformly, or
+    the rows of a CSV file of x, y (each on a free pixel)."""
+    if start is not None:
+        xy = _read_start(start)
+        rows, cols = _pixels_of(gvg, xy)
+        inside = (rows >= 0) & (rows < cells.shape[0]) & (cols >= 0) & (cols < cells.shape[1])
+        ok = inside.copy()
+        ok[inside] = cells[rows[inside], cols[inside]] > 0
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            raise MapError(f"--start {start}: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is not on a "
+                           "processed free pixel; move it into the free space")
+        return xy
+    free = np.flatnonzero(cells.ravel() > 0)
+    if robots > free.size:
+        raise BalanceError(f"{robots} robots do not fit on {free.size} free pixels")
+    pick = np.sort(rng.choice(free.size, size=robots, replace=False))
+    rows, cols = np.divmod(free[pick], cells.shape[1])
+    return _pixel_centres(gvg, rows, cols)
+
+
+def _read_start(path):
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = [r for r in csv.reader(handle) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise MapError(f"cannot read --start {path}: {exc.strerror}") from None
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]  # a header
+    try:
+        xy = np.array([[float(r[0]), float(r[1])] for r in rows])
+    except (ValueError, IndexError):
+        raise MapError(f"--start {path}: every row must be two numbers x,y") from None
+    if xy.size == 0 or not np.isfinite(xy).all():
+        raise MapError(f"--start {path}: needs at least one row of finite x,y")
+    return xy
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _pixels_of(gvg, xy):
+    rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=gvg.free.shape[0],
+                                resolution=gvg.resolution, origin=gvg.origin)
+    return np.floor(np.asarray(rows) + 0.5).astype(int), np.floor(np.asarray(cols) + 0.5).astype(int)
+
+
+def _inside(gvg, cells, cell_id):
+    def inside(x, y):
+        rows, cols = world_to_pixel(np.asarray(x, float), np.asarray(y, float), height=cells.shape[0],
+                                    resolution=gvg.resolution, origin=gvg.origin)
+        rows = np.floor(np.asarray(rows) + 0.5).astype(int)
+        cols = np.floor(np.asarray(cols) + 0.5).astype(int)
+        ok = (rows >= 0) & (rows < cells.shape[0]) & (cols >= 0) & (cols < cells.shape[1])
+        out = np.zeros(ok.shape, bool)
+        out[ok] = cells[rows[ok], cols[ok]] == cell_id
+        return out
+    return inside
+
+
+def _drive(routes, positions, cells_of, drive_step, resolution):
+    """Per balance step positions and cells: the routes of one round are
+    driven at once, ``drive_step`` pixels per step; rounds follow each other."""
+    frames_xy = [positions.copy()]
+    frames_cell = [cells_of.copy()]
+    xy, cell = positions.copy(), cells_of.copy()
+    by_round = {}
+    for route in routes:
+        by_round.setdefault(route.round, []).append(route)
+    for rnd in sorted(by_round):
+        samples = []
+        for route in by_round[rnd]:
+            seg = np.hypot(*np.diff(route.points, axis=0).T)
+            along = np.r_[0.0, np.cumsum(seg)]
+            n = max(1, int(np.ceil(along[-1] / (drive_step * resolution))))
+            t = np.linspace(0.0, along[-1], n + 1)[1:]
+            pts = np.stack([np.interp(t, along, route.points[:, k]) for k in (0, 1)], axis=1)
+            samples.append((route, pts))
+        for i in range(max(len(p) for _, p in samples)):
+            for route, pts in samples:
+                xy[route.robot] = pts[min(i, len(pts) - 1)]
+                if i == len(pts) - 1:
+                    cell[route.robot] = route.dst
+            frames_xy.append(xy.copy())
+            frames_cell.append(cell.copy())
+    return np.array(frames_xy), np.array(frames_cell)
+
+
+def run_cover(occupancy, settings, *, progress=None):
+    """Run the paper's method on a map.
+
+    Parameters
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    settings : dict
+        Keys of :data:`DEFAULTS`.
+    progress : callable(str), optional
+
+    Returns
+    -------
+    CoverRun
+    """
+    say = progress or (lambda message: None)
+    settings = {**DEFAULTS, **settings}
+    seconds = {}
+    place_rng, balance_rng = (np.random.default_rng(s)
+                              for s in np.random.SeedSequence(settings["seed"]).spawn(2))
+
+    map_gvg = build_map_gvg(occupancy, progress=say)
+    seconds.update(map_gvg.seconds)
+    gvg, cells = map_gvg.gvg, map_gvg.cells
+    n_cells = gvg.n_edges
+    robots = settings["robots"]
+    if settings["start"] is None and robots < n_cells:
+        raise BalanceError(f"{robots} robots for {n_cells} cells: every cell needs a robot; "
+                           f"use --robots {n_cells} or more")
+
+    t = time.perf_counter()
+    say("density and cell masses")
+    phi = density_map(gvg, cells, settings)
+    pixel_area = gvg.resolution ** 2
+    masses = cell_masses(cells, phi, pixel_area, n_cells)
+    seconds["density"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    xy0 = initial_positions(gvg, cells, robots, place_rng, settings["start"])
+    rows, cols = _pixels_of(gvg, xy0)
+    cell0 = cells[rows, cols]
+    initial = np.bincount(cell0 - 1, minlength=n_cells)
+    adjacency = cell_adjacency(gvg.graph)
+    graph = type(adjacency)()
+    graph.add_nodes_from(range(n_cells))
+    graph.add_edges_from((a - 1, b - 1) for a, b in adjacency.edges)
+    say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
+    alloc = balance(masses, graph, initial, method=settings["method"], rounds2=settings["rounds"],
+                    rng=balance_rng)
+    seconds["balance"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
+    say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
+    routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers)
+    balance_xy, balance_cells = _drive(routes, xy0, cell0, settings["drive_step"], gvg.resolution)
+    seconds["transfers"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    say("Frenet frames of the cells")
+    frames, starts, insides, order = [], [], [], []
+    flat_cells = cells.ravel()
+    pixel_order = np.argsort(flat_cells, kind="stable")
+    bounds = np.searchsorted(flat_cells[pixel_order], np.arange(n_cells + 2))
+    for d in gvg.edges():
+        cid = d["id"]
+        members = pixel_order[bounds[cid]:bounds[cid + 1]]
+        rr, cc = np.divmod(members, cells.shape[1])
+        frames.append(build_cell_frame(d["points"], _pixel_centres(gvg, rr, cc), phi[rr, cc],
+                                       closed=d["loop"], resolution=gvg.resolution,
+                                       pixel_area=pixel_area))
+        mine = np.flatnonzero(cell1 == cid)
+        order.extend(mine.tolist())
+        starts.append(xy1[mine])
+        insides.append(_inside(gvg, cells, cid))
+    seconds["frames"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    steps = settings["steps"]
+
+    def report(step, cost):
+        if step % 50 == 0:
+            say(f"coverage step {step}/{steps}, H = {cost:.6g}")
+
+    coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"], steps=steps,
+                            inside=insides, progress=report)
+    seconds["coverage"] = time.perf_counter() - t
+    return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
+                    coverage, np.array(order, int), seconds)
+
+
+def _versions():
+    import cv2
+    import matplotlib
+    import networkx
+    import scipy
+    import skimage
+
+    from gvgraster import __version__
+
+    return {"gvgraster": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "scikit-image": skimage.__version__,
+            "opencv": cv2.__version__, "networkx": networkx.__version__,
+            "matplotlib": matplotlib.__version__}
+
+
+def _trajectory_rows(run):
+    """Rows (step, phase, robot, x, y, cell) over both phases, steps increasing."""
+    cov = run.coverage
+    n_bal = run.balance_positions.shape[0]
+    k = run.balance_positions.shape[1]
+    robots = np.arange(k)
+    cov_cell = np.array([run.map_gvg.gvg.edges()[c]["id"] for c in cov.cell], int)
+    for t in range(n_bal):
+        xy, cell = run.balance_positions[t], run.balance_cells[t]
+        for r in robots:
+            yield t, "balance", r, xy[r, 0], xy[r, 1], cell[r]
+    order = np.argsort(run.robot_order)  # coverage column of every robot
+    for t in range(cov.positions.shape[0]):
+        xy = cov.positions[t]
+        for r in robots:
+            j = order[r]
+            yield n_bal + t, "coverage", r, xy[j, 0], xy[j, 1], cov_cell[j]
+
+
+def write_cover_files(folder, run, *, figures=True):
+    """Write every file of a cover run into ``folder``."""
+    write_gvg_files(folder, run.map_gvg, figures=figures)
+    gvg, cells = run.map_gvg.gvg, run.map_gvg.cells
+    ids = [d["id"] for d in gvg.edges()]
+    allocation = allocation_to_dict(run.allocation, ids)
+    allocation["drives"] = [{"round": r.round, "robot": r.robot, "from": r.src, "to": r.dst,
+                             "length": round(float(np.hypot(*np.diff(r.points, axis=0).T).sum()), 9)}
+                            for r in run.routes]
+    write_json(folder / "allocation.json", allocation)
+
+    with open(folder / "trajectory.csv", "w", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["step", "phase", "robot", "x", "y", "cell"])
+        for step, phase, robot, x, y, cell in _trajectory_rows(run):
+            out.writerow([step, phase, robot, f"{x:.6f}", f"{y:.6f}", cell])
+    n_bal = run.balance_positions.shape[0]
+    with open(folder / "cost.csv", "w", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["step", "coverage_step", "H"])
+        for t, h in enumerate(run.coverage.cost):
+            out.writerow([n_bal + t, t, repr(float(h))])
+
+    cov = run.coverage
+    occupancy = run.map_gvg.occupancy
+    write_json(folder / "run.json", {
+        "command": "cover",
+        "map": {"source": occupancy.source, "width": cells.shape[1], "height": cells.shape[0],
+                "resolution": occupancy.resolution, "origin": list(occupancy.origin)},
+        "settings": {k: v for k, v in sorted(run.settings.items())},
+        "seed": run.settings["seed"],
+        "free_components": [int(s) for s in run.map_gvg.component_sizes],
+        "obstacles": gvg.n_obstacles, "nodes": sum(1 for _ in gvg.junctions()), "cells": gvg.n_edges,
+        "robots": int(run.balance_positions.shape[1]),
+        "balance": {"rounds": allocation["rounds"], "passes": len(run.allocation.transfers),
+                    "drives": len(run.routes), "S_final": allocation["S_final"],
+                    "S_ideal": allocation["S_ideal"], "S2": allocation["S2"], "bound": allocation["bound"]},
+        "coverage": {"steps": int(cov.steps), "converged": bool(cov.converged),
+                     "H_initial": float(cov.cost[0]), "H_final": float(cov.cost[-1]),
+                     "H_rise": float(np.clip(np.diff(cov.cost), 0, None).sum())},
+        "versions": _versions(),
+        "seconds": {k: round(v, 4) for k, v in run.seconds.items()},
+    })
+    if figures:
+        from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage
+
+        alloc = run.allocation
+        fig_balance(folder / "fig_balance.png", alloc.history, alloc.ideal)
+        fig_allocation(folder / "fig_allocation.png", alloc.ideal, alloc.final)
+        order = np.argsort(run.robot_order)
+        fig_coverage(folder / "fig_coverage.png", gvg, cells, phi=run.phi,
+                     initial=run.balance_positions[0], balanced=run.balance_positions[-1],
+                     trajectory=np.concatenate([run.balance_positions, cov.positions[:, order]]),
+                     final=cov.positions[-1])
+        fig_cost(folder / "fig_cost.png", cov.cost)
+
+
+def cover_summary(run, name):
+    """One line for stdout."""
+    a, cov = run.allocation, run.coverage
+    return (f"{name}: {run.map_gvg.gvg.n_edges} cells, {a.robots} robots ({a.method}: S_final "
+            f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, H {cov.cost[0]:.6g} -> "
+            f"{cov.cost[-1]:.6g} in {cov.steps} steps{'' if cov.converged else ' (not converged)'}, "
+            f"{sum(run.seconds.values()):.2f} s")

@@ -1,0 +1,226 @@
+"""The transfers stage: robots passed between cells drive along the GVG.
+
+Algorithm 2 (and the ideal method) only say that cell i passes a robot to its
+neighbour h. Here a real robot makes that move: the robot of cell i nearest
+the node that i's edge shares with h's edge drives onto its own edge, along
+it to the shared node, and into h's edge, stopping inside h's cell. Every
+point of the route is on a free pixel of cell i or h, or on a GVG pixel.
+
+Shapes: K robots; P points of a route.
+"""
+
+import networkx as nx
+import numpy as np
+from skimage.graph import route_through_array
+
+from gvgraster.occupancy import pixel_to_world, world_to_pixel
+
+__all__ = ["Route", "net_transfers", "plan_transfers", "route_to_neighbour"]
+
+
+class Route:
+    """One robot's drive from cell ``src`` to cell ``dst`` in ``round``.
+
+    Attributes
+    ----------
+    round : int
+    robot : int
+    src, dst : int
+        Cell ids (1..E).
+    points : (P, 2) float
+        World polyline from the robot's position to its arrival point.
+    """
+
+    __slots__ = ("round", "robot", "src", "dst", "points")
+
+    def __init__(self, round, robot, src, dst, points):
+        self.round, self.robot, self.src, self.dst, self.points = round, robot, src, dst, points
+
+
+def _frame(gvg):
+    return dict(height=gvg.free.shape[0], resolution=gvg.resolution, origin=gvg.origin)
+
+
+def _pixel(gvg, xy):
+    rows, cols = world_to_pixel(xy[..., 0], xy[..., 1], **_frame(gvg))
+    return np.rint(rows).astype(int), np.rint(cols).astype(int)
+
+
+def _world(gvg, rc):
+    x, y = pixel_to_world(rc[:, 0], rc[:, 1], **_frame(gvg))
+    return np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=1)
+
+
+def _onto_edge(gvg, cells, cell, xy, path):
+    """Pixels from the robot at ``xy`` to the nearest pixel of its edge, through its cell."""
+    r0, c0 = _pixel(gvg, np.asarray(xy, float))
+    k = int(np.argmin((path[:, 0] - r0) ** 2 + (path[:, 1] - c0) ** 2))
+    target = path[k]
+    n = int(max(abs(target[0] - r0), abs(target[1] - c0))) + 1
+    line = np.rint(np.linspace([r0, c0], target, n + 1)).astype(int)
+    if (cells[line[:, 0], line[:, 1]] == cell).all():
+        return line, k
+    # the straight line leaves the cell: the cheapest path through the cell
+    rows = slice(min(r0, target[0], path[:, 0].min()), max(r0, target[0], path[:, 0].max()) + 1)
+    cols = slice(min(c0, target[1], path[:, 1].min()), max(c0, target[1], path[:, 1].max()) + 1)
+    cost = np.where(cells[rows, cols] == cell, 1.0, np.inf)
+    route, _ = route_through_array(cost, (r0 - rows.start, c0 - cols.start),
+                                   (target[0] - rows.start, target[1] - cols.start),
+                                   fully_connected=True, geometric=True)
+    return np.asarray(route) + [rows.start, cols.start], k
+
+
+def _edge(gvg, cell):
+    for u, v, d in gvg.graph.edges(data=True):
+        if d["id"] == cell:
+            return u, v, d
+    raise KeyError(cell)
+
+
+def _toward(path, k, at_start):
+    """Pixels of an edge path from index k to the end at its start (or its end)."""
+    return path[k::-1] if at_start else path[k:]
+
+
+def route_to_neighbour(gvg, cells, src, dst, xy):
+    """World route of a robot at ``xy`` in cell ``src`` into the adjacent cell ``dst``.
+
+    Parameters
+    ----------
+    gvg : gvgraster.gvg.GVG
+    cells : (H, W) int32
+    src, dst : int
+        Cell (edge) ids; their edges must share a node.
+    xy : (2,) float
+        The robot's world position, in cell ``src``.
+
+    Returns
+    -------
+    (P, 2) float
+        From ``xy`` onto ``src``'s edge, along it to the shared node, and into
+        ``dst``'s edge up to the node circle's radius (or half the edge).
+    """
+    u1, v1, e1 = _edge(gvg, src)
+    u2, v2, e2 = _edge(gvg, dst)
+    shared = {u1, v1} & {u2, v2}
+    if not shared:
+        raise ValueError(f"cells {src} and {dst} are not adjacent")
+    lead, k = _onto_edge(gvg, cells, src, xy, e1["pixels"])
+    path1 = e1["pixels"]
+    best = None
+    for node in sorted(shared):
+        options = ([True] if node == u1 else []) + ([False] if node == v1 else [])
+        for at_start in options:
+            along = _toward(path1, k, at_start)
+            if best is None or len(along) < len(best[1]):
+                best = (node, along)
+    node, along = best
+    node_rc = np.array([gvg.graph.nodes[node]["pixel"]])
+    path2 = e2["pixels"] if node == u2 else e2["pixels"][::-1]
+    reach = min(gvg.graph.nodes[node]["radius"], e2["length"] / 2) / gvg.resolution
+    steps = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path2, axis=0).T))]
+    into = path2[: max(1, int(np.searchsorted(steps, reach)) + 1)]
+    pixels = np.concatenate([lead, along, node_rc, into])
+    keep = np.r_[True, (np.diff(pixels, axis=0) != 0).any(axis=1)]
+    points = _world(gvg, pixels[keep])
+    points[0] = xy
+    return points
+
+
+def net_transfers(transfers):
+    """The moves that realise the net effect of a log of passes.
+
+    Algorithm 2 keeps passing robots back and forth between neighbours (the
+    paper's vibrating K_i). Driving every pass would send robots to and fro
+    for nothing, so only the net flow of robots over each pair of adjacent
+    cells is driven: cycles of the flow are cancelled, and the rest is
+    driven in topological order of the cells, so that a cell has received
+    its robots before it passes them on (every cell then holds a robot for
+    each pass it makes). Each move's round is its depth in that order.
+
+    Parameters
+    ----------
+    transfers : sequence of (round, src, dst)
+
+    Returns
+    -------
+    list of (round, src, dst)
+        Same net effect on the counts; round numbers start at 1.
+    """
+    flow = nx.DiGraph()
+    for _, a, b in transfers:
+        if flow.has_edge(b, a):
+            flow[b][a]["n"] -= 1
+            if flow[b][a]["n"] == 0:
+                flow.remove_edge(b, a)
+        elif flow.has_edge(a, b):
+            flow[a][b]["n"] += 1
+        else:
+            flow.add_edge(a, b, n=1)
+    while True:
+        try:
+            cycle = nx.find_cycle(flow)
+        except nx.NetworkXNoCycle:
+            break
+        least = min(flow[a][b]["n"] for a, b in cycle)
+        for a, b in cycle:
+            flow[a][b]["n"] -= least
+            if flow[a][b]["n"] == 0:
+                flow.remove_edge(a, b)
+    depth = {}
+    moves = []
+    for cell in nx.lexicographical_topological_sort(flow):
+        depth[cell] = 1 + max((depth[p] for p in flow.predecessors(cell)), default=0)
+        for nxt in sorted(flow.successors(cell)):
+            moves += [(depth[cell], cell, nxt)] * flow[cell][nxt]["n"]
+    return sorted(moves)
+
+
+def plan_transfers(gvg, cells, positions, robot_cell, transfers):
+    """Turn the cell-level transfers of a balancing run into robot routes.
+
+    Parameters
+    ----------
+    gvg : gvgraster.gvg.GVG
+    cells : (H, W) int32
+    positions : (K, 2) float
+        World positions of the robots before balancing.
+    robot_cell : (K,) int
+        Cell id of every robot before balancing.
+    transfers : sequence of (round, src, dst)
+        Cell ids, in round order, as Algorithm 2 passed them.
+
+    Returns
+    -------
+    routes : list of Route
+    positions : (K, 2) float
+        The positions after every transfer.
+    robot_cell : (K,) int
+        The cells after every transfer.
+
+    Notes
+    -----
+    The robot that leaves cell i for h is the one of cell i nearest the node
+    that their edges share: the cheapest to move. A Python loop over
+    transfers; each route costs O(P) plus, rarely, a path search in the
+    robot's cell.
+    """
+    positions = np.array(positions, float)
+    robot_cell = np.array(robot_cell, int)
+    routes = []
+    for rnd, src, dst in transfers:
+        u1, v1, _ = _edge(gvg, src)
+        u2, v2, _ = _edge(gvg, dst)
+        nodes = sorted({u1, v1} & {u2, v2})
+        node_xy = np.array([gvg.graph.nodes[n]["xy"] for n in nodes])
+        members = np.flatnonzero(robot_cell == src)
+        if members.size == 0:
+            raise ValueError(f"round {rnd}: cell {src} has no robot to pass to cell {dst}")
+        d = np.hypot(positions[members, None, 0] - node_xy[None, :, 0],
+                     positions[members, None, 1] - node_xy[None, :, 1]).min(axis=1)
+        robot = int(members[np.argmin(d)])
+        points = route_to_neighbour(gvg, cells, src, dst, positions[robot])
+        routes.append(Route(rnd, robot, src, dst, points))
+        positions[robot] = points[-1]
+        robot_cell[robot] = dst
+    return routes, positions, robot_cell
