@@ -124,6 +124,9 @@ def _parser():
     p.add_argument("--rounds", type=_positive_int, help="rounds of Algorithm 2 (default 80)")
     p.add_argument("--start", help="CSV of initial robot positions x,y in world units (default: "
                                    "uniformly random free pixels)")
+    p.add_argument("--law", choices=("centroid", "rewritten"),
+                   help="controller: centroid = Eq. (5), a pull to each region's mass centre (default); "
+                        "rewritten = the paper's rewritten form, whose cost H can rise")
     _common(p)
     p.set_defaults(func=_cmd_cover)
     return parser
@@ -180,7 +183,7 @@ def _cmd_balance(args):
 _CONFIG_TYPES = {
     "robots": _positive_int, "steps": _positive_int, "rounds": _positive_int, "seed": _seed,
     "gain": _positive_float, "dt": _positive_float, "density": str, "density_image": str,
-    "start": str, "method": str, "unknown": str, "resolution": _positive_float,
+    "start": str, "method": str, "law": str, "unknown": str, "resolution": _positive_float,
     "out": str, "figures": bool, "max_pixels": _positive_int,
 }
 _PATH_KEYS = ("density_image", "start", "out")
@@ -230,6 +233,8 @@ def _read_config(path):
         settings[name] = value
     if "method" in settings and settings["method"] not in ("paper", "ideal"):
         raise UsageError(f"--config {path}: method must be 'paper' or 'ideal', got {settings['method']!r}")
+    if "law" in settings and settings["law"] not in ("centroid", "rewritten"):
+        raise UsageError(f"--config {path}: law must be 'centroid' or 'rewritten'")
     if "unknown" in settings and settings["unknown"] not in ("blocked", "free"):
         raise UsageError(f"--config {path}: unknown must be 'blocked' or 'free'")
     if "density" in settings and "density_image" in settings:

@@ -42,6 +42,7 @@ DEFAULTS = {
     "rounds": 80,            # rounds of Algorithm 2 before it runs on until balanced
     "start": None,           # CSV of initial world positions x,y
     "drive_step": 1.0,       # pixels a transferred robot drives per balance step
+    "law": "centroid",       # controller targets: "centroid" (Eq. 5) or "rewritten" (the paper's form)
 }
 
 
@@ -260,7 +261,7 @@ def run_cover(occupancy, settings, *, progress=None):
             say(f"coverage step {step}/{steps}, H = {cost:.6g}")
 
     coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"], steps=steps,
-                            inside=insides, progress=report)
+                            inside=insides, progress=report, law=settings["law"])
     seconds["coverage"] = time.perf_counter() - t
     return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
                     coverage, np.array(order, int), seconds)

@@ -64,7 +64,8 @@ def read16(path):
 
 
 def test_goldens_exist_for_every_bundled_map():
-    assert NAMES and sorted(p.name for p in GOLDEN.iterdir() if p.is_dir()) == NAMES
+    maps = sorted(p.name for p in GOLDEN.iterdir() if p.is_dir() and p.name != "cover_paper")
+    assert NAMES and maps == NAMES
 
 
 def test_gvg_pixels_match_golden(case):

@@ -6,7 +6,9 @@ Run from the repository root after a deliberate change of output:
 
 For every map in maps/*.png it writes tests/golden/<map>/ with
 ``gvg_edges.png`` (16-bit: the edge id of every GVG pixel), ``cells.png`` and
-``gvg.json``, as ``gvgraster gvg`` computes them. Review the diff before
+``gvg.json``, as ``gvgraster gvg`` computes them; and tests/golden/cover_paper/
+with ``allocation.json``, ``cost.csv`` and ``final.csv`` (the last step of
+trajectory.csv) of the bundled paper scenario. Review the diff before
 committing: a golden is only as good as the change that produced it.
 """
 
@@ -36,6 +38,26 @@ def main():
         write_png(out / "cells.png", result.cells.astype(np.uint16))
         write_json(out / "gvg.json", gvg_to_dict(result.gvg))
         print(out.relative_to(ROOT), f"{result.gvg.n_edges} edges")
+
+    # the paper's scenario, seeded: allocation, cost and final positions
+    from gvgraster.cli import main as gvgraster
+
+    out = GOLDEN / "cover_paper"
+    shutil.rmtree(out, ignore_errors=True)
+    tmp = GOLDEN / ".cover_paper.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    code = gvgraster(["cover", str(ROOT / "maps" / "paper_four_holes.png"), "--config",
+                      str(ROOT / "maps" / "paper_four_holes.toml"), "--out", str(tmp), "--no-figures",
+                      "--quiet"])
+    assert code == 0
+    out.mkdir()
+    for name in ("allocation.json", "cost.csv"):
+        shutil.copy(tmp / name, out / name)
+    rows = (tmp / "trajectory.csv").read_text().splitlines()
+    last = rows[-1].split(",")[0]
+    (out / "final.csv").write_text("\n".join([rows[0]] + [r for r in rows[1:] if r.split(",")[0] == last]) + "\n")
+    shutil.rmtree(tmp)
+    print(out.relative_to(ROOT))
 
 
 if __name__ == "__main__":

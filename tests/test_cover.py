@@ -1,0 +1,225 @@
+"""The whole run: invariants of `gvgraster cover`, its goldens, determinism."""
+
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from gvgraster.cli import main
+from gvgraster.occupancy import world_to_pixel
+from references import MAPS, read_free
+from test_golden import GOLDEN, first_field_difference
+
+PAPER = ["cover", MAPS / "paper_four_holes.png", "--config", MAPS / "paper_four_holes.toml"]
+
+
+def cover(tmp_path_factory, argv, name):
+    out = tmp_path_factory.mktemp(name) / "out"
+    assert main([str(a) for a in argv] + ["--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory):
+    return cover(tmp_path_factory, PAPER, "paper")
+
+
+@pytest.fixture(scope="module")
+def t_uniform(tmp_path_factory):
+    return cover(tmp_path_factory, ["cover", MAPS / "t_junction.png", "--robots", "9", "--seed", "3",
+                                    "--no-figures"], "t")
+
+
+def read_rows(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def trajectory(out):
+    rows = read_rows(out / "trajectory.csv")
+    step = np.array([int(r["step"]) for r in rows])
+    robot = np.array([int(r["robot"]) for r in rows])
+    xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
+    cell = np.array([int(r["cell"]) for r in rows])
+    phase = np.array([r["phase"] for r in rows])
+    return step, phase, robot, xy, cell
+
+
+def cells_image(out):
+    import cv2
+
+    return cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
+
+
+@pytest.mark.parametrize("run", ["paper", "t_uniform"])
+def test_every_trajectory_point_is_free_and_in_its_cell(run, request):
+    out = request.getfixturevalue(run)
+    cells = cells_image(out)
+    step, phase, robot, xy, cell = trajectory(out)
+    rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
+    rows, cols = np.floor(rows + 0.5).astype(int), np.floor(cols + 0.5).astype(int)
+    assert ((rows >= 0) & (rows < cells.shape[0]) & (cols >= 0) & (cols < cells.shape[1])).all()
+    label = cells[rows, cols]
+    assert (label > 0).all(), "a robot stood on a blocked pixel"
+    # in coverage every robot stays in its own cell
+    cov = phase == "coverage"
+    assert (label[cov] == cell[cov]).all()
+    # steps increase over both phases, every robot at every step
+    steps = np.unique(step)
+    assert (np.diff(steps) == 1).all() and steps[0] == 0
+    assert (np.bincount(step) == robot.max() + 1).all()
+    assert phase[step == steps.max()][0] == "coverage" and phase[0] == "balance"
+
+
+@pytest.mark.parametrize("run", ["paper", "t_uniform"])
+def test_robots_end_in_their_allocated_cells(run, request):
+    out = request.getfixturevalue(run)
+    alloc = json.loads((out / "allocation.json").read_text())
+    step, _, robot, xy, cell = trajectory(out)
+    last = step == step.max()
+    counts = np.bincount(cell[last], minlength=len(alloc["cells"]) + 1)[1:]
+    assert counts.tolist() == [c["final"] for c in alloc["cells"]]
+    assert sum(c["final"] for c in alloc["cells"]) == alloc["robots"]
+    assert all(c["final"] >= 1 for c in alloc["cells"])
+
+
+@pytest.mark.parametrize("run", ["paper", "t_uniform"])
+def test_cost_falls_and_robots_converge(run, request):
+    out = request.getfixturevalue(run)
+    h = np.array([float(r["H"]) for r in read_rows(out / "cost.csv")])
+    rise = np.clip(np.diff(h), 0, None).sum()
+    fall = h[0] - h.min()
+    assert h[-1] < h[0]
+    assert rise < 0.01 * fall, f"H rose by {rise:.4g} against a fall of {fall:.4g}"
+    run_info = json.loads((out / "run.json").read_text())
+    assert run_info["coverage"]["converged"] and run_info["coverage"]["steps"] <= 400
+    step, phase, robot, xy, _ = trajectory(out)
+    k = robot.max() + 1
+    last_two = xy[-2 * k:].reshape(2, k, 2)
+    assert np.hypot(*(last_two[1] - last_two[0]).T).max() < 0.1
+
+
+def test_paper_scenario_matches_goldens(paper):
+    want = json.loads((GOLDEN / "cover_paper" / "allocation.json").read_text())
+    got = json.loads((paper / "allocation.json").read_text())
+    diff = first_field_difference(got, want)
+    assert diff is None, f"allocation.json: {diff}"
+    for name in ("cost.csv",):
+        got = read_rows(paper / name)
+        want = read_rows(GOLDEN / "cover_paper" / name)
+        assert len(got) == len(want), name
+        for g, w in zip(got, want):
+            assert g["step"] == w["step"]
+            assert float(g["H"]) == pytest.approx(float(w["H"]), rel=1e-9), f"{name} step {w['step']}"
+    step, _, robot, xy, _ = trajectory(paper)
+    final = read_rows(GOLDEN / "cover_paper" / "final.csv")
+    assert int(final[0]["step"]) == step.max()
+    want = np.array([[float(r["x"]), float(r["y"])] for r in final])
+    np.testing.assert_allclose(xy[step == step.max()], want, atol=1e-6)
+
+
+def test_paper_scenario_writes_the_figures(paper):
+    names = sorted(p.name for p in paper.iterdir())
+    assert names == ["allocation.json", "cells.png", "cost.csv", "fig_allocation.png", "fig_balance.png",
+                     "fig_cost.png", "fig_coverage.png", "fig_gvg.png", "free.png", "gvg.json",
+                     "run.json", "trajectory.csv"]
+    info = json.loads((paper / "run.json").read_text())
+    assert info["settings"]["density"] == "1e-8*((x-186)**2+(y-86)**2)"
+    assert info["settings"]["robots"] == 20 and info["seed"] == 1
+    assert set(info["seconds"]) >= {"gvg", "cells", "balance", "transfers", "coverage"}
+    assert "numpy" in info["versions"]
+
+
+def test_same_command_same_bytes(paper, tmp_path):
+    again = tmp_path / "again"
+    assert main([str(a) for a in PAPER] + ["--out", str(again), "--quiet"]) == 0
+    for path in sorted(paper.iterdir()):
+        if path.name == "run.json":
+            a = json.loads(path.read_text())
+            b = json.loads((again / path.name).read_text())
+            a.pop("seconds"), b.pop("seconds")
+            a["map"].pop("source"), b["map"].pop("source")
+            assert a == b
+        else:
+            assert path.read_bytes() == (again / path.name).read_bytes(), path.name
+
+
+def test_another_seed_gives_another_start(tmp_path):
+    out = tmp_path / "s2"
+    assert main([str(a) for a in PAPER] + ["--seed", "2", "--out", str(out), "--quiet", "--no-figures",
+                                           "--steps", "5"]) == 0
+    step, _, _, xy, _ = trajectory(out)
+    ref = read_rows(GOLDEN / "cover_paper" / "final.csv")
+    assert not np.allclose(xy[step == step.max()][:3], [[float(r["x"]), float(r["y"])] for r in ref[:3]])
+
+
+def test_flags_override_config(tmp_path):
+    config = tmp_path / "c.toml"
+    config.write_text('robots = 12\nsteps = 3\ndensity = "x + 1"\nseed = 4\n')
+    out = tmp_path / "o"
+    assert main(["cover", str(MAPS / "t_junction.png"), "--config", str(config), "--robots", "7",
+                 "--out", str(out), "--no-figures", "--quiet"]) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert info["settings"]["robots"] == 7 and info["settings"]["steps"] == 3
+    assert info["settings"]["density"] == "x + 1" and info["seed"] == 4
+
+
+def test_start_positions_from_csv(tmp_path):
+    free = read_free("corridor")
+    rows, cols = np.nonzero(free)
+    pick = [0, len(rows) // 3, len(rows) // 2, -1]
+    start = tmp_path / "start.csv"
+    start.write_text("x,y\n" + "".join(f"{cols[k] + 0.5},{free.shape[0] - rows[k] - 0.5}\n" for k in pick))
+    out = tmp_path / "o"
+    assert main(["cover", str(MAPS / "corridor.png"), "--start", str(start), "--out", str(out),
+                 "--no-figures", "--quiet", "--steps", "2"]) == 0
+    step, _, robot, xy, _ = trajectory(out)
+    assert robot.max() == 3
+    np.testing.assert_allclose(xy[step == 0], [[cols[k] + 0.5, free.shape[0] - rows[k] - 0.5] for k in pick])
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--robots", "5"], "5 robots for 9 cells"),
+    (["--density", "x +"], "density"),
+    (["--density", "__import__('os').system('touch pwned')"], "density"),
+    (["--density", "-1"], "non-negative"),
+    (["--density", "0"], "zero"),
+    (["--gain", "0"], "must be a positive"),
+    (["--steps", "-3"], "must be positive"),
+    (["--method", "best"], "invalid choice"),
+], ids=["too-few-robots", "density-syntax", "density-injection", "density-negative", "density-zero",
+        "gain", "steps", "method"])
+def test_cover_errors_exit_2_and_write_nothing(argv, fragment, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "o"
+    code = main(["cover", str(MAPS / "paper_four_holes.png"), "--out", str(out), "--no-figures"] + argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[-1].startswith("gvgraster: error: ") and fragment in err[-1]
+    assert not out.exists() and not (tmp_path / "pwned").exists()
+
+
+def test_bad_config_is_a_usage_error(tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text("robotz = 3\n")
+    code = main(["cover", str(MAPS / "t_junction.png"), "--config", str(config), "--out", str(tmp_path / "o")])
+    assert code == 2 and "unknown setting 'robotz'" in capsys.readouterr().err
+
+
+def test_balance_command_on_the_papers_table(tmp_path, capsys):
+    ideal = [2.33, 3.39, 1.20, 1.12, 1.41, 1.57, 0.50, 4.77, 3.70]
+    graph = {"cells": [{"id": i + 1, "mass": m, "initial": 3 if i < 2 else 2} for i, m in enumerate(ideal)],
+             "adjacency": [[i, i + 1] for i in range(1, 9)]}
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps(graph))
+    assert main(["balance", str(path), "--robots", "20", "--method", "ideal", "--seed", "5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [c["final"] for c in out["cells"]] == [2, 3, 1, 1, 1, 2, 1, 5, 4]
+    assert out["S_final"] == pytest.approx(out["S_ideal"])
+    assert main(["balance", str(path), "--robots", "20", "--seed", "5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    finals = [c["final"] for c in out["cells"]]
+    assert sum(finals) == 20 and min(finals) >= 1
+    assert all(c["final"] - int(c["ideal"]) in (0, 1) for c in out["cells"])
