@@ -26,23 +26,25 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
-from gvgraster.gvg import RING
+from gvgraster.gvg import RING, _lookup
 
 __all__ = ["gvg_cells", "cell_adjacency", "cell_areas"]
 
 _TAN_22_5 = np.tan(np.pi / 8)
-_SPLIT, _NO_BAND = -1, -2  # provisional labels
+_SPLIT, _NO_BAND, _ONE_CHANGE = -1, -2, -3  # provisional labels (-3, -4, ...: fans split once)
 
 
 def _pseudo_angles(idx, feat, width):
     """A cheap increasing function of the angle of the ray from each feature
     to its pixel, in [0, 4) (the "diamond angle")."""
-    rows, cols = np.divmod(idx, width)
-    fr, fc = np.divmod(feat, width)
-    dy = (rows - fr).astype(np.float64)
-    dx = (cols - fc).astype(np.float64)
+    rows, cols = np.divmod(idx.astype(np.int32), np.int32(width))
+    fr, fc = np.divmod(feat.astype(np.int32), np.int32(width))
+    dy = (rows - fr).astype(np.float32)
+    dx = (cols - fc).astype(np.float32)
     p = dy / (np.abs(dx) + np.abs(dy))
-    return np.where(dx >= 0, np.where(dy >= 0, p, 4.0 + p), 2.0 - p)
+    p[dx < 0] = 2.0 - p[dx < 0]
+    p[(dx >= 0) & (dy < 0)] += 4.0
+    return p
 
 
 def _fan_labels(idx, feat, band_idx, feat_b, band_label, width):
@@ -72,7 +74,7 @@ def gvg_cells(gvg):
     -------
     cells : (H, W) int32
         1..E on the free pixels of ``gvg.free``, 0 on blocked pixels. Every
-        edge's own pixels carry its id.
+        edge's own pixels carry its id. (A view into a padded array.)
 
     Notes
     -----
@@ -97,45 +99,62 @@ def gvg_cells(gvg):
     # The ray from a blocked pixel c through a pixel ends on the band at
     # pixels whose feature is c. So a pixel whose feature c is the feature of
     # band pixels of one label only takes that label (one gather for most
-    # pixels); where they disagree (the wide fan of a convex corner that a
-    # node's cut segment splits), it takes the label of the band pixel of c
-    # seen from c at the nearest angle. Features that no band pixel has (rays
-    # that end on a ridge of one obstacle) are left to the ray ascent below.
+    # pixels). Where they disagree (the wide fan of a convex corner that a
+    # node's cut segment splits), the band pixels of c sorted by their angle
+    # from c show where the label changes: with one change (the common case)
+    # a pixel compares its own angle with the change's; otherwise it takes
+    # the label of the band pixel at the nearest angle. Features that no band
+    # pixel has (rays that end on a ridge of one obstacle) are left to the
+    # ray ascent below.
     feature = gvg.feature_p.ravel()
     feat_b = feature[band_idx]
-    order = np.lexsort((band_label, feat_b))
-    fb, lb = feat_b[order], band_label[order]
-    starts = np.flatnonzero(np.r_[True, fb[1:] != fb[:-1]])
-    last = np.r_[starts[1:], fb.size] - 1
-    unique = lb[starts] == lb[last]
+    angle_b = _pseudo_angles(band_idx, feat_b, width)
+    order = np.lexsort((angle_b, feat_b))
+    fb, lb, ab = feat_b[order], band_label[order], angle_b[order]
+    new_group = np.r_[True, fb[1:] != fb[:-1]]
+    change = np.r_[False, ~new_group[1:] & (lb[1:] != lb[:-1])]
+    group = np.cumsum(new_group) - 1
+    starts = np.flatnonzero(new_group)
+    n_changes = np.bincount(group[change], minlength=starts.size)
+    code = np.where(n_changes == 0, lb[starts], _SPLIT).astype(np.int32)
+    one = np.flatnonzero(change & (n_changes[group] == 1))  # first band pixel after the change
+    boundary = (ab[one - 1] + ab[one]) / 2
+    code[group[one]] = _ONE_CHANGE - np.arange(one.size, dtype=np.int32)
     by_feature = np.full(sq.size, _NO_BAND, np.int32)
-    by_feature[fb[starts]] = np.where(unique, lb[starts], _SPLIT)
+    by_feature[fb[starts]] = code
     labels = by_feature[feature]
     labels[band_idx] = band_label
     labels[near < 0] = 0
+    halves = np.flatnonzero(labels <= _ONE_CHANGE)
+    if halves.size:
+        k = _ONE_CHANGE - labels[halves]
+        below = _pseudo_angles(halves, feature[halves], width) < boundary[k]
+        labels[halves] = np.where(below, lb[one - 1][k], lb[one][k])
     split = np.flatnonzero(labels == _SPLIT)
     if split.size:
         labels[split] = _fan_labels(split, feature[split], band_idx, feat_b, band_label, width)
 
-    # The rest ascend along their rays to a labelled pixel (pointer jumping).
-    idx = np.flatnonzero(labels == _NO_BAND).astype(np.int32)
+    # The rest ascend along their rays to a labelled pixel: pointer jumping
+    # on their own (compact) indices; a labelled parent is a root.
+    idx = np.flatnonzero(labels == _NO_BAND)
     if idx.size:
-        parent = np.arange(sq.size, dtype=np.int32)
-        parent[idx] = _ray_parents(idx, feature[idx], sq, near, width)
-        while True:  # labelled pixels are roots (their own parents)
-            hop = parent[idx]
-            jumped = parent[hop]
-            if np.array_equal(hop, jumped):
+        parent = _ray_parents(idx, feature[idx], sq, near, width)
+        up = _lookup(idx, parent)  # -1: the parent is labelled (or none)
+        root = np.where(up < 0, parent, idx)
+        up = np.where(up < 0, np.arange(idx.size), up)
+        while True:
+            jumped = up[up]
+            if np.array_equal(jumped, up):
                 break
-            parent[idx] = jumped
-        labels[idx] = np.maximum(labels[hop], 0)
+            up = jumped
+        labels[idx] = np.maximum(labels[root[up]], 0)
 
     cells = labels.reshape(shape)
     free = gvg.near_p >= 0
     stuck = free & (cells == 0)
     if stuck.any():
         _fill_pockets(cells, stuck, gvg.sqdist_p, free)
-    return cells[1:-1, 1:-1].copy()
+    return cells[1:-1, 1:-1]
 
 
 def _ray_parents(idx, feat, sq, near, width):

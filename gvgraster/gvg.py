@@ -184,15 +184,13 @@ def obstacle_labels(free):
 
 
 def _padded_obstacles(free):
+    """Obstacle ids on the padded image. OpenCV numbers components in raster
+    order of their first pixel, so the frame (pixel (0, 0)) is component 1:
+    subtracting one gives C0 = 0, the holes 1..M and -1 on free pixels."""
     blocked = np.pad(~free, 1, constant_values=True).view(np.uint8)
-    n, lab = cv2.connectedComponents(blocked, connectivity=8, ltype=cv2.CV_32S)
-    outer = lab[0, 0]
-    mapping = np.full(n, -1, np.int32)
-    holes = np.arange(1, n)
-    holes = holes[holes != outer]
-    mapping[outer] = 0
-    mapping[holes] = np.arange(1, holes.size + 1, dtype=np.int32)
-    return mapping[lab]
+    _, lab = cv2.connectedComponents(blocked, connectivity=8, ltype=cv2.CV_32S)
+    lab -= 1
+    return lab
 
 
 def _removable_lut():
@@ -351,20 +349,16 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
     obstacles_p = _padded_obstacles(free)
     n_obstacles = int(obstacles_p.max()) + 1
 
-    # The feature transform alone; distances follow exactly, in int32 and in
-    # place, at a fraction of the memory of scipy's float64 distances.
+    # The feature transform alone; the distances follow exactly, in int32 and
+    # in place, at a fraction of the time and memory of scipy's float64 ones.
     feature = ndi.distance_transform_edt(free_p, return_distances=False, return_indices=True)
-    sqdist = feature[0] - np.arange(height_p, dtype=np.int32)[:, None]
-    sqdist *= sqdist
-    dc = feature[1] - np.arange(width_p, dtype=np.int32)[None, :]
-    dc *= dc
-    sqdist += dc
-    del dc
-    feature_flat = feature[0]
-    feature_flat *= width_p
+    feature_flat = feature[0] * width_p
     feature_flat += feature[1]
-    feature_flat = feature_flat.copy()
-    del feature
+    feature[0] -= np.arange(height_p, dtype=np.int32)[:, None]
+    feature[1] -= np.arange(width_p, dtype=np.int32)[None, :]
+    feature *= feature
+    sqdist = feature[0]
+    sqdist += feature[1]
     near_p = obstacles_p.ravel()[feature_flat]
     near_p[~free_p] = -1
 
@@ -412,15 +406,19 @@ class _Frame:
         return np.stack([x, y], axis=-1)
 
 
+def _lookup(sorted_keys, queries):
+    """Position of each query in ``sorted_keys``, or -1 where it is absent."""
+    pos = np.minimum(np.searchsorted(sorted_keys, queries), sorted_keys.size - 1)
+    return np.where(sorted_keys[pos] == queries, pos, -1)
+
+
 def _build_graph(skeleton, near_p, sqdist, feature_flat, frame):
     """Turn 1-px curves into a MultiGraph; returns (graph, padded edge label image)."""
     width = skeleton.shape[1]
     offsets = RING[:, 0] * width + RING[:, 1]
     pix = np.flatnonzero(skeleton.ravel())
     n = pix.size
-    pos = np.full(skeleton.size, -1, np.int64)
-    pos[pix] = np.arange(n)
-    nbr = pos[pix[:, None] + offsets[None, :]]  # (n, 8) neighbour indices or -1
+    nbr = _lookup(pix, pix[:, None] + offsets[None, :])  # (n, 8) neighbour indices or -1
     degree = (nbr >= 0).sum(axis=1)
     is_junction = degree >= 3
 
@@ -576,9 +574,10 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, shape):
                        radius=float(np.sqrt(sqdist.flat[node_px[i]]) * res),
                        closest=closest[i] if kind != "anchor" else [])
 
-    near_flat = near_p.ravel()
     edge_labels = np.zeros(shape, np.int32)
     raw.sort(key=lambda e: int(e[2].min()))
+    pairs = _edge_pairs([e[2] for e in raw], near_p)
+    labels_flat = edge_labels.ravel()
     for eid, (u, v, path, loop) in enumerate(raw, start=1):
         u, v = new_id[u], new_id[v]
         if u > v:
@@ -589,30 +588,42 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, shape):
             points = np.r_[world, world[:1]]
         else:
             points = np.r_[[graph.nodes[u]["xy"]], world, [graph.nodes[v]["xy"]]]
-        edge_labels.flat[path] = eid
+        labels_flat[path] = eid
         graph.add_edge(u, v, key=eid, id=eid, pixels=rc - 1, points=points,
                        length=float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()),
-                       obstacles=_edge_pair(path, near_flat, width_p), loop=bool(loop))
+                       obstacles=pairs[eid - 1], loop=bool(loop))
     return graph, edge_labels
 
 
-def _window_ids(flat_idx, near_flat, width, radius=1):
-    offs = np.arange(-radius, radius + 1)
-    offs = (offs[:, None] * width + offs[None, :]).ravel()
-    return near_flat[flat_idx[:, None] + offs[None, :]]
-
-
-def _edge_pair(path, near_flat, width):
-    """The pair of obstacles most often seen around the edge's pixels."""
-    ids = _window_ids(path, near_flat, width)
-    big = np.where(ids >= 0, ids, np.iinfo(np.int32).max)
-    lo, hi = big.min(axis=1), ids.max(axis=1)
+def _edge_pairs(paths, near_p):
+    """For each edge, the pair of obstacles most often seen in the 3 x 3
+    windows of its pixels (the lowest and highest nearest-obstacle id)."""
+    width = near_p.shape[1]
+    near = near_p.ravel()
+    pix = np.concatenate(paths)
+    edge = np.repeat(np.arange(len(paths)), [p.size for p in paths])
+    offs = np.array([dr * width + dc for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
+    ids = near[pix[:, None] + offs[None, :]].astype(np.int64)
+    lo = np.where(ids >= 0, ids, np.iinfo(np.int32).max).min(axis=1)
+    hi = ids.max(axis=1)
+    code = lo * (1 << 32) + hi
     ok = lo != hi
-    if not ok.any():
-        return (int(lo[0]), int(hi[0]))
-    codes, counts = np.unique(lo[ok].astype(np.int64) * (1 << 32) + hi[ok], return_counts=True)
-    best = codes[np.argmax(counts)]
-    return (int(best >> 32), int(best & 0xFFFFFFFF))
+    # majority per edge: sort by (edge, code) and count runs
+    keys = np.where(ok, code, -1)
+    order = np.lexsort((keys, edge))
+    e, k = edge[order], keys[order]
+    start = np.r_[True, (e[1:] != e[:-1]) | (k[1:] != k[:-1])]
+    runs = np.flatnonzero(start)
+    counts = np.diff(np.r_[runs, e.size])
+    run_edge, run_key = e[runs], k[runs]
+    counts = np.where(run_key >= 0, counts, 0)  # windows with one obstacle do not vote
+    best = np.lexsort((-counts, run_edge))
+    first = best[np.r_[True, run_edge[best][1:] != run_edge[best][:-1]]]
+    out = []
+    for key in run_key[first]:
+        key = int(max(key, 0))
+        out.append((key >> 32, key & 0xFFFFFFFF))
+    return out
 
 
 def _closest_points(node_px, near_p, feature_flat, frame, radius=2):
