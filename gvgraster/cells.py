@@ -93,8 +93,7 @@ def gvg_cells(gvg):
     # Band pixels: the nearest edge that separates the same two obstacles.
     band_idx = np.flatnonzero(band)
     band_label = _band_labels(band_idx, near, edge_labels, width, gvg.edges())
-    on_edge = edge_labels[band_idx] > 0
-    band_label[on_edge] = edge_labels[band_idx[on_edge]]
+    on_edge = np.flatnonzero(edge_labels)
 
     # The ray from a blocked pixel c through a pixel ends on the band at
     # pixels whose feature is c. So a pixel whose feature c is the feature of
@@ -124,6 +123,7 @@ def gvg_cells(gvg):
     by_feature[fb[starts]] = code
     labels = by_feature[feature]
     labels[band_idx] = band_label
+    labels[on_edge] = edge_labels[on_edge]  # every edge pixel is its own cell's, band or not
     labels[near < 0] = 0
     halves = np.flatnonzero(labels <= _ONE_CHANGE)
     if halves.size:

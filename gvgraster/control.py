@@ -424,6 +424,16 @@ def place_robots(frame, xy, *, inside=None, min_gap=None):
             d = delta[bad]
             d[on_edge] = 0.0
             delta[bad] = d
+        still = np.flatnonzero(~_inside(inside, positions(frame, s, delta)))
+        if still.size:  # e.g. the smoothed curve leaves a small cell: nearest pixel state that passes
+            cs = np.asarray(frame.s)
+            cr = np.clip(frame.r, *frame.eps_at(cs))
+            pts = positions(frame, cs, cr)
+            ok = np.flatnonzero(_inside(inside, pts))
+            for j in still:
+                if ok.size:
+                    pick = ok[np.argmin(((pts[ok] - q[j]) ** 2).sum(axis=1))]
+                    s[j], delta[j] = cs[pick], cr[pick]
     return s, delta
 
 

@@ -512,17 +512,13 @@ def _prune_and_merge(raw, nodes):
     """Drop short leaf edges (thinning spurs), then merge edges through
     nodes left with degree 2. Python loops over edges and nodes only."""
     while True:
-        degree = {}
-        for u, v, _, _ in raw:
-            degree[u] = degree.get(u, 0) + 1
-            degree[v] = degree.get(v, 0) + 1
         spurs = [e for e in raw if len(raw) > 1 and not e[3] and (
             (e[2].size < SPUR_PIXELS and e[0] != e[1] and "end" in (nodes[e[0]][0], nodes[e[1]][0]))
             or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
         if not spurs:
             break
         spur = spurs[0]
-        raw.remove(spur)
+        raw = [e for e in raw if e is not spur]
         for w in (spur[0], spur[1]):
             if nodes[w][0] == "end":
                 del nodes[w]
@@ -550,8 +546,7 @@ def _prune_and_merge(raw, nodes):
         o1 = e1[0] if e1[1] == w else e1[1]
         p2 = e2[2] if e2[0] == w else e2[2][::-1]
         o2 = e2[1] if e2[0] == w else e2[0]
-        raw.remove(e1)
-        raw.remove(e2)
+        raw = [e for e in raw if e is not e1 and e is not e2]
         raw.append([o1, o2, np.r_[p1, node_px, p2], False])
         del nodes[w]
 

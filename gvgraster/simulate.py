@@ -41,7 +41,6 @@ DEFAULTS = {
     "dt": 1.0,
     "rounds": 80,            # rounds of Algorithm 2 before it runs on until balanced
     "start": None,           # CSV of initial world positions x,y
-    "drive_step": 1.0,       # pixels a transferred robot drives per balance step
     "law": "centroid",       # controller targets: "centroid" (Eq. 5) or "rewritten" (the paper's form)
 }
 
@@ -149,9 +148,11 @@ def _inside(gvg, cells, cell_id):
     return inside
 
 
-def _drive(routes, positions, cells_of, drive_step, resolution):
-    """Per balance step positions and cells: the routes of one round are
-    driven at once, ``drive_step`` pixels per step; rounds follow each other."""
+def _drive(routes, positions, cells_of):
+    """Per balance step positions and cells. A route is a chain of
+    8-adjacent pixel centres, driven one pixel per step (so a robot never
+    cuts a corner across a blocked pixel); the routes of one round are driven
+    at once, and rounds follow each other."""
     frames_xy = [positions.copy()]
     frames_cell = [cells_of.copy()]
     xy, cell = positions.copy(), cells_of.copy()
@@ -159,19 +160,13 @@ def _drive(routes, positions, cells_of, drive_step, resolution):
     for route in routes:
         by_round.setdefault(route.round, []).append(route)
     for rnd in sorted(by_round):
-        samples = []
-        for route in by_round[rnd]:
-            seg = np.hypot(*np.diff(route.points, axis=0).T)
-            along = np.r_[0.0, np.cumsum(seg)]
-            n = max(1, int(np.ceil(along[-1] / (drive_step * resolution))))
-            t = np.linspace(0.0, along[-1], n + 1)[1:]
-            pts = np.stack([np.interp(t, along, route.points[:, k]) for k in (0, 1)], axis=1)
-            samples.append((route, pts))
-        for i in range(max(len(p) for _, p in samples)):
-            for route, pts in samples:
-                xy[route.robot] = pts[min(i, len(pts) - 1)]
-                if i == len(pts) - 1:
-                    cell[route.robot] = route.dst
+        moving = by_round[rnd]
+        for i in range(1, max(len(r.points) for r in moving)):
+            for route in moving:
+                if i < len(route.points):
+                    xy[route.robot] = route.points[i]
+                    if i == len(route.points) - 1:
+                        cell[route.robot] = route.dst
             frames_xy.append(xy.copy())
             frames_cell.append(cell.copy())
     return np.array(frames_xy), np.array(frames_cell)
@@ -231,7 +226,7 @@ def run_cover(occupancy, settings, *, progress=None):
     transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
     say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
     routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers)
-    balance_xy, balance_cells = _drive(routes, xy0, cell0, settings["drive_step"], gvg.resolution)
+    balance_xy, balance_cells = _drive(routes, xy0, cell0)
     seconds["transfers"] = time.perf_counter() - t
 
     t = time.perf_counter()

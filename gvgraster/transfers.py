@@ -60,14 +60,47 @@ def _onto_edge(gvg, cells, cell, xy, path):
     line = np.rint(np.linspace([r0, c0], target, n + 1)).astype(int)
     if (cells[line[:, 0], line[:, 1]] == cell).all():
         return line, k
-    # the straight line leaves the cell: the cheapest path through the cell
-    rows = slice(min(r0, target[0], path[:, 0].min()), max(r0, target[0], path[:, 0].max()) + 1)
-    cols = slice(min(c0, target[1], path[:, 1].min()), max(c0, target[1], path[:, 1].max()) + 1)
-    cost = np.where(cells[rows, cols] == cell, 1.0, np.inf)
-    route, _ = route_through_array(cost, (r0 - rows.start, c0 - cols.start),
-                                   (target[0] - rows.start, target[1] - cols.start),
-                                   fully_connected=True, geometric=True)
-    return np.asarray(route) + [rows.start, cols.start], k
+    # the straight line leaves the cell: the shortest path through the cell,
+    # or through the free space if the cell is in pieces
+    try:
+        return _free_path(lambda box: cells[box] == cell, np.array([r0, c0]), target, cells.shape), k
+    except ValueError:
+        return _free_path(lambda box: gvg.free[box], np.array([r0, c0]), target, cells.shape), k
+
+
+def _connect(free, pixels):
+    """Make a pixel route 8-connected through free pixels: a gap (from a node
+    pixel to an edge's first pixel across the junction) is bridged by the
+    shortest free path. Driving between 8-neighbours then never crosses a
+    blocked pixel."""
+    gaps = np.flatnonzero(np.abs(np.diff(pixels, axis=0)).max(axis=1) > 1)
+    if not gaps.size:
+        return pixels
+    parts, last = [], 0
+    for g in gaps:
+        a, b = pixels[g], pixels[g + 1]
+        parts += [pixels[last:g], _free_path(lambda box: free[box], a, b, free.shape)[:-1]]
+        last = g + 1
+    parts.append(pixels[last:])
+    return np.concatenate(parts)
+
+
+def _free_path(passable, a, b, shape):
+    """Shortest 8-connected path of passable pixels from a to b, searched in
+    a box around them that grows until the path is found. ``passable(box)``
+    gives the bool mask of a box (a pair of slices)."""
+    for margin in (2, 8, 32, max(shape)):
+        rows = slice(max(min(a[0], b[0]) - margin, 0), max(a[0], b[0]) + margin + 1)
+        cols = slice(max(min(a[1], b[1]) - margin, 0), max(a[1], b[1]) + margin + 1)
+        cost = np.where(passable((rows, cols)), 1.0, np.inf)
+        try:
+            path, _ = route_through_array(cost, (a[0] - rows.start, a[1] - cols.start),
+                                          (b[0] - rows.start, b[1] - cols.start),
+                                          fully_connected=True, geometric=True)
+        except ValueError:  # no path inside this box
+            continue
+        return np.asarray(path) + [rows.start, cols.start]
+    raise ValueError(f"no passable path from pixel {tuple(a)} to {tuple(b)}")
 
 
 def _edge(gvg, cell):
@@ -122,7 +155,7 @@ def route_to_neighbour(gvg, cells, src, dst, xy):
     into = path2[: max(1, int(np.searchsorted(steps, reach)) + 1)]
     pixels = np.concatenate([lead, along, node_rc, into])
     keep = np.r_[True, (np.diff(pixels, axis=0) != 0).any(axis=1)]
-    points = _world(gvg, pixels[keep])
+    points = _world(gvg, _connect(gvg.free, pixels[keep]))
     points[0] = xy
     return points
 
