@@ -20,7 +20,7 @@ from gvgraster.exceptions import OutputError
 __all__ = ["check_output_dir", "atomic_output_dir", "write_json", "write_png"]
 
 
-def check_output_dir(path, *, force=False):
+def check_output_dir(path, *, force=False, inputs=()):
     """Refuse an output folder that cannot or may not be written.
 
     Parameters
@@ -28,6 +28,9 @@ def check_output_dir(path, *, force=False):
     path : str or os.PathLike
     force : bool
         Allow replacing a folder that already holds files.
+    inputs : sequence of paths
+        Files the run reads; a folder holding one of them is never replaced,
+        even with ``force``.
 
     Returns
     -------
@@ -39,6 +42,10 @@ def check_output_dir(path, *, force=False):
         If ``path`` is a file, or a non-empty folder without ``force``.
     """
     path = Path(path)
+    here = path.resolve()
+    for item in inputs:
+        if item is not None and here in Path(item).resolve().parents:
+            raise OutputError(f"--out {path} holds the input {item}; choose another folder")
     if path.exists() and not path.is_dir():
         raise OutputError(f"--out {path} is a file, not a folder; name a folder")
     if path.is_dir() and any(path.iterdir()) and not force:
@@ -58,8 +65,8 @@ class atomic_output_dir:
     deleted and ``path`` is left as it was.
     """
 
-    def __init__(self, path, *, force=False):
-        self.path = check_output_dir(path, force=force)
+    def __init__(self, path, *, force=False, inputs=()):
+        self.path = check_output_dir(path, force=force, inputs=inputs)
         self.tmp = None
 
     def __enter__(self):

@@ -155,11 +155,12 @@ def _cmd_gvg(args):
     from gvgraster.pipeline import build_map_gvg, gvg_summary, write_gvg_files
 
     progress = _Progress(args.quiet)
-    out = check_output_dir(_out_dir(args), force=args.force)
+    inputs = [args.map]
+    out = check_output_dir(_out_dir(args), force=args.force, inputs=inputs)
     occupancy = _read(args)
     result = build_map_gvg(occupancy, progress=progress)
     progress(f"writing {out}")
-    with atomic_output_dir(out, force=args.force) as tmp:
+    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write_gvg_files(tmp, result, figures=not args.no_figures)
     print(gvg_summary(result, Path(args.map).name))
     return 0
@@ -273,12 +274,13 @@ def _cmd_cover(args):
     args.unknown, args.max_pixels = settings["unknown"], settings["max_pixels"]
     args.resolution, args.origin = settings["resolution"], settings["origin"]
     out = Path(settings["out"]) if settings["out"] else Path("gvgraster-out") / Path(args.map).stem
-    out = check_output_dir(out, force=args.force)
+    inputs = [args.map, args.config, settings["start"], settings["density_image"]]
+    out = check_output_dir(out, force=args.force, inputs=inputs)
     progress = _Progress(args.quiet)
     occupancy = _read(args)
     run = run_cover(occupancy, {k: settings[k] for k in DEFAULTS}, progress=progress)
     progress(f"writing {out}")
-    with atomic_output_dir(out, force=args.force) as tmp:
+    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write_cover_files(tmp, run, figures=settings["figures"])
     print(cover_summary(run, Path(args.map).name))
     return 0

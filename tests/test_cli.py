@@ -132,3 +132,14 @@ def test_python_dash_m_entry_point(tmp_path):
                            "--out", str(tmp_path / "r"), "--no-figures"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "1 edges" in proc.stdout
+
+
+def test_force_never_replaces_the_folder_holding_the_map(tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    shutil.copy(MAPS / "corridor.png", folder / "corridor.png")
+    code, _, err = run(["gvg", folder / "corridor.png", "--out", folder, "--force"], capsys)
+    assert code == 2 and "holds the input" in one_error_line(err)
+    assert (folder / "corridor.png").read_bytes() == (MAPS / "corridor.png").read_bytes()
