@@ -372,7 +372,10 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
     skeleton = thin(_fill_pinholes(band_p, free_p))
 
     frame = _Frame(height_p - 2, resolution, origin)
-    graph, edge_labels_p = _build_graph(skeleton, near_p, sqdist, feature_flat, frame)
+    # the column features are spent: their memory becomes the edge label image
+    edge_labels_p = feature[1]
+    edge_labels_p.fill(0)
+    graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p)
     if graph.number_of_edges() == 0:
         raise NoGVGError("no GVG curve survived thinning and pruning; the free space is too small")
 
@@ -412,8 +415,8 @@ def _lookup(sorted_keys, queries):
     return np.where(sorted_keys[pos] == queries, pos, -1)
 
 
-def _build_graph(skeleton, near_p, sqdist, feature_flat, frame):
-    """Turn 1-px curves into a MultiGraph; returns (graph, padded edge label image)."""
+def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels):
+    """Turn 1-px curves into a MultiGraph, writing each edge's id into ``edge_labels``."""
     width = skeleton.shape[1]
     offsets = RING[:, 0] * width + RING[:, 1]
     pix = np.flatnonzero(skeleton.ravel())
@@ -505,7 +508,7 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame):
         raw.append([u, v, pix[run], False])
 
     raw = _prune_and_merge(raw, nodes)
-    return _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, skeleton.shape)
+    return _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
 
 
 def _prune_and_merge(raw, nodes):
@@ -551,8 +554,8 @@ def _prune_and_merge(raw, nodes):
         del nodes[w]
 
 
-def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, shape):
-    height_p, width_p = shape
+def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels):
+    width_p = edge_labels.shape[1]
     res = frame.resolution
     # Renumber nodes in raster order of their pixel, edges by their first pixel.
     old = sorted(nodes, key=lambda k: (nodes[k][0] == "anchor", nodes[k][1]))
@@ -569,7 +572,6 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, shape):
                        radius=float(np.sqrt(sqdist.flat[node_px[i]]) * res),
                        closest=closest[i] if kind != "anchor" else [])
 
-    edge_labels = np.zeros(shape, np.int32)
     raw.sort(key=lambda e: int(e[2].min()))
     pairs = _edge_pairs([e[2] for e in raw], near_p)
     labels_flat = edge_labels.ravel()
@@ -587,7 +589,7 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, shape):
         graph.add_edge(u, v, key=eid, id=eid, pixels=rc - 1, points=points,
                        length=float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()),
                        obstacles=pairs[eid - 1], loop=bool(loop))
-    return graph, edge_labels
+    return graph
 
 
 def _edge_pairs(paths, near_p):

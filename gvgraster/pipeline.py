@@ -6,6 +6,7 @@ and reports errors.
 """
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,9 +84,15 @@ def write_gvg_files(folder, result, *, figures=True):
     """Write gvg.json, cells.png, free.png (and fig_gvg.png) into ``folder``."""
     if result.gvg.n_edges > np.iinfo(np.uint16).max:
         raise MapError(f"{result.gvg.n_edges} cells do not fit a 16-bit cells.png")
-    write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
-    write_png(folder / "cells.png", result.cells.astype(np.uint16))
-    write_png(folder / "free.png", np.where(result.occupancy.free, 255, 0).astype(np.uint8))
+    # OpenCV encodes the PNGs without the GIL: on a second core, while the
+    # JSON is written here
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pngs = [pool.submit(write_png, folder / "cells.png", result.cells.astype(np.uint16)),
+                pool.submit(write_png, folder / "free.png",
+                            np.where(result.occupancy.free, 255, 0).astype(np.uint8))]
+        write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
+        for done in pngs:
+            done.result()
     if figures:
         from gvgraster.figures import fig_gvg
 

@@ -3,7 +3,8 @@
     python tools/bench.py            # 4096 x 4096, about 400 obstacles
     python tools/bench.py --size 1024 --obstacles 25
 
-Prints, on the same map and in the same process:
+Prints, on the same map and in the same process (medians of interleaved
+repetitions: this machine's timings vary by a factor of 1.5 from run to run):
 * one scipy.ndimage.distance_transform_edt(..., return_indices=True);
 * the naive chain: that EDT + skimage skeletonize of the whole free space +
   skimage watershed of -clearance seeded by the skeleton;
@@ -55,6 +56,7 @@ def main(argv=None):
     parser.add_argument("--size", type=int, default=4096)
     parser.add_argument("--obstacles", type=int, default=400)
     parser.add_argument("--skip-naive", action="store_true", help="skip the slow naive chain")
+    parser.add_argument("--repeat", type=int, default=5, help="timed repetitions (default 5)")
     args = parser.parse_args(argv)
 
     sys.path.insert(0, str(ROOT))
@@ -72,12 +74,19 @@ def main(argv=None):
               f"{free.mean():.0%} free")
 
         gvgraster(["gvg", str(path), "--out", str(tmp / "warm"), "--no-figures", "--quiet"])
-        t_edt, _ = timed(lambda: ndi.distance_transform_edt(free, return_indices=True))
-        t_gvg, code = timed(lambda: gvgraster(["gvg", str(path), "--out", str(tmp / "out"),
+        edt, gvg = [], []
+        for k in range(args.repeat):  # interleaved, so that both see the same machine
+            edt.append(timed(lambda: ndi.distance_transform_edt(free, return_indices=True))[0])
+            t, code = timed(lambda: gvgraster(["gvg", str(path), "--out", str(tmp / f"out{k}"),
                                                "--no-figures", "--quiet"]))
-        assert code == 0
-        print(f"EDT with indices          {t_edt:7.2f} s")
-        print(f"gvgraster gvg --no-figures {t_gvg:6.2f} s   ratio gvg / EDT   = {t_gvg / t_edt:5.2f}  (target <= 2)")
+            assert code == 0
+            gvg.append(t)
+        t_edt, t_gvg = np.median(edt), np.median(gvg)
+        print(f"EDT with indices           {t_edt:6.2f} s   (median of {args.repeat}: "
+              f"{', '.join(f'{t:.2f}' for t in edt)})")
+        print(f"gvgraster gvg --no-figures {t_gvg:6.2f} s   (median of {args.repeat}: "
+              f"{', '.join(f'{t:.2f}' for t in gvg)})")
+        print(f"ratio gvg / EDT   = {t_gvg / t_edt:5.2f}  (target <= 2)")
         if not args.skip_naive:
             def naive():
                 dist = ndi.distance_transform_edt(free, return_indices=True)[0]
@@ -86,8 +95,8 @@ def main(argv=None):
                 return watershed(-dist, markers=markers, mask=free)
 
             t_naive, _ = timed(naive)
-            print(f"naive EDT+skeletonize+watershed {t_naive:5.2f} s   ratio naive / gvg = "
-                  f"{t_naive / t_gvg:5.2f}  (target >= 4)")
+            print(f"naive EDT + skeletonize + watershed {t_naive:6.2f} s")
+            print(f"ratio naive / gvg = {t_naive / t_gvg:5.2f}  (target >= 4)")
 
         subprocess.run([sys.executable, "-m", "gvgraster", "gvg", str(path), "--out",
                         str(tmp / "mem"), "--no-figures", "--quiet"], check=True, stdout=subprocess.DEVNULL)
