@@ -124,7 +124,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frenet import CellFrame
+from gvgraster._validate import positive_number
+from gvgraster.frenet import CellFrame
 
 __all__ = [
     "SLAB_HALF_WIDTH",
@@ -179,16 +180,6 @@ def _check_state(frame, s, delta):
             raise ValueError(f"s must lie in [0, L] = [0, {L:g}] on an open edge; "
                              f"got {int(out.sum())} values outside")
     return frame.curve.wrap(s), delta
-
-
-def _check_positive(x, name):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number; got {x!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be finite and positive; got {x!r}")
-    return x
 
 
 # ---------------------------------------------------------------------------
@@ -543,8 +534,8 @@ def coverage_step(frame, s, delta, *, gain=0.1, dt=1.0, inside=None, law="centro
     """
     _check_frame(frame)
     s, delta = _check_state(frame, s, delta)
-    gain = _check_positive(gain, "gain")
-    dt = _check_positive(dt, "dt")
+    gain = positive_number(gain, "gain")
+    dt = positive_number(dt, "dt")
     if law not in LAWS:
         raise ValueError(f"law must be one of {LAWS}; got {law!r}")
     k = len(s)
@@ -733,8 +724,8 @@ def run_coverage(frames, starts, *, gain=0.1, dt=1.0, steps=400, tol=None,
         raise TypeError(f"steps must be an integer; got {steps!r}") from None
     if steps < 0:
         raise ValueError(f"steps must be >= 0; got {steps}")
-    gain = _check_positive(gain, "gain")
-    dt = _check_positive(dt, "dt")
+    gain = positive_number(gain, "gain")
+    dt = positive_number(dt, "dt")
     if tol is None:
         tol = 0.1 * min((f.resolution for f in frames), default=1.0)
     else:

@@ -41,6 +41,8 @@ from scipy.interpolate import BSpline, splprep
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
+from gvgraster._validate import positive_number
+
 __all__ = [
     "Curve",
     "CellFrame",
@@ -243,16 +245,6 @@ def _as_points(a, name):
     return a
 
 
-def _positive(x, name):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number; got {x!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be finite and positive; got {x!r}")
-    return x
-
-
 def _linear_spline(u, pts, periodic):
     """Degree-1 B-spline through ``pts`` at parameters ``u`` (both (m, ...))."""
     t = np.concatenate([[u[0]], u, [u[-1]]])
@@ -397,7 +389,7 @@ def fit_curve(curve, *, closed, resolution, sigma=DEFAULT_SIGMA):
     (-1.0, 1.0)
     """
     pts = _as_points(curve, "curve")
-    resolution = _positive(resolution, "resolution")
+    resolution = positive_number(resolution, "resolution")
     closed = bool(closed)
     try:
         sigma = float(sigma)
@@ -659,8 +651,8 @@ def build_cell_frame(curve, points, phi, *, closed, resolution, pixel_area=None,
     if np.any(bad):
         raise ValueError("phi must be finite and non-negative; "
                          f"got NaN, inf or negative values at {int(bad.sum())} pixels")
-    resolution = _positive(resolution, "resolution")
-    area = resolution**2 if pixel_area is None else _positive(pixel_area, "pixel_area")
+    resolution = positive_number(resolution, "resolution")
+    area = resolution**2 if pixel_area is None else positive_number(pixel_area, "pixel_area")
 
     if isinstance(curve, Curve):
         crv = curve

@@ -10,7 +10,6 @@ Shapes: K robots; E cells; T steps.
 
 import csv
 import platform
-import sys
 import time
 from dataclasses import dataclass, field
 
