@@ -304,7 +304,7 @@ def _robots(ideal, robots):
     if robots is None:
         robots = int(round(ideal.sum()))
     robots = int(robots)
-    floors = np.floor(ideal).astype(np.int64)
+    floors = np.floor(ideal + _SNAP).astype(np.int64)  # 12.9999999999 counts as 13
     beta = robots - int(floors.sum())
     if not 0 <= beta < ideal.size or abs(ideal.sum() - robots) > 1e-6 * max(1, robots):
         raise ValueError(

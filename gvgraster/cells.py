@@ -28,7 +28,7 @@ from skimage.segmentation import watershed
 
 from gvgraster.gvg import RING, _lookup
 
-__all__ = ["gvg_cells", "cell_adjacency", "cell_areas"]
+__all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "merge_cells", "group_curve"]
 
 _TAN_22_5 = np.tan(np.pi / 8)
 _SPLIT, _NO_BAND, _ONE_CHANGE = -1, -2, -3  # provisional labels (-3, -4, ...: fans split once)
@@ -247,6 +247,7 @@ def _band_labels(band_idx, near, edge_labels, width, edges):
         nb = near[band_idx + off]
         take = (other < 0) & (nb >= 0) & (nb != own)
         other[take] = nb[take]
+    other = np.where(other < 0, own, other)  # on a ridge of one obstacle
     lo, hi = np.minimum(own, other), np.maximum(own, other)
     pair = np.full((len(edges) + 1, 2), -2, np.int64)
     for d in edges:
@@ -325,3 +326,101 @@ def cell_adjacency(graph):
 def cell_areas(cells, n_cells, *, pixel_area=1.0):
     """Area of each cell, (E,) float, in world units (index 0 is cell 1)."""
     return np.bincount(cells.ravel(), minlength=n_cells + 1)[1:] * float(pixel_area)
+
+
+def merge_cells(adjacency, masses, max_cells):
+    """Merge adjacent cells until at most ``max_cells`` remain.
+
+    The rule: the lightest cell (by mass; ties to the lower id) joins its
+    lightest neighbour, again and again. Light cells are the ones a robot
+    would otherwise stand in for nothing, and joining neighbours keeps every
+    merged cell connected along the GVG.
+
+    Parameters
+    ----------
+    adjacency : networkx.Graph
+        Cell adjacency on the ids 1..E (connected).
+    masses : (E,) float
+        Mass of cell id k at index k - 1.
+    max_cells : int
+
+    Returns
+    -------
+    group : (E + 1,) int32
+        ``group[k]`` is the merged cell of cell k (1..G, in order of their
+        lowest cell id); ``group[0] == 0``.
+
+    Notes
+    -----
+    O(E^2) in the worst case with a Python loop over merges, which is fine
+    for the few thousand cells of a real map.
+    """
+    n = len(masses)
+    parent = list(range(n + 1))
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    mass = {k: float(masses[k - 1]) for k in range(1, n + 1)}
+    links = {k: set(adjacency[k]) for k in range(1, n + 1)}
+    alive = set(range(1, n + 1))
+    while len(alive) > max(max_cells, 1):
+        k = min(alive, key=lambda c: (mass[c], c))
+        if not links[k]:
+            break  # a disconnected cell graph: nothing to join
+        j = min(links[k], key=lambda c: (mass[c], c))
+        parent[k] = j
+        mass[j] += mass.pop(k)
+        links[j] = (links[j] | links.pop(k)) - {j, k}
+        for c in links[j]:
+            links[c] = (links[c] - {k}) | {j}
+        alive.remove(k)
+    roots = [find(k) for k in range(1, n + 1)]
+    first = {}
+    for k, r in enumerate(roots, start=1):
+        first.setdefault(r, len(first) + 1)
+    return np.array([0] + [first[r] for r in roots], np.int32)
+
+
+def group_curve(graph, edge_ids):
+    """A path through the GVG edges of a merged cell, as one polyline.
+
+    The path is the longest one found by a double sweep (farthest node from
+    any node, then farthest from that) over the cell's edges weighted by
+    length; a cell of one edge is that edge. Pixels of the cell's other
+    edges project onto this curve like any other pixel of the cell.
+
+    Returns
+    -------
+    points : (P, 2) float
+        World polyline.
+    closed : bool
+        True for a single loop edge without a node.
+    """
+    edges = [(u, v, d) for u, v, d in graph.edges(data=True) if d["id"] in edge_ids]
+    if len(edges) == 1:
+        return edges[0][2]["points"], bool(edges[0][2]["loop"])
+    sub = nx.Graph()
+    for u, v, d in edges:
+        if u != v and (not sub.has_edge(u, v) or d["length"] < sub[u][v]["length"]):
+            sub.add_edge(u, v, length=d["length"], data=d)
+    if sub.number_of_edges() == 0:  # loops only: the longest one
+        d = max((d for _, _, d in edges), key=lambda d: d["length"])
+        return d["points"], False
+    start = min(sub.nodes)
+    far = nx.single_source_dijkstra_path_length(sub, start, weight="length")
+    a = max(far, key=lambda k: (far[k], -k))
+    dist, paths = nx.single_source_dijkstra(sub, a, weight="length")
+    b = max(dist, key=lambda k: (dist[k], -k))
+    nodes = paths[b]
+    parts = []
+    for u, v in zip(nodes[:-1], nodes[1:]):
+        d = sub[u][v]["data"]
+        pts = d["points"]
+        first_is_u = np.allclose(pts[0], graph.nodes[u]["xy"])
+        parts.append(pts if first_is_u else pts[::-1])
+    points = np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
+    return points, False

@@ -58,6 +58,16 @@ def _positive_float(text):
     return value
 
 
+def _nonnegative_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
 def _seed(text):
     try:
         value = int(text)
@@ -82,6 +92,19 @@ def _map_options(p):
                    help="refuse larger images before decoding them (default 1e8)")
 
 
+def _gvg_options(p, *, default):
+    p.add_argument("--gvg", choices=("auto", "strict"), default=None,
+                   help="GVG criterion: strict = the paper's (equidistant to two distinct "
+                        "obstacles); auto = also the ridges between parts of one obstacle whose "
+                        f"nearest points lie apart along its boundary (default {default})")
+    p.add_argument("--min-obstacle-area", type=_nonnegative_float,
+                   help="remove obstacles smaller than this, in world units squared "
+                        "(default 0.1 for cover, 0 for gvg)")
+    p.add_argument("--spur-length", type=_nonnegative_float,
+                   help="under --gvg auto, prune leaf edges shorter than this, in world units "
+                        "(default 0.3)")
+
+
 def _common(p):
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -93,6 +116,7 @@ def _parser():
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     p = sub.add_parser("gvg", help="GVG and cells of a map")
     _map_options(p)
+    _gvg_options(p, default="strict")
     _common(p)
     p.set_defaults(func=_cmd_gvg)
 
@@ -110,6 +134,9 @@ def _parser():
 
     p = sub.add_parser("cover", help="the whole method: GVG, cells, balancing, transfers, coverage")
     _map_options(p)
+    _gvg_options(p, default="auto")
+    p.add_argument("--no-merge", action="store_true",
+                   help="with fewer robots than cells, stop with an error instead of merging cells")
     p.add_argument("--config", help="TOML file of settings (flags override it)")
     p.add_argument("--robots", type=_positive_int, help="number of robots (default 20)")
     group = p.add_mutually_exclusive_group()
@@ -158,7 +185,10 @@ def _cmd_gvg(args):
     inputs = [args.map]
     out = check_output_dir(_out_dir(args), force=args.force, inputs=inputs)
     occupancy = _read(args)
-    result = build_map_gvg(occupancy, progress=progress)
+    result = build_map_gvg(occupancy, criterion=args.gvg or "strict",
+                           min_obstacle_area=args.min_obstacle_area or 0.0,
+                           spur_length=0.3 if args.spur_length is None else args.spur_length,
+                           progress=progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write_gvg_files(tmp, result, figures=not args.no_figures)
@@ -185,7 +215,8 @@ _CONFIG_TYPES = {
     "robots": _positive_int, "steps": _positive_int, "rounds": _positive_int, "seed": _seed,
     "gain": _positive_float, "dt": _positive_float, "density": str, "density_image": str,
     "start": str, "method": str, "law": str, "unknown": str, "resolution": _positive_float,
-    "out": str, "figures": bool, "max_pixels": _positive_int,
+    "out": str, "figures": bool, "max_pixels": _positive_int, "gvg": str, "merge": bool,
+    "min_obstacle_area": _nonnegative_float, "spur_length": _nonnegative_float,
 }
 _PATH_KEYS = ("density_image", "start", "out")
 
@@ -234,6 +265,8 @@ def _read_config(path):
         settings[name] = value
     if "method" in settings and settings["method"] not in ("paper", "ideal"):
         raise UsageError(f"--config {path}: method must be 'paper' or 'ideal', got {settings['method']!r}")
+    if "gvg" in settings and settings["gvg"] not in ("auto", "strict"):
+        raise UsageError(f"--config {path}: gvg must be 'auto' or 'strict'")
     if "law" in settings and settings["law"] not in ("centroid", "rewritten"):
         raise UsageError(f"--config {path}: law must be 'centroid' or 'rewritten'")
     if "unknown" in settings and settings["unknown"] not in ("blocked", "free"):
@@ -262,6 +295,8 @@ def _cover_settings(args):
         flags["max_pixels"] = args.max_pixels
     if args.no_figures:
         flags["figures"] = False
+    if args.no_merge:
+        flags["merge"] = False
     settings.update(flags)
     return settings
 

@@ -64,7 +64,7 @@ def draw_gvg(ax, gvg, *, circles=True):
     if nodes:
         xy = np.array([d["xy"] for _, d in nodes])
         ax.plot(xy[:, 0], xy[:, 1], "o", color="darkred", markersize=3, zorder=4)
-        if circles:
+        if circles and len(nodes) <= 60:  # beyond, the circles hide the map
             for _, d in nodes:
                 ax.add_patch(Circle(d["xy"], d["radius"], fill=False, color="darkred",
                                     linewidth=0.6, linestyle="--", zorder=4))

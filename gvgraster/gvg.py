@@ -34,7 +34,7 @@ from scipy.sparse.csgraph import connected_components, depth_first_order
 from gvgraster.exceptions import NoGVGError
 from gvgraster.occupancy import pixel_to_world
 
-__all__ = ["GVG", "free_components", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
+__all__ = ["CRITERIA", "GVG", "free_components", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
 
 # The 8-neighbourhood in ring order: bit k of a neighbourhood code is the
 # neighbour at RING[k] (E, NE, N, NW, W, SW, S, SE).
@@ -44,6 +44,13 @@ RING = np.array([(0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (
 SPUR_PIXELS = 3
 #: Loops at a node shorter than this enclose no obstacle (EDT ties): pruned.
 TINY_LOOP_PIXELS = 8
+#: The GVG criteria: "strict" is the paper's (the nearest obstacles of two
+#: 4-neighbours differ); "auto" also keeps the ridges of one obstacle whose
+#: two nearest boundary points lie farther apart along the boundary than
+#: DEFAULT_RATIO times the clearance (a right-angle corner's spur: 2), so
+#: that rooms and corridors inside one connected wall structure get a roadmap.
+CRITERIA = ("strict", "auto")
+DEFAULT_RATIO = 3.0
 
 
 @dataclass(frozen=True)
@@ -268,6 +275,89 @@ def _band(free_p, near_p):
     return band
 
 
+def _boundary_arcs(obstacles_p):
+    """Where every boundary pixel lies along the obstacle boundaries.
+
+    Returns ``contour`` (int32, -1 off the boundaries), ``arc`` (float32,
+    arc length from the contour's start, in pixels) and ``lengths`` (float64,
+    one per contour). The boundaries are OpenCV's 8-connected contours of the
+    blocked pixels; the contour that runs round the outside of the padded
+    frame (it faces no free pixel) is written first, so that the contours
+    facing the free space win where a pixel lies on two.
+    """
+    blocked = (obstacles_p >= 0).view(np.uint8)
+    contours, _ = cv2.findContours(blocked, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    height, width = blocked.shape
+    contour = np.full(blocked.size, -1, np.int32)
+    arc = np.zeros(blocked.size, np.float32)
+    lengths = np.zeros(len(contours))
+
+    def outside(c):
+        xy = c.reshape(-1, 2)
+        return xy[:, 0].min() == 0 and xy[:, 1].min() == 0 and xy[:, 0].max() == width - 1 \
+            and xy[:, 1].max() == height - 1
+
+    order = sorted(range(len(contours)), key=lambda k: not outside(contours[k]))
+    for k in order:  # a loop over contours
+        xy = contours[k].reshape(-1, 2)
+        step = np.hypot(*np.diff(np.r_[xy, xy[:1]], axis=0).T)
+        lengths[k] = step.sum()
+        flat = xy[:, 1] * width + xy[:, 0]
+        contour[flat] = k
+        arc[flat] = np.r_[0.0, np.cumsum(step[:-1])]
+    return contour, arc, lengths
+
+
+def _ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio):
+    """Free pixels on a ridge of the clearance between two parts of one
+    obstacle boundary: the nearest boundary pixels of the pixel and of a free
+    4-neighbour lie farther apart along the boundary than ``ratio`` times the
+    clearance (a right-angle corner's spur has 2; the two sides of a door, a
+    room or a corridor have far more). Nearest pixels on two different
+    contours always count (two walls of one obstacle around a hole)."""
+    contour, arc, lengths = _boundary_arcs(obstacles_p)
+    cid = contour[feature_flat]
+    pos = arc[feature_flat]
+    clearance = np.sqrt(sqdist, dtype=np.float32)
+    length = lengths.astype(np.float32)
+    band = np.zeros_like(free_p)
+    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+        both = free_p[a] & free_p[b]
+        same = cid[a] == cid[b]
+        gap = np.abs(pos[a] - pos[b])
+        gap = np.minimum(gap, length[np.maximum(cid[a], 0)] - gap)
+        wide = both & (~same | (gap > ratio * np.maximum(clearance[a], 1.0)))
+        band[a] |= wide
+        band[b] |= wide
+    return band
+
+
+def _principal_axis(free_p):
+    """The free pixels on the longest axis of inertia through the centroid of
+    the free space (within the free pixels' 8-connected run through the
+    centroid): the roadmap of a free space without any ridge, such as a disc."""
+    rows, cols = np.nonzero(free_p)
+    centre = np.array([rows.mean(), cols.mean()])
+    cov = np.cov(np.stack([rows, cols]))
+    axis = np.linalg.eigh(cov)[1][:, -1]
+    reach = np.hypot(*free_p.shape)
+    t = np.arange(-reach, reach + 0.5, 0.5)
+    pts = np.rint(centre[None, :] + t[:, None] * axis[None, :]).astype(int)
+    inside = (pts[:, 0] >= 0) & (pts[:, 0] < free_p.shape[0]) & (pts[:, 1] >= 0) & (pts[:, 1] < free_p.shape[1])
+    ok = inside.copy()
+    ok[inside] = free_p[pts[inside, 0], pts[inside, 1]]
+    mid = int(np.argmin(np.abs(t)))
+    band = np.zeros_like(free_p)
+    if not ok[mid]:
+        return band
+    lo = mid - int(np.argmin(ok[mid::-1])) + 1 if not ok[:mid + 1].all() else 0
+    hi = mid + int(np.argmin(ok[mid:])) if not ok[mid:].all() else ok.size
+    run = pts[lo:hi]
+    band[run[:, 0], run[:, 1]] = True
+    return band
+
+
 def _fill_pinholes(band, free_p):
     """Fill the free pixels whose four 4-neighbours are all band pixels (EDT
     ties make such one-pixel holes), so that thinning makes no tiny loop
@@ -281,8 +371,9 @@ def _fill_pinholes(band, free_p):
     return band
 
 
-def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
-    """Extract the paper-literal GVG of a free space.
+def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
+                ratio=DEFAULT_RATIO, spur_length=0.0):
+    """Extract the GVG of a free space.
 
     Parameters
     ----------
@@ -293,6 +384,18 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
         World units per pixel.
     origin : (float, float), optional
         World coordinates of the image's lower-left corner.
+    criterion : {"strict", "auto"}, optional
+        ``"strict"``: the paper's GVG, points equidistant to two distinct
+        obstacles. ``"auto"``: also the ridges of one obstacle (its medial
+        axis) whose two nearest boundary points lie farther apart along the
+        boundary than ``ratio`` times the clearance; leaf edges shorter than
+        ``spur_length`` (world units) or than the node circle they hang from
+        are pruned. Every strict edge is part of the auto GVG.
+    ratio : float, optional
+        The auto criterion's ratio (default 3; the spur of a right-angle
+        corner has 2, the middle of a room or corridor far more).
+    spur_length : float, optional
+        Shortest leaf edge kept under ``"auto"``, in world units.
 
     Returns
     -------
@@ -329,7 +432,8 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
         ``length``
             Length of ``points`` in world units.
         ``obstacles``
-            (i, j), i < j: the two obstacles the edge separates.
+            (i, j), i <= j: the two obstacles the edge separates (i == j for a
+            ridge of one obstacle under the "auto" criterion).
         ``loop``
             True for a closed loop without a node.
 
@@ -362,12 +466,19 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
     near_p = obstacles_p.ravel()[feature_flat]
     near_p[~free_p] = -1
 
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
     band_p = _band(free_p, near_p)
+    if criterion == "auto":
+        band_p |= _ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio)
+        if not band_p.any():  # no ridge at all (a disc): the principal axis
+            band_p = _principal_axis(free_p)
     if not band_p.any():
         raise NoGVGError(
             f"the free space touches only {n_obstacles} obstacle, so its GVG (points "
             "equidistant to two distinct obstacles) is empty; the map needs at least "
             "one obstacle that does not touch the outer wall"
+            + (" (or use --gvg auto)" if criterion == "strict" else "")
         )
     skeleton = thin(_fill_pinholes(band_p, free_p))
 
@@ -375,7 +486,14 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0)):
     # the column features are spent: their memory becomes the edge label image
     edge_labels_p = feature[1]
     edge_labels_p.fill(0)
-    graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p)
+    min_leaf = spur_length / resolution if criterion == "auto" else None
+    graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
+    if criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
+            < np.sqrt(sqdist.max()) * resolution:
+        # a round free space: its ridge is shorter than its inscribed radius
+        band_p = _principal_axis(free_p)
+        edge_labels_p.fill(0)
+        graph = _build_graph(thin(band_p), near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
     if graph.number_of_edges() == 0:
         raise NoGVGError("no GVG curve survived thinning and pruning; the free space is too small")
 
@@ -415,7 +533,7 @@ def _lookup(sorted_keys, queries):
     return np.where(sorted_keys[pos] == queries, pos, -1)
 
 
-def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels):
+def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min_leaf=None):
     """Turn 1-px curves into a MultiGraph, writing each edge's id into ``edge_labels``."""
     width = skeleton.shape[1]
     offsets = RING[:, 0] * width + RING[:, 1]
@@ -507,24 +625,59 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels):
             nodes[v] = ("end", pix[b])
         raw.append([u, v, pix[run], False])
 
-    raw = _prune_and_merge(raw, nodes)
+    raw = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist, min_leaf or 0.0)
+    raw = _largest_component(raw, nodes)
     return _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
 
 
-def _prune_and_merge(raw, nodes):
-    """Drop short leaf edges (thinning spurs), then merge edges through
-    nodes left with degree 2. Python loops over edges and nodes only."""
+def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0):
+    """Drop short leaf edges (thinning spurs; with ``sqdist``, also leaves
+    shorter than ``min_leaf`` pixels or than the radius of the node circle
+    they hang from), then merge edges through nodes left with degree 2.
+    Python loops over edges and nodes only."""
+
+    def leaf_limit(e):
+        limit = SPUR_PIXELS
+        if sqdist is not None:
+            hub = e[0] if nodes[e[1]][0] == "end" else e[1]
+            limit = max(limit, min_leaf, np.sqrt(sqdist.flat[nodes[hub][1]]))
+        return limit
+
     while True:
         spurs = [e for e in raw if len(raw) > 1 and not e[3] and (
-            (e[2].size < SPUR_PIXELS and e[0] != e[1] and "end" in (nodes[e[0]][0], nodes[e[1]][0]))
+            (e[0] != e[1] and "end" in (nodes[e[0]][0], nodes[e[1]][0]) and e[2].size < leaf_limit(e))
             or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
         if not spurs:
             break
-        spur = spurs[0]
+        spur = min(spurs, key=lambda e: (e[2].size, int(e[2].min())))
         raw = [e for e in raw if e is not spur]
         for w in (spur[0], spur[1]):
             if nodes[w][0] == "end":
                 del nodes[w]
+        raw = _merge_twos(raw, nodes)
+    return _merge_twos(raw, nodes)
+
+
+def _largest_component(raw, nodes):
+    """Keep the connected part of the graph with the most pixels. The GVG of
+    a connected free space is connected; detached bits are digitisation
+    noise (a few pixels at an image corner or a jagged wall)."""
+    graph = nx.MultiGraph()
+    graph.add_nodes_from({w for e in raw for w in e[:2]})
+    for k, e in enumerate(raw):
+        graph.add_edge(e[0], e[1], key=k, size=e[2].size)
+    parts = list(nx.connected_components(graph))
+    if len(parts) <= 1:
+        return raw
+    size = [sum(d["size"] for _, _, d in graph.subgraph(p).edges(data=True)) for p in parts]
+    keep = parts[int(np.argmax(size))]
+    for w in [w for w in nodes if w not in keep]:
+        del nodes[w]
+    return [e for e in raw if e[0] in keep]
+
+
+def _merge_twos(raw, nodes):
+    """Merge the two edges at every junction left with degree 2."""
     while True:
         degree = {}
         for u, v, _, _ in raw:
@@ -603,22 +756,22 @@ def _edge_pairs(paths, near_p):
     ids = near[pix[:, None] + offs[None, :]].astype(np.int64)
     lo = np.where(ids >= 0, ids, np.iinfo(np.int32).max).min(axis=1)
     hi = ids.max(axis=1)
+    # windows that see two obstacles vote for their pair; an edge whose
+    # windows all see one obstacle (a ridge of that obstacle, under "auto")
+    # separates that obstacle from itself
     code = lo * (1 << 32) + hi
-    ok = lo != hi
-    # majority per edge: sort by (edge, code) and count runs
-    keys = np.where(ok, code, -1)
+    keys = np.where(lo != hi, code, -1 - code)
     order = np.lexsort((keys, edge))
     e, k = edge[order], keys[order]
     start = np.r_[True, (e[1:] != e[:-1]) | (k[1:] != k[:-1])]
     runs = np.flatnonzero(start)
     counts = np.diff(np.r_[runs, e.size])
     run_edge, run_key = e[runs], k[runs]
-    counts = np.where(run_key >= 0, counts, 0)  # windows with one obstacle do not vote
-    best = np.lexsort((-counts, run_edge))
+    best = np.lexsort((-counts, run_key < 0, run_edge))  # two-obstacle pairs first
     first = best[np.r_[True, run_edge[best][1:] != run_edge[best][:-1]]]
     out = []
     for key in run_key[first]:
-        key = int(max(key, 0))
+        key = int(key if key >= 0 else -1 - key)
         out.append((key >> 32, key & 0xFFFFFFFF))
     return out
 

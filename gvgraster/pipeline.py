@@ -9,6 +9,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from gvgraster._output import write_json, write_png
@@ -33,6 +34,8 @@ class MapGVG:
     cells : (H, W) int32
     seconds : dict
         Seconds spent per stage.
+    removed_obstacles : int
+        Obstacles below the minimum area that were freed.
     """
 
     occupancy: object
@@ -40,14 +43,47 @@ class MapGVG:
     gvg: object
     cells: np.ndarray
     seconds: dict = field(default_factory=dict)
+    removed_obstacles: int = 0
 
 
-def build_map_gvg(occupancy, *, progress=None):
+def remove_small_obstacles(free, min_area):
+    """Free the blocked components (8-connected, not touching the border)
+    of fewer than ``min_area`` pixels: SLAM speckle that would otherwise
+    each own a ring of GVG cells.
+
+    Returns
+    -------
+    free : (H, W) bool
+        A new mask.
+    removed : int
+        How many obstacles were freed.
+    """
+    if min_area <= 1:
+        return free, 0
+    blocked = np.ascontiguousarray(~free, dtype=np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(blocked, connectivity=8, ltype=cv2.CV_32S)
+    x, y, w, h, area = stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3], stats[:, 4]
+    border = (x == 0) | (y == 0) | (x + w == free.shape[1]) | (y + h == free.shape[0])
+    small = (area < min_area) & ~border
+    small[0] = False
+    if not small.any():
+        return free, 0
+    return free | small[lab], int(small.sum())
+
+
+def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_length=0.0,
+                  progress=None):
     """Pick the largest free component, extract its GVG and its cells.
 
     Parameters
     ----------
     occupancy : gvgraster.occupancy.OccupancyMap
+    criterion : {"strict", "auto"}
+        See :func:`gvgraster.gvg.extract_gvg`.
+    min_obstacle_area : float
+        Obstacles smaller than this (world units squared) are removed first.
+    spur_length : float
+        Shortest leaf edge kept under ``"auto"`` (world units).
     progress : callable(str), optional
         Called with a short message before each stage.
 
@@ -68,16 +104,18 @@ def build_map_gvg(occupancy, *, progress=None):
     free, sizes = free_components(occupancy.free)
     if sizes.size == 0:
         raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
+    free, removed = remove_small_obstacles(free, min_obstacle_area / occupancy.resolution ** 2)
     seconds["components"] = time.perf_counter() - t
-    say(f"GVG of {int(sizes[0])} free pixels")
+    say(f"GVG ({criterion}) of {int(free.sum())} free pixels")
     t = time.perf_counter()
-    gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin)
+    gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin,
+                      criterion=criterion, spur_length=spur_length)
     seconds["gvg"] = time.perf_counter() - t
     say(f"cells of {gvg.n_edges} edges")
     t = time.perf_counter()
     cells = gvg_cells(gvg)
     seconds["cells"] = time.perf_counter() - t
-    return MapGVG(occupancy, sizes, gvg, cells, seconds)
+    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed)
 
 
 def write_gvg_files(folder, result, *, figures=True):

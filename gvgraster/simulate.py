@@ -13,11 +13,12 @@ import platform
 import time
 from dataclasses import dataclass, field
 
+import networkx as nx
 import numpy as np
 
-from gvgraster._output import write_json
+from gvgraster._output import write_json, write_png
 from gvgraster.balance import allocation_to_dict, balance
-from gvgraster.cells import cell_adjacency
+from gvgraster.cells import cell_adjacency, group_curve, merge_cells
 from gvgraster.control import run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, MapError
@@ -41,6 +42,10 @@ DEFAULTS = {
     "rounds": 80,            # rounds of Algorithm 2 before it runs on until balanced
     "start": None,           # CSV of initial world positions x,y
     "law": "centroid",       # controller targets: "centroid" (Eq. 5) or "rewritten" (the paper's form)
+    "gvg": "auto",           # GVG criterion: "auto" (also ridges of one obstacle) or "strict" (the paper's)
+    "min_obstacle_area": 0.1,  # obstacles smaller than this (world units^2) are removed
+    "spur_length": 0.3,      # shortest leaf edge kept under "auto" (world units)
+    "merge": True,           # merge cells when there are fewer robots than cells
 }
 
 
@@ -59,6 +64,8 @@ class CoverRun:
     coverage: object
     robot_order: np.ndarray        # robot id of every coverage column
     seconds: dict = field(default_factory=dict)
+    group: np.ndarray = None       # (E + 1,) merged cell of every GVG edge id
+    cells: np.ndarray = None       # (H, W) merged cell labels
 
 
 def _pixel_centres(gvg, rows, cols):
@@ -191,32 +198,44 @@ def run_cover(occupancy, settings, *, progress=None):
     place_rng, balance_rng = (np.random.default_rng(s)
                               for s in np.random.SeedSequence(settings["seed"]).spawn(2))
 
-    map_gvg = build_map_gvg(occupancy, progress=say)
+    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"],
+                            min_obstacle_area=settings["min_obstacle_area"],
+                            spur_length=settings["spur_length"], progress=say)
     seconds.update(map_gvg.seconds)
-    gvg, cells = map_gvg.gvg, map_gvg.cells
-    n_cells = gvg.n_edges
-    robots = settings["robots"]
-    if settings["start"] is None and robots < n_cells:
-        raise BalanceError(f"{robots} robots for {n_cells} cells: every cell needs a robot; "
-                           f"use --robots {n_cells} or more")
+    gvg, edge_cells = map_gvg.gvg, map_gvg.cells
+    n_edges = gvg.n_edges
 
     t = time.perf_counter()
     say("density and cell masses")
-    phi = density_map(gvg, cells, settings)
+    phi = density_map(gvg, edge_cells, settings)
     pixel_area = gvg.resolution ** 2
-    masses = cell_masses(cells, phi, pixel_area, n_cells)
+    edge_masses = cell_masses(edge_cells, phi, pixel_area, n_edges)
     seconds["density"] = time.perf_counter() - t
 
+    xy0 = initial_positions(gvg, edge_cells, settings["robots"], place_rng, settings["start"])
+    robots = len(xy0)
+    adjacency = cell_adjacency(gvg.graph)
+    if robots < n_edges:
+        if not settings["merge"]:
+            raise BalanceError(f"{robots} robots for {n_edges} cells: every cell needs a robot; "
+                               f"use --robots {n_edges} or more, or let cells merge (drop --no-merge)")
+        say(f"merging {n_edges} cells into {robots}")
+        group = merge_cells(adjacency, edge_masses, robots)
+    else:
+        group = np.arange(n_edges + 1, dtype=np.int32)
+    n_cells = int(group.max())
+    cells = group[edge_cells]
+    masses = np.bincount(group[1:], weights=edge_masses, minlength=n_cells + 1)[1:]
+
     t = time.perf_counter()
-    xy0 = initial_positions(gvg, cells, robots, place_rng, settings["start"])
     rows, cols = _pixels_of(gvg, xy0)
     cell0 = cells[rows, cols]
     initial = np.bincount(cell0 - 1, minlength=n_cells)
-    adjacency = cell_adjacency(gvg.graph)
-    graph = type(adjacency)()
+    graph = nx.Graph()
     graph.add_nodes_from(range(n_cells))
-    graph.add_edges_from((a - 1, b - 1) for a, b in adjacency.edges)
-    say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
+    graph.add_edges_from((group[a] - 1, group[b] - 1) for a, b in adjacency.edges
+                         if group[a] != group[b])
+    say(f"balancing {robots} robots over {n_cells} cells ({settings['method']})")
     alloc = balance(masses, graph, initial, method=settings["method"], rounds2=settings["rounds"],
                     rng=balance_rng)
     seconds["balance"] = time.perf_counter() - t
@@ -224,7 +243,7 @@ def run_cover(occupancy, settings, *, progress=None):
     t = time.perf_counter()
     transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
     say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
-    routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers)
+    routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers, group=group)
     balance_xy, balance_cells = _drive(routes, xy0, cell0)
     seconds["transfers"] = time.perf_counter() - t
 
@@ -234,12 +253,12 @@ def run_cover(occupancy, settings, *, progress=None):
     flat_cells = cells.ravel()
     pixel_order = np.argsort(flat_cells, kind="stable")
     bounds = np.searchsorted(flat_cells[pixel_order], np.arange(n_cells + 2))
-    for d in gvg.edges():
-        cid = d["id"]
+    for cid in range(1, n_cells + 1):
         members = pixel_order[bounds[cid]:bounds[cid + 1]]
         rr, cc = np.divmod(members, cells.shape[1])
-        frames.append(build_cell_frame(d["points"], _pixel_centres(gvg, rr, cc), phi[rr, cc],
-                                       closed=d["loop"], resolution=gvg.resolution,
+        curve, closed = group_curve(gvg.graph, set(np.flatnonzero(group == cid).tolist()))
+        frames.append(build_cell_frame(curve, _pixel_centres(gvg, rr, cc), phi[rr, cc],
+                                       closed=closed, resolution=gvg.resolution,
                                        pixel_area=pixel_area))
         mine = np.flatnonzero(cell1 == cid)
         order.extend(mine.tolist())
@@ -258,7 +277,7 @@ def run_cover(occupancy, settings, *, progress=None):
                             inside=insides, progress=report, law=settings["law"])
     seconds["coverage"] = time.perf_counter() - t
     return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
-                    coverage, np.array(order, int), seconds)
+                    coverage, np.array(order, int), seconds, group, cells)
 
 
 def _versions():
@@ -282,7 +301,7 @@ def _trajectory_rows(run):
     n_bal = run.balance_positions.shape[0]
     k = run.balance_positions.shape[1]
     robots = np.arange(k)
-    cov_cell = np.array([run.map_gvg.gvg.edges()[c]["id"] for c in cov.cell], int)
+    cov_cell = np.asarray(cov.cell, int) + 1
     for t in range(n_bal):
         xy, cell = run.balance_positions[t], run.balance_cells[t]
         for r in robots:
@@ -297,10 +316,16 @@ def _trajectory_rows(run):
 
 def write_cover_files(folder, run, *, figures=True):
     """Write every file of a cover run into ``folder``."""
-    write_gvg_files(folder, run.map_gvg, figures=figures)
-    gvg, cells = run.map_gvg.gvg, run.map_gvg.cells
-    ids = [d["id"] for d in gvg.edges()]
-    allocation = allocation_to_dict(run.allocation, ids)
+    write_gvg_files(folder, run.map_gvg, figures=False)
+    gvg, cells = run.map_gvg.gvg, run.cells
+    n_cells = int(run.group.max())
+    merged = n_cells < gvg.n_edges
+    if merged:  # cells.png holds the merged cells the robots cover; gvg_cells.png one per edge
+        write_png(folder / "gvg_cells.png", run.map_gvg.cells.astype(np.uint16))
+        write_png(folder / "cells.png", cells.astype(np.uint16))
+    allocation = allocation_to_dict(run.allocation, list(range(1, n_cells + 1)))
+    for c in allocation["cells"]:
+        c["edges"] = np.flatnonzero(run.group == c["id"]).tolist()
     allocation["drives"] = [{"round": r.round, "robot": r.robot, "from": r.src, "to": r.dst,
                              "length": round(float(np.hypot(*np.diff(r.points, axis=0).T).sum()), 9)}
                             for r in run.routes]
@@ -327,7 +352,9 @@ def write_cover_files(folder, run, *, figures=True):
         "settings": {k: v for k, v in sorted(run.settings.items())},
         "seed": run.settings["seed"],
         "free_components": [int(s) for s in run.map_gvg.component_sizes],
-        "obstacles": gvg.n_obstacles, "nodes": sum(1 for _ in gvg.junctions()), "cells": gvg.n_edges,
+        "obstacles": gvg.n_obstacles, "nodes": sum(1 for _ in gvg.junctions()), "edges": gvg.n_edges,
+        "cells": n_cells, "cells_before_merge": gvg.n_edges,
+        "removed_obstacles": run.map_gvg.removed_obstacles,
         "robots": int(run.balance_positions.shape[1]),
         "balance": {"rounds": allocation["rounds"], "passes": len(run.allocation.transfers),
                     "drives": len(run.routes), "S_final": allocation["S_final"],
@@ -339,8 +366,10 @@ def write_cover_files(folder, run, *, figures=True):
         "seconds": {k: round(v, 4) for k, v in run.seconds.items()},
     })
     if figures:
-        from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage
+        from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage, fig_gvg
 
+        fig_gvg(folder / "fig_gvg.png", gvg, cells, title=f"GVG: {gvg.n_edges} edges, {n_cells} cells"
+                + (" (merged)" if merged else ""))
         alloc = run.allocation
         fig_balance(folder / "fig_balance.png", alloc.history, alloc.ideal)
         fig_allocation(folder / "fig_allocation.png", alloc.ideal, alloc.final)
@@ -355,7 +384,9 @@ def write_cover_files(folder, run, *, figures=True):
 def cover_summary(run, name):
     """One line for stdout."""
     a, cov = run.allocation, run.coverage
-    return (f"{name}: {run.map_gvg.gvg.n_edges} cells, {a.robots} robots ({a.method}: S_final "
+    merged = int(run.group.max())
+    cells = f"{merged} cells" + (f" (merged from {run.map_gvg.gvg.n_edges})" if merged < run.map_gvg.gvg.n_edges else "")
+    return (f"{name}: {cells}, {a.robots} robots ({a.method}: S_final "
             f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, H {cov.cost[0]:.6g} -> "
             f"{cov.cost[-1]:.6g} in {cov.steps} steps{'' if cov.converged else ' (not converged)'}, "
             f"{sum(run.seconds.values()):.2f} s")

@@ -103,51 +103,58 @@ def _free_path(passable, a, b, shape):
     raise ValueError(f"no passable path from pixel {tuple(a)} to {tuple(b)}")
 
 
-def _edge(gvg, cell):
-    for u, v, d in gvg.graph.edges(data=True):
-        if d["id"] == cell:
-            return u, v, d
-    raise KeyError(cell)
-
-
 def _toward(path, k, at_start):
     """Pixels of an edge path from index k to the end at its start (or its end)."""
     return path[k::-1] if at_start else path[k:]
 
 
-def route_to_neighbour(gvg, cells, src, dst, xy):
+def _edges_of(gvg, group, cell):
+    """(u, v, attributes) of the GVG edges that make up a (merged) cell."""
+    return [(u, v, d) for u, v, d in gvg.graph.edges(data=True)
+            if (d["id"] if group is None else group[d["id"]]) == cell]
+
+
+def _shared(gvg, group, src, dst):
+    """(node, edge of src, edge of dst) for every node where the cells meet."""
+    out = []
+    for u1, v1, e1 in _edges_of(gvg, group, src):
+        for u2, v2, e2 in _edges_of(gvg, group, dst):
+            for node in sorted({u1, v1} & {u2, v2}):
+                out.append((node, (u1, v1, e1), (u2, v2, e2)))
+    return out
+
+
+def route_to_neighbour(gvg, cells, src, dst, xy, *, group=None):
     """World route of a robot at ``xy`` in cell ``src`` into the adjacent cell ``dst``.
 
     Parameters
     ----------
     gvg : gvgraster.gvg.GVG
     cells : (H, W) int32
+        Cell labels (merged cells, when ``group`` is given).
     src, dst : int
-        Cell (edge) ids; their edges must share a node.
+        Cell ids; some edge of one must share a node with some edge of the other.
     xy : (2,) float
         The robot's world position, in cell ``src``.
+    group : (E + 1,) int, optional
+        The merged cell of every GVG edge id (:func:`gvgraster.cells.merge_cells`).
 
     Returns
     -------
     (P, 2) float
-        From ``xy`` onto ``src``'s edge, along it to the shared node, and into
-        ``dst``'s edge up to the node circle's radius (or half the edge).
+        From ``xy`` onto the edge of ``src`` at the shared node nearest the
+        robot, along it to that node, and into the edge of ``dst`` there up
+        to the node circle's radius (or half the edge).
     """
-    u1, v1, e1 = _edge(gvg, src)
-    u2, v2, e2 = _edge(gvg, dst)
-    shared = {u1, v1} & {u2, v2}
-    if not shared:
+    meets = _shared(gvg, group, src, dst)
+    if not meets:
         raise ValueError(f"cells {src} and {dst} are not adjacent")
+    node, (u1, v1, e1), (u2, v2, e2) = min(
+        meets, key=lambda m: np.hypot(*(np.asarray(gvg.graph.nodes[m[0]]["xy"]) - xy)))
     lead, k = _onto_edge(gvg, cells, src, xy, e1["pixels"])
     path1 = e1["pixels"]
-    best = None
-    for node in sorted(shared):
-        options = ([True] if node == u1 else []) + ([False] if node == v1 else [])
-        for at_start in options:
-            along = _toward(path1, k, at_start)
-            if best is None or len(along) < len(best[1]):
-                best = (node, along)
-    node, along = best
+    options = ([True] if node == u1 else []) + ([False] if node == v1 else [])
+    along = min((_toward(path1, k, at_start) for at_start in options), key=len)
     node_rc = np.array([gvg.graph.nodes[node]["pixel"]])
     path2 = e2["pixels"] if node == u2 else e2["pixels"][::-1]
     reach = min(gvg.graph.nodes[node]["radius"], e2["length"] / 2) / gvg.resolution
@@ -209,7 +216,7 @@ def net_transfers(transfers):
     return sorted(moves)
 
 
-def plan_transfers(gvg, cells, positions, robot_cell, transfers):
+def plan_transfers(gvg, cells, positions, robot_cell, transfers, *, group=None):
     """Turn the cell-level transfers of a balancing run into robot routes.
 
     Parameters
@@ -222,6 +229,8 @@ def plan_transfers(gvg, cells, positions, robot_cell, transfers):
         Cell id of every robot before balancing.
     transfers : sequence of (round, src, dst)
         Cell ids, in round order, as Algorithm 2 passed them.
+    group : (E + 1,) int, optional
+        The merged cell of every GVG edge id, if cells were merged.
 
     Returns
     -------
@@ -242,9 +251,7 @@ def plan_transfers(gvg, cells, positions, robot_cell, transfers):
     robot_cell = np.array(robot_cell, int)
     routes = []
     for rnd, src, dst in transfers:
-        u1, v1, _ = _edge(gvg, src)
-        u2, v2, _ = _edge(gvg, dst)
-        nodes = sorted({u1, v1} & {u2, v2})
+        nodes = sorted({m[0] for m in _shared(gvg, group, src, dst)})
         node_xy = np.array([gvg.graph.nodes[n]["xy"] for n in nodes])
         members = np.flatnonzero(robot_cell == src)
         if members.size == 0:
@@ -252,7 +259,7 @@ def plan_transfers(gvg, cells, positions, robot_cell, transfers):
         d = np.hypot(positions[members, None, 0] - node_xy[None, :, 0],
                      positions[members, None, 1] - node_xy[None, :, 1]).min(axis=1)
         robot = int(members[np.argmin(d)])
-        points = route_to_neighbour(gvg, cells, src, dst, positions[robot])
+        points = route_to_neighbour(gvg, cells, src, dst, positions[robot], group=group)
         routes.append(Route(rnd, robot, src, dst, points))
         positions[robot] = points[-1]
         robot_cell[robot] = dst

@@ -180,7 +180,7 @@ def test_start_positions_from_csv(tmp_path):
 
 
 @pytest.mark.parametrize("argv, fragment", [
-    (["--robots", "5"], "5 robots for 9 cells"),
+    (["--robots", "5", "--no-merge"], "5 robots for 9 cells"),
     (["--density", "x +"], "density"),
     (["--density", "__import__('os').system('touch pwned')"], "density"),
     (["--density", "-1"], "non-negative"),
@@ -222,3 +222,27 @@ def test_balance_command_on_the_papers_table(tmp_path, capsys):
     finals = [c["final"] for c in out["cells"]]
     assert sum(finals) == 20 and min(finals) >= 1
     assert all(c["final"] - int(c["ideal"]) in (0, 1) for c in out["cells"])
+
+
+def test_fewer_robots_than_cells_merges_cells(tmp_path):
+    import cv2
+
+    out = tmp_path / "m"
+    assert main(["cover", str(MAPS / "paper_four_holes.png"), "--robots", "4", "--out", str(out),
+                 "--quiet", "--steps", "60", "--density", "x + 1"]) == 0
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    edges = cv2.imread(str(out / "gvg_cells.png"), cv2.IMREAD_UNCHANGED)
+    assert set(np.unique(cells)) == set(range(5)) and set(np.unique(edges)) == set(range(10))
+    assert ((cells > 0) == (edges > 0)).all()
+    alloc = json.loads((out / "allocation.json").read_text())
+    groups = [c["edges"] for c in alloc["cells"]]
+    assert sorted(e for g in groups for e in g) == list(range(1, 10))  # a partition of the edges
+    for c in alloc["cells"]:  # a merged cell is the union of its edges' cells
+        assert set(np.unique(edges[cells == c["id"]])) == set(c["edges"])
+    assert [c["final"] for c in alloc["cells"]] == [1, 1, 1, 1]
+    info = json.loads((out / "run.json").read_text())
+    assert info["cells"] == 4 and info["cells_before_merge"] == 9
+    step, phase, robot, xy, cell = trajectory(out)
+    rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
+    label = cells[np.floor(rows + 0.5).astype(int), np.floor(cols + 0.5).astype(int)]
+    assert (label > 0).all() and (label[phase == "coverage"] == cell[phase == "coverage"]).all()

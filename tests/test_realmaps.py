@@ -1,0 +1,139 @@
+"""Real-map features: the "auto" GVG criterion, cleaning, merging cells."""
+
+import cv2
+import networkx as nx
+import numpy as np
+import pytest
+
+from gvgraster.cells import cell_adjacency, gvg_cells, merge_cells
+from gvgraster.gvg import extract_gvg
+from gvgraster.pipeline import remove_small_obstacles
+from references import PUBLIC, random_hole_map, read_free
+
+
+def rooms_map():
+    """Six rooms off a corridor, every wall joined to the outer wall: one
+    obstacle, so the paper's GVG is empty."""
+    img = np.zeros((160, 300), np.uint8)
+    img[10:150, 10:290] = 255
+    img[70:90, :] = 0          # corridor walls ...
+    img[74:86, 10:290] = 255   # ... and the corridor
+    for c in (100, 200):       # walls between rooms
+        img[:, c:c + 6] = 0
+    img[74:86, :] = 255
+    img[10:150, [0, -1]] = 0
+    for c0 in (40, 140, 240):  # doors
+        img[70:74, c0:c0 + 14] = 255
+        img[86:90, c0 + 5:c0 + 19] = 255
+    return img > 127
+
+
+@pytest.mark.parametrize("name", ["paper_four_holes", "corridor", "t_junction", "single_hole", "rooms_doors"])
+def test_auto_equals_strict_on_maps_with_convex_holes(name):
+    free = read_free(name)
+    strict, auto = extract_gvg(free), extract_gvg(free, criterion="auto")
+    assert ((strict.edge_labels > 0) == (auto.edge_labels > 0)).all()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_auto_equals_strict_on_random_hole_maps(seed):
+    free, _ = random_hole_map(200 + seed, shape=(247, 372), holes=5)
+    strict, auto = extract_gvg(free), extract_gvg(free, criterion="auto")
+    assert ((strict.edge_labels > 0) == (auto.edge_labels > 0)).all()
+
+
+def test_auto_contains_strict_where_holes_are_not_convex():
+    free = read_free("paper_four_holes").copy()
+    free[150:160, 200:330] = False  # an L: the rotated box gets an arm
+    strict, auto = extract_gvg(free), extract_gvg(free, criterion="auto")
+    ours = auto.edge_labels > 0
+    near = cv2.dilate(ours.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    assert near[strict.edge_labels > 0].mean() > 0.99
+
+
+def test_auto_gives_rooms_a_connected_roadmap_without_corner_spurs():
+    free = rooms_map()
+    with pytest.raises(Exception, match="only 1 obstacle"):
+        extract_gvg(free)
+    gvg = extract_gvg(free, criterion="auto")
+    assert nx.is_connected(gvg.graph)
+    on = gvg.edge_labels > 0
+    rooms = [(slice(10, 70), slice(10, 100)), (slice(10, 70), slice(106, 200)), (slice(10, 70), slice(206, 290)),
+             (slice(90, 150), slice(10, 100)), (slice(90, 150), slice(106, 200)), (slice(90, 150), slice(206, 290))]
+    for box in rooms:
+        assert on[box].any(), "a room without roadmap"
+    # no spur into any room corner: the roadmap keeps away from the corners
+    dist = cv2.distanceTransform(free.astype(np.uint8), cv2.DIST_L2, 5)
+    assert dist[on].min() >= 4
+    cells = gvg_cells(gvg)
+    assert ((cells > 0) == free).all()
+
+
+def test_an_ellipse_gets_its_central_ridge():
+    img = np.zeros((120, 120), np.uint8)
+    cv2.ellipse(img, (60, 60), (50, 30), 0, 0, 360, 255, -1)
+    gvg = extract_gvg(img > 127, criterion="auto")
+    assert gvg.n_edges == 1
+    (edge,) = gvg.edges()
+    rows, cols = edge["pixels"].T
+    assert np.ptp(rows) <= 1 and abs(rows.mean() - 60) <= 1 and abs(cols.mean() - 60) <= 2
+    # within the medial axis, which spans 2 (a - b^2 / a) = 64 px
+    assert 20 <= edge["length"] <= 64
+
+
+def test_a_disc_gets_its_principal_axis():
+    img = np.zeros((120, 120), np.uint8)
+    cv2.circle(img, (60, 60), 50, 255, -1)
+    free = img > 127
+    gvg = extract_gvg(free, criterion="auto")
+    assert gvg.n_edges == 1
+    (edge,) = gvg.edges()
+    r, c = edge["pixels"].T
+    assert np.hypot(r - 60, c - 60).min() <= 1  # through the centre
+    assert edge["length"] > 90  # across the disc
+    assert (gvg_cells(gvg)[free] == 1).all()
+
+
+def test_remove_small_obstacles():
+    free = np.ones((30, 30), bool)
+    free[5:7, 5:7] = False      # 4 px: removed
+    free[15:20, 15:20] = False  # 25 px: kept
+    free[0:2, 10:12] = False    # touches the border: part of the outer wall, kept
+    out, removed = remove_small_obstacles(free, 10)
+    assert removed == 1
+    assert out[5:7, 5:7].all() and not out[15:20, 15:20].any() and not out[0:2, 10:12].any()
+    assert not free[5:7, 5:7].any()  # input unchanged
+
+
+def test_merge_cells_joins_the_lightest_with_its_lightest_neighbour():
+    path = nx.path_graph([1, 2, 3, 4])
+    group = merge_cells(path, np.array([1.0, 5.0, 2.0, 7.0]), 2)
+    # 1 joins 2 (6), then 3 (2) joins the lighter of {1,2} (6) and 4 (7)
+    assert group.tolist() == [0, 1, 1, 1, 2]
+    assert merge_cells(path, np.array([1.0, 5.0, 2.0, 7.0]), 4).tolist() == [0, 1, 2, 3, 4]
+
+
+def test_merged_cells_are_connected_along_the_gvg():
+    gvg = extract_gvg(read_free("paper_four_holes"))
+    adjacency = cell_adjacency(gvg.graph)
+    masses = np.arange(1, 10, dtype=float)
+    for k in range(1, 10):
+        group = merge_cells(adjacency, masses, k)
+        assert group.max() == k
+        for g in range(1, k + 1):
+            members = [c for c in range(1, 10) if group[c] == g]
+            assert nx.is_connected(adjacency.subgraph(members))
+
+
+@pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
+@pytest.mark.parametrize("path", ["rtv-Stage/simple_rooms.png", "ros-planning-navigation_tutorials/lse_arena.yaml",
+                                  "rtv-Stage/rink.png", "movingai/room-64-64-8.map"])
+def test_cover_runs_on_real_maps(path, tmp_path):
+    import json
+
+    from gvgraster.cli import main
+
+    out = tmp_path / "o"
+    assert main(["cover", str(PUBLIC / path), "--out", str(out), "--no-figures", "--quiet", "--steps", "40"]) == 0
+    alloc = json.loads((out / "allocation.json").read_text())
+    assert sum(c["final"] for c in alloc["cells"]) == 20 and min(c["final"] for c in alloc["cells"]) >= 1
