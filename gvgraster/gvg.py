@@ -338,6 +338,8 @@ def _principal_axis(free_p):
     the free space (within the free pixels' 8-connected run through the
     centroid): the roadmap of a free space without any ridge, such as a disc."""
     rows, cols = np.nonzero(free_p)
+    if rows.size < 3:
+        return np.zeros_like(free_p)
     centre = np.array([rows.mean(), cols.mean()])
     cov = np.cov(np.stack([rows, cols]))
     axis = np.linalg.eigh(cov)[1][:, -1]
@@ -474,11 +476,12 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         if not band_p.any():  # no ridge at all (a disc): the principal axis
             band_p = _principal_axis(free_p)
     if not band_p.any():
+        if criterion == "auto":
+            raise NoGVGError(f"the free space ({int(free.sum())} px) is too small for a roadmap")
         raise NoGVGError(
             f"the free space touches only {n_obstacles} obstacle, so its GVG (points "
             "equidistant to two distinct obstacles) is empty; the map needs at least "
-            "one obstacle that does not touch the outer wall"
-            + (" (or use --gvg auto)" if criterion == "strict" else "")
+            "one obstacle that does not touch the outer wall, or use --gvg auto"
         )
     skeleton = thin(_fill_pinholes(band_p, free_p))
 
