@@ -473,11 +473,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     band_p = _band(free_p, near_p)
     if criterion == "auto":
         band_p |= _ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio)
-        if not band_p.any():  # no ridge at all (a disc): the principal axis
-            band_p = _principal_axis(free_p)
-    if not band_p.any():
-        if criterion == "auto":
-            raise NoGVGError(f"the free space ({int(free.sum())} px) is too small for a roadmap")
+    elif not band_p.any():
         raise NoGVGError(
             f"the free space touches only {n_obstacles} obstacle, so its GVG (points "
             "equidistant to two distinct obstacles) is empty; the map needs at least "
@@ -493,12 +489,13 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
     if criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
             < np.sqrt(sqdist.max()) * resolution:
-        # a round free space: its ridge is shorter than its inscribed radius
+        # a round free space (or no ridge at all): its principal axis
         band_p = _principal_axis(free_p)
         edge_labels_p.fill(0)
         graph = _build_graph(thin(band_p), near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
     if graph.number_of_edges() == 0:
-        raise NoGVGError("no GVG curve survived thinning and pruning; the free space is too small")
+        raise NoGVGError(f"the free space ({int(free.sum())} px) is too small for a roadmap: no "
+                         "GVG curve survived thinning and pruning")
 
     return GVG(
         free=free,
@@ -542,6 +539,8 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
     offsets = RING[:, 0] * width + RING[:, 1]
     pix = np.flatnonzero(skeleton.ravel())
     n = pix.size
+    if n == 0:
+        return nx.MultiGraph()
     nbr = _lookup(pix, pix[:, None] + offsets[None, :])  # (n, 8) neighbour indices or -1
     degree = (nbr >= 0).sum(axis=1)
     is_junction = degree >= 3
