@@ -84,6 +84,9 @@ def _gvg_options(p, *, default):
     p.add_argument("--spur-length", type=_nonnegative_float,
                    help="under --gvg auto, prune leaf edges shorter than this, in world units "
                         "(default 0.3)")
+    p.add_argument("--robot-radius", type=_nonnegative_float,
+                   help="under --gvg auto, prune leaf edges narrower than this, in world units "
+                        "(default 0)")
 
 
 def _common(p):
@@ -169,7 +172,7 @@ def _cmd_gvg(args):
     result = build_map_gvg(occupancy, criterion=args.gvg or "strict",
                            min_obstacle_area=args.min_obstacle_area or 0.0,
                            spur_length=0.3 if args.spur_length is None else args.spur_length,
-                           progress=progress)
+                           robot_radius=args.robot_radius or 0.0, progress=progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write_gvg_files(tmp, result, figures=not args.no_figures)
@@ -198,6 +201,7 @@ _CONFIG_TYPES = {
     "start": str, "method": str, "law": str, "unknown": str, "resolution": _positive_float,
     "out": str, "figures": bool, "max_pixels": _positive_int, "gvg": str, "merge": bool,
     "min_obstacle_area": _nonnegative_float, "spur_length": _nonnegative_float,
+    "robot_radius": _nonnegative_float,
 }
 _PATH_KEYS = ("density_image", "start", "out")
 

@@ -374,7 +374,7 @@ def _fill_pinholes(band, free_p):
 
 
 def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
-                ratio=DEFAULT_RATIO, spur_length=0.0):
+                ratio=DEFAULT_RATIO, spur_length=0.0, robot_radius=0.0):
     """Extract the GVG of a free space.
 
     Parameters
@@ -398,11 +398,16 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         corner has 2, the middle of a room or corridor far more).
     spur_length : float, optional
         Shortest leaf edge kept under ``"auto"``, in world units.
+    robot_radius : float, optional
+        Under ``"auto"``, leaf edges whose median clearance is below this
+        (world units) are pruned: a robot could not drive along them.
 
     Returns
     -------
     GVG
-        Its ``graph`` is a :class:`networkx.MultiGraph` with integer nodes:
+        Its ``graph`` is a :class:`networkx.MultiGraph`; ``graph.graph["removed"]``
+        counts the pruned leaf edges ("spurs") and dropped detached pieces
+        ("fragments"). Its nodes are integers:
         0..V-1 the junctions and ends in raster order of their pixel, then
         the anchors of loops without a node. Node attributes:
 
@@ -485,7 +490,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     # the column features are spent: their memory becomes the edge label image
     edge_labels_p = feature[1]
     edge_labels_p.fill(0)
-    min_leaf = spur_length / resolution if criterion == "auto" else None
+    min_leaf = (spur_length / resolution, robot_radius / resolution) if criterion == "auto" else None
     graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
     if criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
             < np.sqrt(sqdist.max()) * resolution:
@@ -627,37 +632,47 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
             nodes[v] = ("end", pix[b])
         raw.append([u, v, pix[run], False])
 
-    raw = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist, min_leaf or 0.0)
+    raw, pruned = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist,
+                                   *(min_leaf or (0.0, 0.0)))
+    kept = len(raw)
     raw = _largest_component(raw, nodes)
-    return _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
+    graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
+    graph.graph["removed"] = {"spurs": pruned, "fragments": kept - len(raw)}
+    return graph
 
 
-def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0):
+def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
     """Drop short leaf edges (thinning spurs; with ``sqdist``, also leaves
     shorter than ``min_leaf`` pixels or than the radius of the node circle
-    they hang from), then merge edges through nodes left with degree 2.
-    Python loops over edges and nodes only."""
+    they hang from, or of median clearance below ``min_width`` pixels), then
+    merge edges through nodes left with degree 2. Returns the edges and how
+    many were pruned. Python loops over edges and nodes only."""
 
-    def leaf_limit(e):
+    def prunable_leaf(e):
+        if e[0] == e[1] or "end" not in (nodes[e[0]][0], nodes[e[1]][0]):
+            return False
         limit = SPUR_PIXELS
         if sqdist is not None:
             hub = e[0] if nodes[e[1]][0] == "end" else e[1]
             limit = max(limit, min_leaf, np.sqrt(sqdist.flat[nodes[hub][1]]))
-        return limit
+            if min_width > 0 and np.median(np.sqrt(sqdist.flat[e[2]])) < min_width:
+                return True
+        return e[2].size < limit
 
+    pruned = 0
     while True:
         spurs = [e for e in raw if len(raw) > 1 and not e[3] and (
-            (e[0] != e[1] and "end" in (nodes[e[0]][0], nodes[e[1]][0]) and e[2].size < leaf_limit(e))
-            or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
+            prunable_leaf(e) or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
         if not spurs:
             break
+        pruned += 1
         spur = min(spurs, key=lambda e: (e[2].size, int(e[2].min())))
         raw = [e for e in raw if e is not spur]
         for w in (spur[0], spur[1]):
             if nodes[w][0] == "end":
                 del nodes[w]
         raw = _merge_twos(raw, nodes)
-    return _merge_twos(raw, nodes)
+    return _merge_twos(raw, nodes), pruned
 
 
 def _largest_component(raw, nodes):

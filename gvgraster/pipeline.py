@@ -72,7 +72,7 @@ def remove_small_obstacles(free, min_area):
 
 
 def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_length=0.0,
-                  progress=None):
+                  robot_radius=0.0, progress=None):
     """Pick the largest free component, extract its GVG and its cells.
 
     Parameters
@@ -84,6 +84,8 @@ def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_
         Obstacles smaller than this (world units squared) are removed first.
     spur_length : float
         Shortest leaf edge kept under ``"auto"`` (world units).
+    robot_radius : float
+        Under ``"auto"``, leaf edges narrower than this are pruned (world units).
     progress : callable(str), optional
         Called with a short message before each stage.
 
@@ -109,7 +111,7 @@ def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_
     say(f"GVG ({criterion}) of {int(free.sum())} free pixels")
     t = time.perf_counter()
     gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin,
-                      criterion=criterion, spur_length=spur_length)
+                      criterion=criterion, spur_length=spur_length, robot_radius=robot_radius)
     seconds["gvg"] = time.perf_counter() - t
     say(f"cells of {gvg.n_edges} edges")
     t = time.perf_counter()

@@ -45,6 +45,7 @@ DEFAULTS = {
     "gvg": "auto",           # GVG criterion: "auto" (also ridges of one obstacle) or "strict" (the paper's)
     "min_obstacle_area": 0.1,  # obstacles smaller than this (world units^2) are removed
     "spur_length": 0.3,      # shortest leaf edge kept under "auto" (world units)
+    "robot_radius": 0.0,     # under "auto", prune leaf edges narrower than this (world units)
     "merge": True,           # merge cells when there are fewer robots than cells
 }
 
@@ -200,7 +201,8 @@ def run_cover(occupancy, settings, *, progress=None):
 
     map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"],
                             min_obstacle_area=settings["min_obstacle_area"],
-                            spur_length=settings["spur_length"], progress=say)
+                            spur_length=settings["spur_length"],
+                            robot_radius=settings["robot_radius"], progress=say)
     seconds.update(map_gvg.seconds)
     gvg, edge_cells = map_gvg.gvg, map_gvg.cells
     n_edges = gvg.n_edges
@@ -354,7 +356,7 @@ def write_cover_files(folder, run, *, figures=True):
         "free_components": [int(s) for s in run.map_gvg.component_sizes],
         "obstacles": gvg.n_obstacles, "nodes": sum(1 for _ in gvg.junctions()), "edges": gvg.n_edges,
         "cells": n_cells, "cells_before_merge": gvg.n_edges,
-        "removed_obstacles": run.map_gvg.removed_obstacles,
+        "removed": {"obstacles": run.map_gvg.removed_obstacles, **gvg.graph.graph.get("removed", {})},
         "robots": int(run.balance_positions.shape[1]),
         "balance": {"rounds": allocation["rounds"], "passes": len(run.allocation.transfers),
                     "drives": len(run.routes), "S_final": allocation["S_final"],
