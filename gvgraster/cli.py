@@ -80,13 +80,13 @@ def _gvg_options(p, *, default):
                         f"nearest points lie apart along its boundary (default {default})")
     p.add_argument("--min-obstacle-area", type=_nonnegative_float,
                    help="remove obstacles smaller than this, in world units squared "
-                        "(default 0.1 for cover, 0 for gvg)")
+                        "(default 0.02 for cover, 0 for gvg)")
     p.add_argument("--spur-length", type=_nonnegative_float,
                    help="under --gvg auto, prune leaf edges shorter than this, in world units "
-                        "(default 0.3)")
+                        "(default 1.0)")
     p.add_argument("--robot-radius", type=_nonnegative_float,
                    help="under --gvg auto, prune leaf edges narrower than this, in world units "
-                        "(default 0)")
+                        "(default 0.15 for cover, 0 for gvg)")
 
 
 def _common(p):
@@ -171,7 +171,7 @@ def _cmd_gvg(args):
     occupancy = _read(args)
     result = build_map_gvg(occupancy, criterion=args.gvg or "strict",
                            min_obstacle_area=args.min_obstacle_area or 0.0,
-                           spur_length=0.3 if args.spur_length is None else args.spur_length,
+                           spur_length=1.0 if args.spur_length is None else args.spur_length,
                            robot_radius=args.robot_radius or 0.0, progress=progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:

@@ -30,11 +30,12 @@ import numpy as np
 from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, depth_first_order
+from skimage.graph import route_through_array
 
 from gvgraster.exceptions import NoGVGError
 from gvgraster.occupancy import pixel_to_world
 
-__all__ = ["CRITERIA", "GVG", "free_components", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
+__all__ = ["CRITERIA", "GVG", "free_components", "free_path", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
 
 # The 8-neighbourhood in ring order: bit k of a neighbourhood code is the
 # neighbour at RING[k] (E, NE, N, NW, W, SW, S, SE).
@@ -745,6 +746,7 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels):
     raw.sort(key=lambda e: int(e[2].min()))
     pairs = _edge_pairs([e[2] for e in raw], near_p)
     labels_flat = edge_labels.ravel()
+    free_flat = near_p.ravel() >= 0
     for eid, (u, v, path, loop) in enumerate(raw, start=1):
         u, v = new_id[u], new_id[v]
         if u > v:
@@ -753,13 +755,46 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels):
         world = frame.world(rc.astype(float))
         if loop and graph.nodes[u]["kind"] == "anchor":
             points = np.r_[world, world[:1]]
-        else:
-            points = np.r_[[graph.nodes[u]["xy"]], world, [graph.nodes[v]["xy"]]]
+        else:  # from node to node, through free pixels across the junction clusters
+            head = _bridge(free_flat, width_p, node_px[u], path[0])
+            tail = _bridge(free_flat, width_p, path[-1], node_px[v])
+            points = np.r_[[graph.nodes[u]["xy"]], frame.world(head.astype(float)).reshape(-1, 2), world,
+                           frame.world(tail.astype(float)).reshape(-1, 2), [graph.nodes[v]["xy"]]]
         labels_flat[path] = eid
         graph.add_edge(u, v, key=eid, id=eid, pixels=rc - 1, points=points,
                        length=float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()),
                        obstacles=pairs[eid - 1], loop=bool(loop))
     return graph
+
+
+def free_path(passable, a, b, shape):
+    """Shortest 8-connected path of passable pixels from a to b, searched in
+    a box around them that grows until the path is found. ``passable(box)``
+    gives the bool mask of a box (a pair of slices)."""
+    for margin in (2, 8, 32, max(shape)):
+        rows = slice(max(min(a[0], b[0]) - margin, 0), max(a[0], b[0]) + margin + 1)
+        cols = slice(max(min(a[1], b[1]) - margin, 0), max(a[1], b[1]) + margin + 1)
+        cost = np.where(passable((rows, cols)), 1.0, np.inf)
+        try:
+            path, _ = route_through_array(cost, (a[0] - rows.start, a[1] - cols.start),
+                                          (b[0] - rows.start, b[1] - cols.start),
+                                          fully_connected=True, geometric=True)
+        except ValueError:  # no path inside this box
+            continue
+        return np.asarray(path) + [rows.start, cols.start]
+    raise ValueError(f"no passable path from pixel {tuple(a)} to {tuple(b)}")
+
+
+def _bridge(free_flat, width, a, b):
+    """Pixels strictly between pixels a and b (flat indices), through free
+    pixels: from a node pixel across its junction cluster to an edge's end."""
+    ar, ac = divmod(int(a), width)
+    br, bc = divmod(int(b), width)
+    if max(abs(ar - br), abs(ac - bc)) <= 1:
+        return np.zeros((0, 2), int)
+    shape = (free_flat.size // width, width)
+    path = free_path(lambda box: free_flat.reshape(shape)[box], np.array([ar, ac]), np.array([br, bc]), shape)
+    return path[1:-1]
 
 
 def _edge_pairs(paths, near_p):

@@ -11,8 +11,8 @@ Shapes: K robots; P points of a route.
 
 import networkx as nx
 import numpy as np
-from skimage.graph import route_through_array
 
+from gvgraster.gvg import free_path
 from gvgraster.occupancy import pixel_to_world, world_to_pixel
 
 __all__ = ["Route", "net_transfers", "plan_transfers", "route_to_neighbour"]
@@ -63,9 +63,9 @@ def _onto_edge(gvg, cells, cell, xy, path):
     # the straight line leaves the cell: the shortest path through the cell,
     # or through the free space if the cell is in pieces
     try:
-        return _free_path(lambda box: cells[box] == cell, np.array([r0, c0]), target, cells.shape), k
+        return free_path(lambda box: cells[box] == cell, np.array([r0, c0]), target, cells.shape), k
     except ValueError:
-        return _free_path(lambda box: gvg.free[box], np.array([r0, c0]), target, cells.shape), k
+        return free_path(lambda box: gvg.free[box], np.array([r0, c0]), target, cells.shape), k
 
 
 def _connect(free, pixels):
@@ -79,28 +79,10 @@ def _connect(free, pixels):
     parts, last = [], 0
     for g in gaps:
         a, b = pixels[g], pixels[g + 1]
-        parts += [pixels[last:g], _free_path(lambda box: free[box], a, b, free.shape)[:-1]]
+        parts += [pixels[last:g], free_path(lambda box: free[box], a, b, free.shape)[:-1]]
         last = g + 1
     parts.append(pixels[last:])
     return np.concatenate(parts)
-
-
-def _free_path(passable, a, b, shape):
-    """Shortest 8-connected path of passable pixels from a to b, searched in
-    a box around them that grows until the path is found. ``passable(box)``
-    gives the bool mask of a box (a pair of slices)."""
-    for margin in (2, 8, 32, max(shape)):
-        rows = slice(max(min(a[0], b[0]) - margin, 0), max(a[0], b[0]) + margin + 1)
-        cols = slice(max(min(a[1], b[1]) - margin, 0), max(a[1], b[1]) + margin + 1)
-        cost = np.where(passable((rows, cols)), 1.0, np.inf)
-        try:
-            path, _ = route_through_array(cost, (a[0] - rows.start, a[1] - cols.start),
-                                          (b[0] - rows.start, b[1] - cols.start),
-                                          fully_connected=True, geometric=True)
-        except ValueError:  # no path inside this box
-            continue
-        return np.asarray(path) + [rows.start, cols.start]
-    raise ValueError(f"no passable path from pixel {tuple(a)} to {tuple(b)}")
 
 
 def _toward(path, k, at_start):
