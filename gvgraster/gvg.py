@@ -649,29 +649,42 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
     merge edges through nodes left with degree 2. Returns the edges and how
     many were pruned. Python loops over edges and nodes only."""
 
+    def hub(e):
+        return e[0] if nodes[e[1]][0] == "end" else e[1]
+
     def prunable_leaf(e):
         if e[0] == e[1] or "end" not in (nodes[e[0]][0], nodes[e[1]][0]):
             return False
         limit = SPUR_PIXELS
         if sqdist is not None:
-            hub = e[0] if nodes[e[1]][0] == "end" else e[1]
-            limit = max(limit, min_leaf, np.sqrt(sqdist.flat[nodes[hub][1]]))
-            if min_width > 0 and np.median(np.sqrt(sqdist.flat[e[2]])) < min_width:
-                return True
+            limit = max(limit, min_leaf, np.sqrt(sqdist.flat[nodes[hub(e)][1]]))
+            if min_width > 0:
+                if len(e) == 4:  # cache the edge's median clearance
+                    e.append(float(np.median(np.sqrt(sqdist.flat[e[2]]))))
+                if e[4] < min_width:
+                    return True
         return e[2].size < limit
 
     pruned = 0
     while True:
-        spurs = [e for e in raw if len(raw) > 1 and not e[3] and (
+        spurs = [e for e in raw if not e[3] and (
             prunable_leaf(e) or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
+        if len(spurs) >= len(raw):
+            spurs = spurs[:len(raw) - 1]  # never prune the last edge
         if not spurs:
             break
-        pruned += 1
-        spur = min(spurs, key=lambda e: (e[2].size, int(e[2].min())))
-        raw = [e for e in raw if e is not spur]
-        for w in (spur[0], spur[1]):
-            if nodes[w][0] == "end":
-                del nodes[w]
+        # the shortest spur at each node per round, so that a node's other
+        # edges are merged (and judged again) before more of it is pruned
+        best = {}
+        for e in sorted(spurs, key=lambda e: (e[2].size, int(e[2].min()))):
+            best.setdefault(hub(e) if e[0] != e[1] else e[0], e)
+        gone = {id(e) for e in best.values()}
+        raw = [e for e in raw if id(e) not in gone]
+        pruned += len(gone)
+        for e in best.values():
+            for w in (e[0], e[1]):
+                if w in nodes and nodes[w][0] == "end":
+                    del nodes[w]
         raw = _merge_twos(raw, nodes)
     return _merge_twos(raw, nodes), pruned
 
@@ -698,9 +711,9 @@ def _merge_twos(raw, nodes):
     """Merge the two edges at every junction left with degree 2."""
     while True:
         degree = {}
-        for u, v, _, _ in raw:
-            degree[u] = degree.get(u, 0) + 1
-            degree[v] = degree.get(v, 0) + 1
+        for e in raw:
+            degree[e[0]] = degree.get(e[0], 0) + 1
+            degree[e[1]] = degree.get(e[1], 0) + 1
         for w in [w for w in nodes if w not in degree and nodes[w][0] == "junction"]:
             del nodes[w]
         twos = [w for w, d in degree.items() if d == 2 and nodes[w][0] == "junction"]
@@ -747,7 +760,8 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels):
     pairs = _edge_pairs([e[2] for e in raw], near_p)
     labels_flat = edge_labels.ravel()
     free_flat = near_p.ravel() >= 0
-    for eid, (u, v, path, loop) in enumerate(raw, start=1):
+    for eid, edge in enumerate(raw, start=1):
+        u, v, path, loop = edge[:4]
         u, v = new_id[u], new_id[v]
         if u > v:
             u, v, path = v, u, path[::-1]
