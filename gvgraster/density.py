@@ -178,6 +178,15 @@ def _constant(value):
     return lambda x, y: value
 
 
+def _operator(table, node, expr):
+    """The numpy function of a whitelisted operator, or a DensityError."""
+    op = table.get(type(node.op))
+    if op is None:
+        symbol = _OPERATOR_SYMBOLS.get(type(node.op), type(node.op).__name__)
+        _reject(expr, node, f"operator {symbol!r} in {_segment(expr, node)!r}")
+    return op
+
+
 def _build(node, expr):
     """Turn a syntax-tree node into a function of (x, y), or raise."""
     if isinstance(node, ast.Constant):
@@ -199,18 +208,12 @@ def _build(node, expr):
             return _constant(_CONSTANTS[node.id])
         _reject(expr, node, f"name {node.id!r}")
     if isinstance(node, ast.BinOp):
-        op = _BINARY_OPERATORS.get(type(node.op))
-        if op is None:
-            symbol = _OPERATOR_SYMBOLS.get(type(node.op), type(node.op).__name__)
-            _reject(expr, node, f"operator {symbol!r} in {_segment(expr, node)!r}")
+        op = _operator(_BINARY_OPERATORS, node, expr)
         left = _build(node.left, expr)
         right = _build(node.right, expr)
         return lambda x, y: op(left(x, y), right(x, y))
     if isinstance(node, ast.UnaryOp):
-        op = _UNARY_OPERATORS.get(type(node.op))
-        if op is None:
-            symbol = _OPERATOR_SYMBOLS.get(type(node.op), type(node.op).__name__)
-            _reject(expr, node, f"operator {symbol!r} in {_segment(expr, node)!r}")
+        op = _operator(_UNARY_OPERATORS, node, expr)
         operand = _build(node.operand, expr)
         return lambda x, y: op(operand(x, y))
     if isinstance(node, ast.Call):
