@@ -144,7 +144,15 @@ def _parser():
 
 
 def _out_dir(args):
-    return Path(args.out) if args.out else Path("gvgraster-out") / Path(args.map).stem
+    return _out_path(args.out, args.map)
+
+
+def _out_path(out, map_path):
+    if out is None:
+        return Path("gvgraster-out") / Path(map_path).stem
+    if not str(out).strip():
+        raise UsageError("--out is empty; name a folder, or leave --out out for gvgraster-out/<map>")
+    return Path(out)
 
 
 def _read(args):
@@ -293,7 +301,7 @@ def _cmd_cover(args):
     settings = _cover_settings(args)
     args.unknown, args.max_pixels = settings["unknown"], settings["max_pixels"]
     args.resolution, args.origin = settings["resolution"], settings["origin"]
-    out = Path(settings["out"]) if settings["out"] else Path("gvgraster-out") / Path(args.map).stem
+    out = _out_path(settings["out"], args.map)
     inputs = [args.map, args.config, settings["start"], settings["density_image"]]
     out = check_output_dir(out, force=args.force, inputs=inputs)
     progress = _Progress(args.quiet)

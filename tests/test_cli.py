@@ -112,8 +112,9 @@ def test_bad_map_files_exit_2_with_one_line(path, tmp_path, capsys):
     (["gvg", "x.png", "--resolution", "abc"], "expected a number"),
     (["gvg", "x.png", "--max-pixels", "0"], "must be positive"),
     (["nothing"], "invalid choice"),
+    (["gvg", "x.png", "--out", ""], "--out is empty"),
 ], ids=["missing-map", "unknown-flag", "negative-resolution", "bad-resolution", "zero-max-pixels",
-        "unknown-command"])
+        "unknown-command", "empty-out"])
 def test_usage_errors(argv, fragment, capsys):
     code, _, err = run(argv, capsys)
     assert code == 2
