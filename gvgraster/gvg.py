@@ -760,23 +760,29 @@ def _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels):
     pairs = _edge_pairs([e[2] for e in raw], near_p)
     labels_flat = edge_labels.ravel()
     free_flat = near_p.ravel() >= 0
-    for eid, edge in enumerate(raw, start=1):
+    # Each edge's pixel route from node to node: the head bridge across u's
+    # junction cluster, the path, the tail bridge; one frame conversion for all.
+    routes, ends = [], []
+    for edge in raw:
         u, v, path, loop = edge[:4]
         u, v = new_id[u], new_id[v]
         if u > v:
             u, v, path = v, u, path[::-1]
+        ends.append((u, v, path, loop))
         rc = np.stack(np.divmod(path, width_p), axis=1)
-        world = frame.world(rc.astype(float))
         if loop and graph.nodes[u]["kind"] == "anchor":
-            points = np.r_[world, world[:1]]
-        else:  # from node to node, through free pixels across the junction clusters
-            head = _bridge(free_flat, width_p, node_px[u], path[0])
-            tail = _bridge(free_flat, width_p, path[-1], node_px[v])
-            points = np.r_[[graph.nodes[u]["xy"]], frame.world(head.astype(float)).reshape(-1, 2), world,
-                           frame.world(tail.astype(float)).reshape(-1, 2), [graph.nodes[v]["xy"]]]
+            routes.append(np.r_[rc, rc[:1]])
+        else:  # through free pixels across the junction clusters
+            routes.append(np.r_[_bridge(free_flat, width_p, node_px[u], path[0]), rc,
+                                _bridge(free_flat, width_p, path[-1], node_px[v])])
+    world = np.split(frame.world(np.concatenate(routes).astype(float)),
+                     np.cumsum([len(r) for r in routes])[:-1])
+    for eid, ((u, v, path, loop), points) in enumerate(zip(ends, world), start=1):
+        if not (loop and graph.nodes[u]["kind"] == "anchor"):
+            points = np.r_[[graph.nodes[u]["xy"]], points, [graph.nodes[v]["xy"]]]
         labels_flat[path] = eid
-        graph.add_edge(u, v, key=eid, id=eid, pixels=rc - 1, points=points,
-                       length=float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()),
+        graph.add_edge(u, v, key=eid, id=eid, pixels=np.stack(np.divmod(path, width_p), axis=1) - 1,
+                       points=points, length=float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()),
                        obstacles=pairs[eid - 1], loop=bool(loop))
     return graph
 
