@@ -637,6 +637,7 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
                                    *(min_leaf or (0.0, 0.0)))
     kept = len(raw)
     raw = _largest_component(raw, nodes)
+    raw = _split_fours(raw, nodes, near_p, feature_flat)
     graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
     graph.graph["removed"] = {"spurs": pruned, "fragments": kept - len(raw)}
     return graph
@@ -687,6 +688,100 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
                     del nodes[w]
         raw = _merge_twos(raw, nodes)
     return _merge_twos(raw, nodes), pruned
+
+
+def _delaunay_diagonal(opposite, feature_flat, near, node_px, width, radius):
+    """Of two pairs of opposite obstacles around a node, the pair whose
+    closest points (the nearest feature pixel of each) form the Delaunay
+    diagonal of the four: the Voronoi edge between the two vertices
+    separates exactly that pair."""
+    r0, c0 = divmod(int(node_px), width)
+    idx = np.array([(r0 + dr) * width + c0 + dc for dr in range(-radius, radius + 1)
+                    for dc in range(-radius, radius + 1)])
+    idx = idx[(idx >= 0) & (idx < near.size)]
+    ids, feats = near[idx], feature_flat.ravel()[idx]
+    point = {}
+    for o in {o for p in opposite for o in p}:
+        f = feats[ids == o]
+        if not f.size:
+            return None
+        fr, fc = np.divmod(f, width)
+        k = np.argmin((fr - r0) ** 2 + (fc - c0) ** 2)
+        point[o] = np.array([fr[k], fc[k]], float)
+    (a, c), (b, d) = opposite
+    pa, pb, pc, pd = point[a], point[b], point[c], point[d]
+    # order a, b, c, d around the node, then the in-circle test of d against a, b, c
+    centre = (pa + pb + pc + pd) / 4
+    order = sorted([a, b, c, d], key=lambda o: np.arctan2(*(point[o] - centre)))
+    if {order[0], order[2]} != {a, c}:
+        return None  # the pairs do not alternate around the node
+    m = np.array([[*(point[o] - point[order[3]]), ((point[o] - point[order[3]]) ** 2).sum()]
+                  for o in order[:3]])
+    incircle = np.linalg.det(m)  # > 0: order[3] inside the circle of the first three (ccw)
+    if abs(incircle) < 1e-9:
+        return None
+    u, v = point[order[1]] - point[order[0]], point[order[2]] - point[order[0]]
+    ccw = u[0] * v[1] - u[1] * v[0] > 0
+    inside = (incircle > 0) == ccw
+    # inside: the diagonal order[1]-order[3] is Delaunay, else order[0]-order[2]
+    pair = tuple(sorted((order[1], order[3]) if inside else (order[0], order[2])))
+    return pair if pair in opposite else None
+
+
+def _split_fours(raw, nodes, near_p, feature_flat, radius=3):
+    """Split each node where four obstacles meet into the two nodes of
+    degree 3 that the raster could not separate (two Voronoi vertices closer
+    than about two pixels), joined by a short edge.
+
+    Around such a node the incident edges separate A|B, B|C, C|D and D|A.
+    The short edge separates either A|C (the node splits into {A|B, B|C} and
+    {C|D, D|A}) or B|D; the pair whose regions touch more often around the
+    node (4-adjacent pixels with those two nearest obstacles) wins.
+    """
+    width = near_p.shape[1]
+    near = near_p.ravel()
+    pairs = _edge_pairs([e[2] for e in raw], near_p)
+    pair_of = {id(e): p for e, p in zip(raw, pairs)}
+    for w in [w for w, (kind, _) in list(nodes.items()) if kind == "junction"]:
+        ends = [(e, 0) for e in raw if e[0] == w] + [(e, 1) for e in raw if e[1] == w]
+        if len(ends) != 4 or any(e[0] == e[1] for e, _ in ends):
+            continue
+        ps = [pair_of[id(e)] for e, _ in ends]
+        obstacles = sorted({o for p in ps for o in p})
+        if len(obstacles) != 4 or len(set(ps)) != 4 or any(a == b for a, b in ps):
+            continue
+        count = {o: sum(o in p for p in ps) for o in obstacles}
+        if any(c != 2 for c in count.values()):
+            continue
+        r0, c0 = divmod(int(nodes[w][1]), width)
+        win = near_p[r0 - radius:r0 + radius + 1, c0 - radius:c0 + radius + 1]
+        touch = {}
+        for a, b in ((win[:, :-1], win[:, 1:]), (win[:-1, :], win[1:, :])):
+            ok = (a >= 0) & (b >= 0) & (a != b)
+            for lo, hi in zip(np.minimum(a, b)[ok].tolist(), np.maximum(a, b)[ok].tolist()):
+                touch[(lo, hi)] = touch.get((lo, hi), 0) + 1
+        # the obstacles that do not share an incident edge with each other
+        opposite = [(a, b) for i, a in enumerate(obstacles) for b in obstacles[i + 1:] if (a, b) not in ps]
+        if len(opposite) != 2:
+            continue
+        scores = [touch.get(p, 0) for p in opposite]
+        if scores[0] != scores[1]:
+            inner = opposite[int(np.argmax(scores))]
+        else:  # touching nowhere: the Delaunay diagonal of the four closest points
+            inner = _delaunay_diagonal(opposite, feature_flat, near, nodes[w][1], width, radius)
+            if inner is None:
+                continue
+        side = [o for o in obstacles if o not in inner][0]  # edges touching it go to the new node
+        moved = [(e, k) for (e, k), p in zip(ends, ps) if side in p]
+        # the new node stands on the first pixel of one moved edge, next to the cluster
+        e0, k0 = moved[0]
+        anchor_px = int(e0[2][0] if k0 == 0 else e0[2][-1])
+        w2 = max(nodes) + 1
+        nodes[w2] = ("junction", anchor_px)
+        for e, k in moved:
+            e[k] = w2
+        raw.append([w, w2, np.array([nodes[w][1]]), False])
+    return raw
 
 
 def _largest_component(raw, nodes):

@@ -115,24 +115,16 @@ def test_bundled_hole_maps_have_euler_counts(name):
     assert junction_degrees(gvg) == [3] * (2 * m - 2)
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", range(24))
 def test_random_hole_maps_have_euler_counts(seed):
-    """Euler: E - V = M - 1 for a connected plane graph with M + 1 faces, and
-    with every node of degree 3, E = 3M - 3 and V = 2M - 2. Two nodes closer
-    than about two pixels (four obstacles nearly on one circle) merge into one
-    node of degree 4, which keeps E - V."""
+    """Euler: with every node of degree 3, E = 3M - 3 and V = 2M - 2. Where
+    two Voronoi vertices lie closer than the raster resolves (four obstacles
+    nearly on one circle; seed 10 has one), the node is split again."""
     free, m = random_hole_map(seed, holes=int(np.random.default_rng(seed).integers(2, 7)))
     gvg = extract_gvg(free)
     assert gvg.n_obstacles == m + 1
-    degrees = junction_degrees(gvg)
-    assert min(degrees) >= 3
-    assert gvg.n_edges - len(degrees) == m - 1
-    if max(degrees) == 3:
-        assert gvg.n_edges == 3 * m - 3 and len(degrees) == 2 * m - 2
-    else:  # a merged node: it touches four obstacles
-        for n, d in gvg.junctions():
-            if gvg.graph.degree(n) == 4:
-                assert len({o for o, _, _ in d["closest"]}) == 4
+    assert gvg.n_edges == 3 * m - 3
+    assert junction_degrees(gvg) == [3] * (2 * m - 2)
 
 
 @pytest.mark.parametrize("name", list(HOLE_MAPS) + ["single_hole", "rooms_doors"])
