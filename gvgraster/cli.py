@@ -119,6 +119,9 @@ def _parser():
     p = sub.add_parser("cover", help="the whole method: GVG, cells, balancing, transfers, coverage")
     _map_options(p)
     _gvg_options(p, default="auto")
+    p.add_argument("--component", choices=("largest", "all"),
+                   help="free components covered: the largest (default) or all of them, the robots "
+                        "split by mass and never passed between components")
     p.add_argument("--no-merge", action="store_true",
                    help="with fewer robots than cells, stop with an error instead of merging cells")
     p.add_argument("--config", help="TOML file of settings (flags override it)")
@@ -206,7 +209,7 @@ def _cmd_balance(args):
 _CONFIG_TYPES = {
     "robots": _positive_int, "steps": _positive_int, "rounds": _positive_int, "seed": _seed,
     "gain": _positive_float, "dt": _positive_float, "density": str, "density_image": str,
-    "start": str, "method": str, "law": str, "unknown": str, "resolution": _positive_float,
+    "start": str, "method": str, "law": str, "component": str, "unknown": str, "resolution": _positive_float,
     "out": str, "figures": bool, "max_pixels": _positive_int, "gvg": str, "merge": bool,
     "min_obstacle_area": _nonnegative_float, "spur_length": _nonnegative_float,
     "robot_radius": _nonnegative_float,
@@ -260,6 +263,8 @@ def _read_config(path):
         raise UsageError(f"--config {path}: method must be 'paper' or 'ideal', got {settings['method']!r}")
     if "gvg" in settings and settings["gvg"] not in ("auto", "strict"):
         raise UsageError(f"--config {path}: gvg must be 'auto' or 'strict'")
+    if "component" in settings and settings["component"] not in ("largest", "all"):
+        raise UsageError(f"--config {path}: component must be 'largest' or 'all'")
     if "law" in settings and settings["law"] not in ("centroid", "rewritten"):
         raise UsageError(f"--config {path}: law must be 'centroid' or 'rewritten'")
     if "unknown" in settings and settings["unknown"] not in ("blocked", "free"):

@@ -35,7 +35,7 @@ from skimage.graph import route_through_array
 from gvgraster.exceptions import NoGVGError
 from gvgraster.occupancy import pixel_to_world
 
-__all__ = ["CRITERIA", "GVG", "free_components", "free_path", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
+__all__ = ["CRITERIA", "GVG", "free_component_labels", "free_components", "free_path", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
 
 # The 8-neighbourhood in ring order: bit k of a neighbourhood code is the
 # neighbour at RING[k] (E, NE, N, NW, W, SW, S, SE).
@@ -141,6 +141,25 @@ class GVG:
     def junctions(self):
         """(node, attributes) of the nodes that are exported (junctions and ends)."""
         return [(n, d) for n, d in sorted(self.graph.nodes(data=True)) if d["kind"] != "anchor"]
+
+
+def free_component_labels(free):
+    """Label the 4-connected components of the free space, largest first.
+
+    Returns
+    -------
+    labels : (H, W) int32
+        0 on blocked pixels, 1..n the components from the largest down
+        (ties in raster order of their first pixel).
+    sizes : (n,) int64
+    """
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(free, dtype=np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    areas = stats[1:, cv2.CC_STAT_AREA].astype(np.int64)
+    order = np.argsort(-areas, kind="stable")
+    remap = np.zeros(n, np.int32)
+    remap[order + 1] = np.arange(1, n, dtype=np.int32)
+    return remap[lab], areas[order]
 
 
 def free_components(free):
@@ -375,7 +394,7 @@ def _fill_pinholes(band, free_p):
 
 
 def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
-                ratio=DEFAULT_RATIO, spur_length=0.0, robot_radius=0.0):
+                ratio=DEFAULT_RATIO, spur_length=0.0, robot_radius=0.0, components=None):
     """Extract the GVG of a free space.
 
     Parameters
@@ -402,6 +421,10 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     robot_radius : float, optional
         Under ``"auto"``, leaf edges whose median clearance is below this
         (world units) are pruned: a robot could not drive along them.
+    components : (H, W) int32, optional
+        Labels of several free components processed together: the largest
+        connected piece of the GVG is kept in each (by default, the largest
+        piece overall).
 
     Returns
     -------
@@ -492,8 +515,10 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     edge_labels_p = feature[1]
     edge_labels_p.fill(0)
     min_leaf = (spur_length / resolution, robot_radius / resolution) if criterion == "auto" else None
-    graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
-    if criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
+    components_p = None if components is None else np.pad(components, 1)
+    graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf,
+                         components_p)
+    if components is None and criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
             < np.sqrt(sqdist.max()) * resolution:
         # a round free space (or no ridge at all): its principal axis
         band_p = _principal_axis(free_p)
@@ -539,7 +564,8 @@ def _lookup(sorted_keys, queries):
     return np.where(sorted_keys[pos] == queries, pos, -1)
 
 
-def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min_leaf=None):
+def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min_leaf=None,
+                 components=None):
     """Turn 1-px curves into a MultiGraph, writing each edge's id into ``edge_labels``."""
     width = skeleton.shape[1]
     offsets = RING[:, 0] * width + RING[:, 1]
@@ -636,7 +662,7 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
     raw, pruned = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist,
                                    *(min_leaf or (0.0, 0.0)))
     kept = len(raw)
-    raw = _largest_component(raw, nodes)
+    raw = _largest_component(raw, nodes, components)
     raw = _split_fours(raw, nodes, near_p, feature_flat)
     graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
     graph.graph["removed"] = {"spurs": pruned, "fragments": kept - len(raw)}
@@ -784,19 +810,27 @@ def _split_fours(raw, nodes, near_p, feature_flat, radius=3):
     return raw
 
 
-def _largest_component(raw, nodes):
-    """Keep the connected part of the graph with the most pixels. The GVG of
-    a connected free space is connected; detached bits are digitisation
-    noise (a few pixels at an image corner or a jagged wall)."""
+def _largest_component(raw, nodes, components=None):
+    """Keep the connected part of the graph with the most pixels (in each
+    free component, with ``components``: padded labels). The GVG of a
+    connected free space is connected; detached bits are digitisation noise
+    (a few pixels at an image corner or a jagged wall)."""
     graph = nx.MultiGraph()
     graph.add_nodes_from({w for e in raw for w in e[:2]})
     for k, e in enumerate(raw):
-        graph.add_edge(e[0], e[1], key=k, size=e[2].size)
+        graph.add_edge(e[0], e[1], key=k, size=e[2].size, region=0 if components is None
+                       else int(components.flat[e[2][0]]))
     parts = list(nx.connected_components(graph))
     if len(parts) <= 1:
         return raw
-    size = [sum(d["size"] for _, _, d in graph.subgraph(p).edges(data=True)) for p in parts]
-    keep = parts[int(np.argmax(size))]
+    best = {}
+    for p in parts:
+        edges = list(graph.subgraph(p).edges(data=True))
+        size = sum(d["size"] for _, _, d in edges)
+        region = edges[0][2]["region"] if edges else 0
+        if region not in best or size > best[region][0]:
+            best[region] = (size, p)
+    keep = set().union(*(p for _, p in best.values()))
     for w in [w for w in nodes if w not in keep]:
         del nodes[w]
     return [e for e in raw if e[0] in keep]

@@ -15,7 +15,7 @@ import numpy as np
 from gvgraster._output import write_json, write_png
 from gvgraster.cells import gvg_cells
 from gvgraster.exceptions import MapError
-from gvgraster.gvg import extract_gvg, free_components, gvg_to_dict
+from gvgraster.gvg import extract_gvg, free_component_labels, free_components, gvg_to_dict
 
 __all__ = ["MapGVG", "build_map_gvg", "write_gvg_files", "gvg_summary"]
 
@@ -36,6 +36,8 @@ class MapGVG:
         Seconds spent per stage.
     removed_obstacles : int
         Obstacles below the minimum area that were freed.
+    components : (H, W) int32 or None
+        With ``component="all"``, the labels of the free components.
     """
 
     occupancy: object
@@ -44,6 +46,7 @@ class MapGVG:
     cells: np.ndarray
     seconds: dict = field(default_factory=dict)
     removed_obstacles: int = 0
+    components: np.ndarray = None
 
 
 def remove_small_obstacles(free, min_area):
@@ -71,8 +74,8 @@ def remove_small_obstacles(free, min_area):
     return free | small[lab], int(small.sum())
 
 
-def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_length=0.0,
-                  robot_radius=0.0, progress=None):
+def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obstacle_area=0.0,
+                  spur_length=0.0, robot_radius=0.0, progress=None):
     """Pick the largest free component, extract its GVG and its cells.
 
     Parameters
@@ -80,6 +83,9 @@ def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_
     occupancy : gvgraster.occupancy.OccupancyMap
     criterion : {"strict", "auto"}
         See :func:`gvgraster.gvg.extract_gvg`.
+    component : {"largest", "all"}
+        Process the largest free component, or every component (those that
+        get no GVG edge are left out).
     min_obstacle_area : float
         Obstacles smaller than this (world units squared) are removed first.
     spur_length : float
@@ -103,21 +109,27 @@ def build_map_gvg(occupancy, *, criterion="strict", min_obstacle_area=0.0, spur_
     say = progress or (lambda message: None)
     seconds = {}
     t = time.perf_counter()
-    free, sizes = free_components(occupancy.free)
+    if component == "all":
+        free = occupancy.free
+        sizes = free_component_labels(free)[1]
+    else:
+        free, sizes = free_components(occupancy.free)
     if sizes.size == 0:
         raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
     free, removed = remove_small_obstacles(free, min_obstacle_area / occupancy.resolution ** 2)
+    labels = free_component_labels(free)[0] if component == "all" else None
     seconds["components"] = time.perf_counter() - t
     say(f"GVG ({criterion}) of {int(free.sum())} free pixels")
     t = time.perf_counter()
     gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin,
-                      criterion=criterion, spur_length=spur_length, robot_radius=robot_radius)
+                      criterion=criterion, spur_length=spur_length, robot_radius=robot_radius,
+                      components=labels)
     seconds["gvg"] = time.perf_counter() - t
     say(f"cells of {gvg.n_edges} edges")
     t = time.perf_counter()
     cells = gvg_cells(gvg)
     seconds["cells"] = time.perf_counter() - t
-    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed)
+    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels)
 
 
 def write_gvg_files(folder, result, *, figures=True):

@@ -17,7 +17,7 @@ import networkx as nx
 import numpy as np
 
 from gvgraster._output import write_json, write_png
-from gvgraster.balance import allocation_to_dict, balance
+from gvgraster.balance import Allocation, allocation_to_dict, balance
 from gvgraster.cells import cell_adjacency, group_curve, merge_cells
 from gvgraster.control import run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
@@ -47,6 +47,7 @@ DEFAULTS = {
     "spur_length": 1.0,      # shortest leaf edge kept under "auto" (world units)
     "robot_radius": 0.15,    # under "auto", prune leaf edges narrower than this (world units)
     "merge": True,           # merge cells when there are fewer robots than cells
+    "component": "largest",  # free components covered: "largest" or "all" (robots split by mass)
 }
 
 
@@ -179,6 +180,59 @@ def _drive(routes, positions, cells_of):
     return np.array(frames_xy), np.array(frames_cell)
 
 
+def _place(gvg, edge_cells, region_of, regions, region_mass, settings, rng):
+    """Initial robot positions: --start, or uniform over the free pixels; with
+    several free components, the robots split by mass (largest remainder, at
+    least one each) and drawn within each."""
+    if settings["start"] is not None or len(regions) == 1:
+        return initial_positions(gvg, edge_cells, settings["robots"], rng, settings["start"])
+    robots = settings["robots"]
+    if robots < len(regions):
+        raise BalanceError(f"{robots} robots for {len(regions)} free components: each needs a "
+                           "robot; add robots or use --component largest")
+    share = 1 + (robots - len(regions)) * region_mass / region_mass.sum()
+    counts = np.floor(share).astype(int)
+    counts[np.argsort(-(share - counts), kind="stable")[:robots - counts.sum()]] += 1
+    out = []
+    for r, k in zip(regions, counts):
+        mine = np.where(np.isin(edge_cells, np.flatnonzero(region_of == r)), edge_cells, 0)
+        out.append(initial_positions(gvg, mine, int(k), rng))
+    return np.concatenate(out)
+
+
+def _combine(allocations, n_cells):
+    """One Allocation from those of several free components (cells by index)."""
+    if len(allocations) == 1:
+        return allocations[0][1]
+    def gather(name):
+        out = np.zeros(n_cells)
+        for members, a in allocations:
+            out[members] = getattr(a, name)
+        return out
+
+    def rows(name):
+        longest = max(getattr(a, name).shape[0] for _, a in allocations)
+        out = np.zeros((longest, n_cells))
+        for members, a in allocations:
+            h = getattr(a, name)
+            out[:, members] = np.r_[h, np.repeat(h[-1:], longest - h.shape[0], axis=0)]
+        return out
+
+    first = allocations[0][1]
+    return Allocation(
+        robots=sum(a.robots for _, a in allocations), method=first.method,
+        masses=gather("masses"), consensus=gather("consensus"),
+        converged=all(a.converged for _, a in allocations), ideal=gather("ideal"),
+        initial=gather("initial").astype(int), final=gather("final").astype(int),
+        S_final=sum(a.S_final for _, a in allocations), S_ideal=sum(a.S_ideal for _, a in allocations),
+        S2=sum(a.S2 for _, a in allocations), bound=sum(a.bound for _, a in allocations),
+        rounds={k: max(a.rounds[k] for _, a in allocations) for k in first.rounds},
+        messages={k: sum(a.messages[k] for _, a in allocations) for k in first.messages},
+        history=rows("history"), consensus_history=rows("consensus_history"),
+        transfers=tuple(sorted((r, members[i], members[j]) for members, a in allocations
+                               for r, i, j in a.transfers)))
+
+
 def run_cover(occupancy, settings, *, progress=None):
     """Run the paper's method on a map.
 
@@ -199,7 +253,7 @@ def run_cover(occupancy, settings, *, progress=None):
     place_rng, balance_rng = (np.random.default_rng(s)
                               for s in np.random.SeedSequence(settings["seed"]).spawn(2))
 
-    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"],
+    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"], component=settings["component"],
                             min_obstacle_area=settings["min_obstacle_area"],
                             spur_length=settings["spur_length"],
                             robot_radius=settings["robot_radius"], progress=say)
@@ -214,23 +268,40 @@ def run_cover(occupancy, settings, *, progress=None):
     edge_masses = cell_masses(edge_cells, phi, pixel_area, n_edges)
     seconds["density"] = time.perf_counter() - t
 
-    xy0 = initial_positions(gvg, edge_cells, settings["robots"], place_rng, settings["start"])
-    robots = len(xy0)
+    t = time.perf_counter()
     adjacency = cell_adjacency(gvg.graph)
-    if robots < n_edges:
-        if not settings["merge"]:
-            raise BalanceError(f"{robots} robots for {n_edges} cells: every cell needs a robot; "
-                               f"use --robots {n_edges} or more, or let cells merge (drop --no-merge)")
-        say(f"merging {n_edges} cells into {robots}")
-        group = merge_cells(adjacency, edge_masses, robots)
+    if settings["component"] == "all":
+        region_of = np.array([0] + [int(map_gvg.components[tuple(d["pixels"][0])]) for d in gvg.edges()])
     else:
-        group = np.arange(n_edges + 1, dtype=np.int32)
+        region_of = np.zeros(n_edges + 1, int)
+    regions = sorted(set(region_of[1:].tolist()))
+    region_mass = np.array([edge_masses[region_of[1:] == r].sum() for r in regions])
+    xy0 = _place(gvg, edge_cells, region_of, regions, region_mass, settings, place_rng)
+    robots = len(xy0)
+    rows, cols = _pixels_of(gvg, xy0)
+    region_robots = np.bincount(np.searchsorted(regions, region_of[edge_cells[rows, cols]]),
+                                minlength=len(regions))
+    group = np.zeros(n_edges + 1, np.int32)
+    parts = []
+    for k, r in enumerate(regions):  # each free component is balanced on its own
+        ids = np.flatnonzero(region_of == r)
+        ids = ids[ids > 0]
+        sub = adjacency.subgraph(ids.tolist())
+        if region_robots[k] < ids.size:
+            if not settings["merge"]:
+                raise BalanceError(f"{region_robots[k]} robots for {ids.size} cells: every cell needs a "
+                                   f"robot; use --robots {n_edges} or more, or let cells merge "
+                                   "(drop --no-merge)")
+            say(f"merging {ids.size} cells into {region_robots[k]}")
+            local = merge_cells(nx.relabel_nodes(sub, {c: i + 1 for i, c in enumerate(ids)}),
+                                edge_masses[ids - 1], region_robots[k])[1:]
+        else:
+            local = np.arange(1, ids.size + 1)
+        group[ids] = group.max() + local
+        parts.append(ids)
     n_cells = int(group.max())
     cells = group[edge_cells]
     masses = np.bincount(group[1:], weights=edge_masses, minlength=n_cells + 1)[1:]
-
-    t = time.perf_counter()
-    rows, cols = _pixels_of(gvg, xy0)
     cell0 = cells[rows, cols]
     initial = np.bincount(cell0 - 1, minlength=n_cells)
     graph = nx.Graph()
@@ -238,8 +309,15 @@ def run_cover(occupancy, settings, *, progress=None):
     graph.add_edges_from((group[a] - 1, group[b] - 1) for a, b in adjacency.edges
                          if group[a] != group[b])
     say(f"balancing {robots} robots over {n_cells} cells ({settings['method']})")
-    alloc = balance(masses, graph, initial, method=settings["method"], rounds2=settings["rounds"],
-                    rng=balance_rng)
+    allocations = []
+    for ids in parts:
+        members = sorted({int(group[i]) - 1 for i in ids})
+        alloc = balance(masses[members], nx.convert_node_labels_to_integers(graph.subgraph(members),
+                                                                            ordering="sorted"),
+                        initial[members], method=settings["method"], rounds2=settings["rounds"],
+                        rng=balance_rng)
+        allocations.append((members, alloc))
+    alloc = _combine(allocations, n_cells)
     seconds["balance"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -322,7 +400,9 @@ def write_cover_files(folder, run, *, figures=True):
     gvg, cells = run.map_gvg.gvg, run.cells
     n_cells = int(run.group.max())
     merged = n_cells < gvg.n_edges
-    if merged:  # cells.png holds the merged cells the robots cover; gvg_cells.png one per edge
+    if (run.group != np.arange(run.group.size)).any():
+        # cells.png holds the (merged, renumbered) cells the robots cover;
+        # gvg_cells.png one cell per GVG edge
         write_png(folder / "gvg_cells.png", run.map_gvg.cells.astype(np.uint16))
         write_png(folder / "cells.png", cells.astype(np.uint16))
     allocation = allocation_to_dict(run.allocation, list(range(1, n_cells + 1)))

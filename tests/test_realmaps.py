@@ -137,3 +137,54 @@ def test_cover_runs_on_real_maps(path, tmp_path):
     assert main(["cover", str(PUBLIC / path), "--out", str(out), "--no-figures", "--quiet", "--steps", "40"]) == 0
     alloc = json.loads((out / "allocation.json").read_text())
     assert sum(c["final"] for c in alloc["cells"]) == 20 and min(c["final"] for c in alloc["cells"]) >= 1
+
+
+def two_rooms_png(path):
+    img = np.full((120, 260), 255, np.uint8)
+    img[:, 120:140] = 0  # a wall: two free components
+    cv2.circle(img, (50, 60), 15, 0, -1)
+    cv2.rectangle(img, (80, 20), (100, 40), 0, -1)
+    cv2.circle(img, (200, 50), 20, 0, -1)
+    cv2.circle(img, (190, 95), 10, 0, -1)
+    cv2.rectangle(img, (230, 80), (245, 100), 0, -1)
+    cv2.imwrite(str(path), img)
+
+
+def test_component_all_covers_every_component_without_passing_robots(tmp_path):
+    import csv
+    import json
+
+    from gvgraster.cli import main
+
+    two_rooms_png(tmp_path / "two.png")
+    out = tmp_path / "o"
+    assert main(["cover", str(tmp_path / "two.png"), "--component", "all", "--out", str(out), "--quiet",
+                 "--no-figures", "--steps", "30"]) == 0
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    assert ((cells > 0) == (cv2.imread(str(tmp_path / "two.png"), cv2.IMREAD_GRAYSCALE) > 127)).all()
+    left, right = set(np.unique(cells[:, :120])) - {0}, set(np.unique(cells[:, 140:])) - {0}
+    assert len(left) == 3 and len(right) == 6 and not left & right  # 3M - 3 cells on each side
+    alloc = json.loads((out / "allocation.json").read_text())
+    final = {c["id"]: c["final"] for c in alloc["cells"]}
+    assert sum(final.values()) == 20 and min(final.values()) >= 1
+    side = {}
+    with open(out / "trajectory.csv") as handle:
+        for row in csv.DictReader(handle):
+            side.setdefault(row["robot"], set()).add(float(row["x"]) < 130)
+    assert all(len(s) == 1 for s in side.values())  # no robot changes component
+    assert sum(final[c] for c in left) == sum(1 for s in side.values() if True in s)
+    # the default still covers the largest component only
+    out2 = tmp_path / "o2"
+    assert main(["cover", str(tmp_path / "two.png"), "--out", str(out2), "--quiet", "--no-figures",
+                 "--steps", "5"]) == 0
+    only = cv2.imread(str(out2 / "cells.png"), cv2.IMREAD_UNCHANGED)
+    assert (only[:, :120] > 0).any() != (only[:, 140:] > 0).any()  # one side, not both
+
+
+def test_component_all_with_too_few_robots_is_a_clear_error(tmp_path, capsys):
+    from gvgraster.cli import main
+
+    two_rooms_png(tmp_path / "two.png")
+    assert main(["cover", str(tmp_path / "two.png"), "--component", "all", "--robots", "1",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "1 robots for 2 free components" in capsys.readouterr().err
