@@ -90,9 +90,10 @@ def density_map(gvg, cells, settings):
     return phi
 
 
-def initial_positions(gvg, cells, robots, rng, start=None):
-    """(K, 2) world positions: distinct free pixel centres drawn uniformly, or
-    the rows of a CSV file of x, y (each on a free pixel)."""
+def initial_positions(gvg, cells, robots, rng, start=None, pixels=None):
+    """(K, 2) world positions: distinct free pixel centres drawn uniformly
+    (among the flat indices ``pixels``, if given), or the rows of a CSV file
+    of x, y (each on a free pixel)."""
     if start is not None:
         xy = _read_start(start)
         rows, cols = _pixels_of(gvg, xy)
@@ -104,7 +105,7 @@ def initial_positions(gvg, cells, robots, rng, start=None):
             raise MapError(f"--start {start}: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is not on a "
                            "processed free pixel; move it into the free space")
         return xy
-    free = np.flatnonzero(cells.ravel() > 0)
+    free = np.flatnonzero(cells.ravel() > 0) if pixels is None else pixels
     if robots > free.size:
         raise BalanceError(f"{robots} robots do not fit on {free.size} free pixels")
     pick = np.sort(rng.choice(free.size, size=robots, replace=False))
@@ -193,11 +194,13 @@ def _place(gvg, edge_cells, region_of, regions, region_mass, settings, rng):
     share = 1 + (robots - len(regions)) * region_mass / region_mass.sum()
     counts = np.floor(share).astype(int)
     counts[np.argsort(-(share - counts), kind="stable")[:robots - counts.sum()]] += 1
-    out = []
-    for r, k in zip(regions, counts):
-        mine = np.where(np.isin(edge_cells, np.flatnonzero(region_of == r)), edge_cells, 0)
-        out.append(initial_positions(gvg, mine, int(k), rng))
-    return np.concatenate(out)
+    free = np.flatnonzero(edge_cells.ravel() > 0)
+    region = region_of[edge_cells.ravel()[free]]  # one pass over the free pixels
+    order = np.argsort(region, kind="stable")
+    bounds = np.searchsorted(region[order], regions + [np.inf])
+    return np.concatenate([initial_positions(gvg, edge_cells, int(k), rng,
+                                             pixels=free[order[bounds[i]:bounds[i + 1]]])
+                           for i, k in enumerate(counts)])
 
 
 def _combine(allocations, n_cells):
