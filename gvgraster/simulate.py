@@ -378,23 +378,22 @@ def _versions():
             "matplotlib": matplotlib.__version__}
 
 
-def _trajectory_rows(run):
-    """Rows (step, phase, robot, x, y, cell) over both phases, steps increasing."""
+def _write_trajectory(path, run):
+    """trajectory.csv: (step, phase, robot, x, y, cell) for every robot at
+    every step of both phases, steps increasing; whole arrays, no row loop."""
     cov = run.coverage
-    n_bal = run.balance_positions.shape[0]
-    k = run.balance_positions.shape[1]
-    robots = np.arange(k)
-    cov_cell = np.asarray(cov.cell, int) + 1
-    for t in range(n_bal):
-        xy, cell = run.balance_positions[t], run.balance_cells[t]
-        for r in robots:
-            yield t, "balance", r, xy[r, 0], xy[r, 1], cell[r]
+    n_bal, k = run.balance_positions.shape[:2]
     order = np.argsort(run.robot_order)  # coverage column of every robot
-    for t in range(cov.positions.shape[0]):
-        xy = cov.positions[t]
-        for r in robots:
-            j = order[r]
-            yield n_bal + t, "coverage", r, xy[j, 0], xy[j, 1], cov_cell[j]
+    phases = [("balance", 0, run.balance_positions, run.balance_cells),
+              ("coverage", n_bal, cov.positions[:, order],
+               np.broadcast_to(np.asarray(cov.cell, int)[order] + 1, cov.positions.shape[:2]))]
+    with open(path, "w") as handle:
+        handle.write("step,phase,robot,x,y,cell\n")
+        for phase, first, xy, cell in phases:
+            steps = xy.shape[0]
+            table = np.column_stack([np.repeat(np.arange(first, first + steps), k), np.tile(np.arange(k), steps),
+                                     xy.reshape(-1, 2), np.asarray(cell).reshape(-1)])
+            np.savetxt(handle, table, fmt=f"%d,{phase},%d,%.6f,%.6f,%d")
 
 
 def write_cover_files(folder, run, *, figures=True):
@@ -416,11 +415,7 @@ def write_cover_files(folder, run, *, figures=True):
                             for r in run.routes]
     write_json(folder / "allocation.json", allocation)
 
-    with open(folder / "trajectory.csv", "w", newline="") as handle:
-        out = csv.writer(handle, lineterminator="\n")
-        out.writerow(["step", "phase", "robot", "x", "y", "cell"])
-        for step, phase, robot, x, y, cell in _trajectory_rows(run):
-            out.writerow([step, phase, robot, f"{x:.6f}", f"{y:.6f}", cell])
+    _write_trajectory(folder / "trajectory.csv", run)
     n_bal = run.balance_positions.shape[0]
     with open(folder / "cost.csv", "w", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
