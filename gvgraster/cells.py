@@ -26,12 +26,12 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
-from gvgraster.gvg import RING, _lookup
+from gvgraster.gvg import _CHUNK, RING, _lookup
 
 __all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "merge_cells", "group_curve"]
 
 _TAN_22_5 = np.tan(np.pi / 8)
-_SPLIT, _NO_BAND, _ONE_CHANGE = -1, -2, -3  # provisional labels (-3, -4, ...: fans split once)
+_NO_BAND, _FAN = -1, -2  # provisional labels (-2, -3, ...: the fans of split features)
 
 
 def _pseudo_angles(idx, feat, width):
@@ -45,22 +45,6 @@ def _pseudo_angles(idx, feat, width):
     p[dx < 0] = 2.0 - p[dx < 0]
     p[(dx >= 0) & (dy < 0)] += 4.0
     return p
-
-
-def _fan_labels(idx, feat, band_idx, feat_b, band_label, width):
-    """Labels of pixels whose feature's band pixels disagree: the label of
-    the band pixel of the same feature at the nearest angle from it."""
-    keys_b = feat_b * 8.0 + _pseudo_angles(band_idx, feat_b, width)
-    order = np.argsort(keys_b, kind="stable")
-    keys_b, lab_b = keys_b[order], band_label[order]
-    group_b = feat_b[order]
-    keys = feat * 8.0 + _pseudo_angles(idx, feat, width)
-    pos = np.searchsorted(keys_b, keys)
-    lo = np.maximum(pos - 1, 0)
-    hi = np.minimum(pos, keys_b.size - 1)
-    gap_lo = np.where(group_b[lo] == feat, np.abs(keys - keys_b[lo]), np.inf)
-    gap_hi = np.where(group_b[hi] == feat, np.abs(keys_b[hi] - keys), np.inf)
-    return np.where(gap_lo <= gap_hi, lab_b[lo], lab_b[hi])
 
 
 def gvg_cells(gvg):
@@ -98,45 +82,48 @@ def gvg_cells(gvg):
     # The ray from a blocked pixel c through a pixel ends on the band at
     # pixels whose feature is c. So a pixel whose feature c is the feature of
     # band pixels of one label only takes that label (one gather for most
-    # pixels). Where they disagree (the wide fan of a convex corner that a
-    # node's cut segment splits), the band pixels of c sorted by their angle
-    # from c show where the label changes: with one change (the common case)
-    # a pixel compares its own angle with the change's; otherwise it takes
-    # the label of the band pixel at the nearest angle. Features that no band
-    # pixel has (rays that end on a ridge of one obstacle) are left to the
-    # ray ascent below.
+    # pixels). Where they disagree (the wide fan of a convex corner that
+    # nodes' cut segments split), the band pixels of c sorted by their angle
+    # from c show where the label changes, and a pixel takes the label of the
+    # band pixel at the nearest angle: the label after the last change whose
+    # midpoint angle it reaches. Features that no band pixel has (rays that
+    # end on a ridge of one obstacle) are left to the ray ascent below.
     feature = gvg.feature_p.ravel()
     feat_b = feature[band_idx]
     angle_b = _pseudo_angles(band_idx, feat_b, width)
     order = np.lexsort((angle_b, feat_b))
     fb, lb, ab = feat_b[order], band_label[order], angle_b[order]
     new_group = np.r_[True, fb[1:] != fb[:-1]]
-    change = np.r_[False, ~new_group[1:] & (lb[1:] != lb[:-1])]
+    after = np.flatnonzero(~new_group & np.r_[False, lb[1:] != lb[:-1]])  # first pixel after a change
     group = np.cumsum(new_group) - 1
     starts = np.flatnonzero(new_group)
-    n_changes = np.bincount(group[change], minlength=starts.size)
-    code = np.where(n_changes == 0, lb[starts], _SPLIT).astype(np.int32)
-    one = np.flatnonzero(change & (n_changes[group] == 1))  # first band pixel after the change
-    boundary = (ab[one - 1] + ab[one]) / 2
-    code[group[one]] = _ONE_CHANGE - np.arange(one.size, dtype=np.int32)
+    n_changes = np.bincount(group[after], minlength=starts.size)
+    first_change = np.searchsorted(after, starts)  # index in `after` of each group's first change
+    boundary = (ab[after - 1] + ab[after]) / 2
+    code = np.where(n_changes == 0, lb[starts], _FAN - np.arange(starts.size)).astype(np.int32)
     by_feature = np.full(sq.size, _NO_BAND, np.int32)
     by_feature[fb[starts]] = code
-    labels = by_feature[feature]
+    labels = np.empty(sq.size, np.int32)
+    for lo in range(0, sq.size, _CHUNK):  # in chunks: small temporaries stay cached
+        part = labels[lo:lo + _CHUNK]
+        np.take(by_feature, feature[lo:lo + _CHUNK], out=part)
+        part[near[lo:lo + _CHUNK] < 0] = 0
+    del by_feature
     labels[band_idx] = band_label
     labels[on_edge] = edge_labels[on_edge]  # every edge pixel is its own cell's, band or not
-    labels[near < 0] = 0
-    halves = np.flatnonzero(labels <= _ONE_CHANGE)
-    if halves.size:
-        k = _ONE_CHANGE - labels[halves]
-        below = _pseudo_angles(halves, feature[halves], width) < boundary[k]
-        labels[halves] = np.where(below, lb[one - 1][k], lb[one][k])
-    split = np.flatnonzero(labels == _SPLIT)
-    if split.size:
-        labels[split] = _fan_labels(split, feature[split], band_idx, feat_b, band_label, width)
+    fans = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] <= _FAN, sq.size)
+    for fan in np.split(fans, np.arange(_CHUNK, fans.size, _CHUNK)):  # small temporaries stay cached
+        g = _FAN - labels[fan]
+        angle = _pseudo_angles(fan, feature[fan], width)
+        base, n = first_change[g], n_changes[g]
+        passed = np.zeros(fan.size, np.int32)
+        for j in range(int(n.max(initial=0))):
+            passed += (j < n) & (angle >= boundary[np.minimum(base + j, after.size - 1)])
+        labels[fan] = np.where(passed == 0, lb[starts[g]], lb[after[np.maximum(base + passed - 1, 0)]])
 
     # The rest ascend along their rays to a labelled pixel: pointer jumping
     # on their own (compact) indices; a labelled parent is a root.
-    idx = np.flatnonzero(labels == _NO_BAND)
+    idx = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] == _NO_BAND, sq.size)
     if idx.size:
         parent = _ray_parents(idx, feature[idx], sq, near, width)
         up = _lookup(idx, parent)  # -1: the parent is labelled (or none)
@@ -150,11 +137,15 @@ def gvg_cells(gvg):
         labels[idx] = np.maximum(labels[root[up]], 0)
 
     cells = labels.reshape(shape)
-    free = gvg.near_p >= 0
-    stuck = free & (cells == 0)
-    if stuck.any():
-        _fill_pockets(cells, stuck, gvg.sqdist_p, free)
+    stuck = _chunked_flatnonzero(lambda lo, hi: (labels[lo:hi] == 0) & (near[lo:hi] >= 0), sq.size)
+    if stuck.size:
+        _fill_pockets(cells, stuck, gvg.sqdist_p, gvg.near_p >= 0)
     return cells[1:-1, 1:-1]
+
+
+def _chunked_flatnonzero(test, size):
+    """``np.flatnonzero`` of the boolean ``test(lo, hi)`` of [lo, hi), chunk by chunk."""
+    return np.concatenate([np.flatnonzero(test(lo, lo + _CHUNK)) + lo for lo in range(0, size, _CHUNK)])
 
 
 def _ray_parents(idx, feat, sq, near, width):
@@ -277,12 +268,12 @@ def _band_labels(band_idx, near, edge_labels, width, edges):
     return out
 
 
-def _fill_pockets(cells, stuck, sq, free):
+def _fill_pockets(cells, idx, sq, free):
     """Label the pixels of clearance pockets, in place: a watershed of the
     negated clearance from the labelled pixels, in each pocket's bounding box.
-    The pockets are found among the stuck pixels only, never over the image."""
-    width = stuck.shape[1]
-    idx = np.flatnonzero(stuck)
+    The pockets are found among the stuck pixels (flat indices ``idx``,
+    ascending) only, never over the image."""
+    width = cells.shape[1]
     rows, cols = np.divmod(idx, width)
     src, dst = [], []
     for dr, dc in RING[:4]:  # each 8-adjacent pair once

@@ -52,6 +52,7 @@ TINY_LOOP_PIXELS = 8
 #: that rooms and corridors inside one connected wall structure get a roadmap.
 CRITERIA = ("strict", "auto")
 DEFAULT_RATIO = 3.0
+_CHUNK = 1 << 18  # pixels per pass where whole-image temporaries would be large
 
 
 @dataclass(frozen=True)
@@ -255,7 +256,7 @@ def thin(mask):
     -------
     (H, W) bool
     """
-    img = np.ascontiguousarray(mask, dtype=np.uint8)
+    img = np.array(mask, dtype=bool, order="C").view(np.uint8)  # a copy: thinned in place
     if img[0].any() or img[-1].any() or img[:, 0].any() or img[:, -1].any():
         raise ValueError("thin: mask must be False on the image border")
     width = img.shape[1]
@@ -484,16 +485,22 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     obstacles_p = _padded_obstacles(free)
     n_obstacles = int(obstacles_p.max()) + 1
 
-    # The feature transform alone; the distances follow exactly, in int32 and
-    # in place, at a fraction of the time and memory of scipy's float64 ones.
+    # The feature transform alone; the flat feature index and the exact
+    # squared distance replace its row and column images in place, a few rows
+    # at a time (small temporaries: fresh memory is slow), in a fraction of
+    # the time and memory of scipy's float64 distances.
     feature = ndi.distance_transform_edt(free_p, return_distances=False, return_indices=True)
-    feature_flat = feature[0] * width_p
-    feature_flat += feature[1]
-    feature[0] -= np.arange(height_p, dtype=np.int32)[:, None]
-    feature[1] -= np.arange(width_p, dtype=np.int32)[None, :]
-    feature *= feature
-    sqdist = feature[0]
-    sqdist += feature[1]
+    feature_flat, sqdist = feature
+    cols = np.arange(width_p, dtype=np.int32)
+    step = max(1, _CHUNK // width_p)
+    for top in range(0, height_p, step):
+        fr, fc = feature_flat[top:top + step], sqdist[top:top + step]
+        dr = fr - np.arange(top, top + fr.shape[0], dtype=np.int32)[:, None]
+        dc = fc - cols
+        fr *= width_p
+        fr += fc
+        np.multiply(dr, dr, out=fc)
+        fc += dc * dc
     near_p = obstacles_p.ravel()[feature_flat]
     near_p[~free_p] = -1
 
@@ -511,9 +518,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     skeleton = thin(_fill_pinholes(band_p, free_p))
 
     frame = _Frame(height_p - 2, resolution, origin)
-    # the column features are spent: their memory becomes the edge label image
-    edge_labels_p = feature[1]
-    edge_labels_p.fill(0)
+    edge_labels_p = np.zeros_like(sqdist)  # lazily zeroed: only edge pixels are ever written
     min_leaf = (spur_length / resolution, robot_radius / resolution) if criterion == "auto" else None
     components_p = None if components is None else np.pad(components, 1)
     graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf,
@@ -768,8 +773,12 @@ def _split_fours(raw, nodes, near_p, feature_flat, radius=3):
     near = near_p.ravel()
     pairs = _edge_pairs([e[2] for e in raw], near_p)
     pair_of = {id(e): p for e, p in zip(raw, pairs)}
+    ends_at = {w: ([], []) for w in nodes}  # a split only moves ends to the new node
+    for e in raw:
+        ends_at[e[0]][0].append((e, 0))
+        ends_at[e[1]][1].append((e, 1))
     for w in [w for w, (kind, _) in list(nodes.items()) if kind == "junction"]:
-        ends = [(e, 0) for e in raw if e[0] == w] + [(e, 1) for e in raw if e[1] == w]
+        ends = ends_at[w][0] + ends_at[w][1]
         if len(ends) != 4 or any(e[0] == e[1] for e, _ in ends):
             continue
         ps = [pair_of[id(e)] for e, _ in ends]

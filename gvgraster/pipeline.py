@@ -141,7 +141,7 @@ def write_gvg_files(folder, result, *, figures=True):
     with ThreadPoolExecutor(max_workers=2) as pool:
         pngs = [pool.submit(write_png, folder / "cells.png", result.cells.astype(np.uint16)),
                 pool.submit(write_png, folder / "free.png",
-                            np.where(result.occupancy.free, 255, 0).astype(np.uint8))]
+                            result.occupancy.free.view(np.uint8) * np.uint8(255))]
         write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
         for done in pngs:
             done.result()
