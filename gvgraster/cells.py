@@ -106,7 +106,7 @@ def gvg_cells(gvg):
     labels = np.empty(sq.size, np.int32)
     for lo in range(0, sq.size, _CHUNK):  # in chunks: small temporaries stay cached
         part = labels[lo:lo + _CHUNK]
-        np.take(by_feature, feature[lo:lo + _CHUNK], out=part)
+        np.take(by_feature, feature[lo:lo + _CHUNK], out=part, mode="clip")  # "clip": no buffer
         part[near[lo:lo + _CHUNK] < 0] = 0
     del by_feature
     labels[band_idx] = band_label

@@ -284,15 +284,15 @@ def thin(mask):
 def _band(free_p, near_p):
     """Free pixels whose nearest obstacle differs from a free 4-neighbour's."""
     band = np.zeros_like(free_p)
-    for axis in (0, 1):
-        a = [slice(None)] * 2
-        b = [slice(None)] * 2
-        a[axis] = slice(1, None)
-        b[axis] = slice(None, -1)
-        a, b = tuple(a), tuple(b)
-        change = (near_p[a] != near_p[b]) & free_p[a] & free_p[b]
-        band[a] |= change
-        band[b] |= change
+    step = max(1, _CHUNK // free_p.shape[1])
+    for top in range(0, free_p.shape[0], step):  # a few rows at a time: small temporaries
+        rows = slice(top, top + step + 1)  # one row of overlap for the vertical pairs
+        near, free, out = near_p[rows], free_p[rows], band[rows]
+        for a, b in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
+                     ((slice(None), slice(1, None)), (slice(None), slice(None, -1)))):
+            change = (near[a] != near[b]) & free[a] & free[b]
+            out[a] |= change
+            out[b] |= change
     return band
 
 
@@ -501,8 +501,12 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         fr += fc
         np.multiply(dr, dr, out=fc)
         fc += dc * dc
-    near_p = obstacles_p.ravel()[feature_flat]
-    near_p[~free_p] = -1
+    near_p = np.empty_like(sqdist)
+    near, feat, obst = near_p.ravel(), feature_flat.ravel(), obstacles_p.ravel()
+    for lo in range(0, near.size, _CHUNK):
+        part = near[lo:lo + _CHUNK]
+        np.take(obst, feat[lo:lo + _CHUNK], out=part, mode="clip")  # "clip": no buffer
+        part[obst[lo:lo + _CHUNK] >= 0] = -1  # blocked
 
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
