@@ -80,12 +80,13 @@ def _gvg_options(p, *, default):
                         f"nearest points lie apart along its boundary (default {default})")
     p.add_argument("--min-obstacle-area", type=_nonnegative_float,
                    help="remove obstacles smaller than this, in world units squared "
-                        "(default 0.02 for cover, 0 for gvg)")
+                        "(default 0.05 for cover, 0 for gvg)")
     p.add_argument("--spur-length", type=_nonnegative_float,
                    help="under --gvg auto, prune leaf edges shorter than this, in world units "
                         "(default 1.0)")
     p.add_argument("--robot-radius", type=_nonnegative_float,
-                   help="under --gvg auto, prune leaf edges narrower than this, in world units "
+                   help="under --gvg auto, cut leaf edges back to where they are this wide and "
+                        "prune those narrower, in world units "
                         "(default 0.15 for cover, 0 for gvg)")
 
 

@@ -431,8 +431,10 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     -------
     GVG
         Its ``graph`` is a :class:`networkx.MultiGraph`; ``graph.graph["removed"]``
-        counts the pruned leaf edges ("spurs") and dropped detached pieces
-        ("fragments"). Its nodes are integers:
+        lists the pruned leaf edges ("spurs": world ``x``, ``y`` of the free
+        end, which for a pruned tiny loop is a point of it, and ``length``)
+        and counts the leaf edges cut back to the robot's width
+        ("trimmed_tips") and the dropped detached edges ("fragments"). Its nodes are integers:
         0..V-1 the junctions and ends in raster order of their pixel, then
         the anchors of loops without a node. Node attributes:
 
@@ -668,13 +670,20 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
             nodes[v] = ("end", pix[b])
         raw.append([u, v, pix[run], False])
 
-    raw, pruned = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist,
-                                   *(min_leaf or (0.0, 0.0)))
+    raw, pruned, trimmed = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist,
+                                            *(min_leaf or (0.0, 0.0)))
     kept = len(raw)
     raw = _largest_component(raw, nodes, components)
+    fragments = kept - len(raw)
     raw = _split_fours(raw, nodes, near_p, feature_flat)
     graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
-    graph.graph["removed"] = {"spurs": pruned, "fragments": kept - len(raw)}
+    spurs = []
+    for line in pruned:
+        xy = frame.world(np.stack(np.divmod(line, width), axis=1))
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        spurs.append({"x": round(float(xy[0, 0]), 6), "y": round(float(xy[0, 1]), 6),
+                      "length": round(length, 6)})
+    graph.graph["removed"] = {"spurs": spurs, "trimmed_tips": trimmed, "fragments": fragments}
     return graph
 
 
@@ -682,8 +691,10 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
     """Drop short leaf edges (thinning spurs; with ``sqdist``, also leaves
     shorter than ``min_leaf`` pixels or than the radius of the node circle
     they hang from, or of median clearance below ``min_width`` pixels), then
-    merge edges through nodes left with degree 2. Returns the edges and how
-    many were pruned. Python loops over edges and nodes only."""
+    merge edges through nodes left with degree 2. Leaf edges are first cut
+    back to where their clearance reaches ``min_width``. Returns the edges,
+    the pruned edges' pixel lines (from the free end to the hub) and how
+    many tips were cut back. Python loops over edges and nodes only."""
 
     def hub(e):
         return e[0] if nodes[e[1]][0] == "end" else e[1]
@@ -701,8 +712,10 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
                     return True
         return e[2].size < limit
 
-    pruned = 0
+    pruned, trimmed = [], 0
     while True:
+        if sqdist is not None and min_width > 0:
+            trimmed += sum(_trim_narrow_tips(e, nodes, sqdist, min_width) for e in raw)
         spurs = [e for e in raw if not e[3] and (
             prunable_leaf(e) or (e[0] == e[1] and e[2].size < TINY_LOOP_PIXELS))]
         if len(spurs) >= len(raw):
@@ -716,13 +729,40 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
             best.setdefault(hub(e) if e[0] != e[1] else e[0], e)
         gone = {id(e) for e in best.values()}
         raw = [e for e in raw if id(e) not in gone]
-        pruned += len(gone)
+        for e in best.values():  # the pixel line from the free end to the hub
+            line = np.r_[nodes[e[0]][1], e[2], nodes[e[1]][1]]
+            pruned.append(line[::-1] if nodes[e[1]][0] == "end" else line)
         for e in best.values():
             for w in (e[0], e[1]):
                 if w in nodes and nodes[w][0] == "end":
                     del nodes[w]
         raw = _merge_twos(raw, nodes)
-    return _merge_twos(raw, nodes), pruned
+    return _merge_twos(raw, nodes), pruned, trimmed
+
+
+def _trim_narrow_tips(e, nodes, sqdist, min_width):
+    """Cut a leaf edge back from its free end to its first pixel of clearance
+    at least ``min_width`` (where a robot fits), in place: the end node moves
+    there. An edge narrow all along is left whole (the median rule prunes it).
+    Returns how many of its ends were cut back."""
+    if e[3] or e[0] == e[1]:
+        return 0
+    cut = 0
+    for k in (0, 1):
+        w = e[k]
+        if nodes[w][0] != "end":
+            continue
+        tip_first = e[2] if k == 0 else e[2][::-1]  # the path from the tip inwards
+        line = np.r_[nodes[w][1], tip_first]
+        wide = np.flatnonzero(sqdist.flat[line] >= min_width ** 2)
+        if not wide.size or wide[0] == 0 or wide[0] == line.size - 1:
+            continue
+        nodes[w] = ("end", line[wide[0]])
+        rest = line[wide[0] + 1:]
+        e[2] = rest if k == 0 else rest[::-1]
+        del e[4:]  # the cached median clearance
+        cut += 1
+    return cut
 
 
 def _delaunay_diagonal(opposite, feature_flat, near, node_px, width, radius):

@@ -16,6 +16,7 @@ from gvgraster._output import write_json, write_png
 from gvgraster.cells import gvg_cells
 from gvgraster.exceptions import MapError
 from gvgraster.gvg import extract_gvg, free_component_labels, free_components, gvg_to_dict
+from gvgraster.occupancy import pixel_to_world
 
 __all__ = ["MapGVG", "build_map_gvg", "write_gvg_files", "gvg_summary"]
 
@@ -34,8 +35,9 @@ class MapGVG:
     cells : (H, W) int32
     seconds : dict
         Seconds spent per stage.
-    removed_obstacles : int
-        Obstacles below the minimum area that were freed.
+    removed_obstacles : list of dict
+        Obstacles below the minimum area that were freed: world ``x``, ``y``
+        of the centroid and ``area`` (world units squared).
     components : (H, W) int32 or None
         With ``component="all"``, the labels of the free components.
     """
@@ -45,7 +47,7 @@ class MapGVG:
     gvg: object
     cells: np.ndarray
     seconds: dict = field(default_factory=dict)
-    removed_obstacles: int = 0
+    removed_obstacles: list = field(default_factory=list)
     components: np.ndarray = None
 
 
@@ -58,20 +60,22 @@ def remove_small_obstacles(free, min_area):
     -------
     free : (H, W) bool
         A new mask.
-    removed : int
-        How many obstacles were freed.
+    removed : (k, 3) float
+        Of each freed obstacle: its centroid (row, col) and its area in pixels.
     """
+    none = np.zeros((0, 3))
     if min_area <= 1:
-        return free, 0
+        return free, none
     blocked = np.ascontiguousarray(~free, dtype=np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(blocked, connectivity=8, ltype=cv2.CV_32S)
+    n, lab, stats, centroids = cv2.connectedComponentsWithStats(blocked, connectivity=8,
+                                                                ltype=cv2.CV_32S)
     x, y, w, h, area = stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3], stats[:, 4]
     border = (x == 0) | (y == 0) | (x + w == free.shape[1]) | (y + h == free.shape[0])
     small = (area < min_area) & ~border
     small[0] = False
     if not small.any():
-        return free, 0
-    return free | small[lab], int(small.sum())
+        return free, none
+    return free | small[lab], np.c_[centroids[small][:, ::-1], area[small]]
 
 
 def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obstacle_area=0.0,
@@ -116,7 +120,12 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
         free, sizes = free_components(occupancy.free)
     if sizes.size == 0:
         raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
-    free, removed = remove_small_obstacles(free, min_obstacle_area / occupancy.resolution ** 2)
+    free, small = remove_small_obstacles(free, min_obstacle_area / occupancy.resolution ** 2)
+    x, y = pixel_to_world(small[:, 0], small[:, 1], height=free.shape[0],
+                          resolution=occupancy.resolution, origin=occupancy.origin)
+    removed = [{"x": round(float(a), 6), "y": round(float(b), 6),
+                "area": round(float(n) * occupancy.resolution ** 2, 6)}
+               for a, b, n in zip(x, y, small[:, 2])]
     labels = free_component_labels(free)[0] if component == "all" else None
     seconds["components"] = time.perf_counter() - t
     say(f"GVG ({criterion}) of {int(free.sum())} free pixels")

@@ -43,7 +43,7 @@ DEFAULTS = {
     "start": None,           # CSV of initial world positions x,y
     "law": "centroid",       # controller targets: "centroid" (Eq. 5) or "rewritten" (the paper's form)
     "gvg": "auto",           # GVG criterion: "auto" (also ridges of one obstacle) or "strict" (the paper's)
-    "min_obstacle_area": 0.02,  # obstacles smaller than this (world units^2) are removed
+    "min_obstacle_area": 0.05,  # obstacles smaller than this (world units^2) are removed
     "spur_length": 1.0,      # shortest leaf edge kept under "auto" (world units)
     "robot_radius": 0.15,    # under "auto", prune leaf edges narrower than this (world units)
     "merge": True,           # merge cells when there are fewer robots than cells

@@ -125,6 +125,9 @@ def test_random_hole_maps_have_euler_counts(seed):
     assert gvg.n_obstacles == m + 1
     assert gvg.n_edges == 3 * m - 3
     assert junction_degrees(gvg) == [3] * (2 * m - 2)
+    # the GVG of holes is connected: nothing detached was dropped (a split
+    # node's new edge once counted as -1 fragment)
+    assert gvg.graph.graph["removed"]["fragments"] == 0
 
 
 @pytest.mark.parametrize("name", list(HOLE_MAPS) + ["single_hole", "rooms_doors"])

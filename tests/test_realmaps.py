@@ -4,10 +4,12 @@ import cv2
 import networkx as nx
 import numpy as np
 import pytest
+from scipy import ndimage as ndi
 
 from gvgraster.cells import cell_adjacency, gvg_cells, merge_cells
 from gvgraster.gvg import extract_gvg
-from gvgraster.pipeline import remove_small_obstacles
+from gvgraster.occupancy import OccupancyMap
+from gvgraster.pipeline import build_map_gvg, remove_small_obstacles
 from references import PUBLIC, random_hole_map, read_free
 
 
@@ -100,9 +102,43 @@ def test_remove_small_obstacles():
     free[15:20, 15:20] = False  # 25 px: kept
     free[0:2, 10:12] = False    # touches the border: part of the outer wall, kept
     out, removed = remove_small_obstacles(free, 10)
-    assert removed == 1
+    np.testing.assert_allclose(removed, [[5.5, 5.5, 4]])  # centroid (row, col), area
     assert out[5:7, 5:7].all() and not out[15:20, 15:20].any() and not out[0:2, 10:12].any()
     assert not free[5:7, 5:7].any()  # input unchanged
+
+
+def test_robot_radius_cuts_a_leaf_back_to_where_a_robot_fits():
+    """A 2-px slit (a scan streak) out of a room: its ridge is kept at
+    radius 0 and cut back to clearance >= the radius otherwise."""
+    free = np.zeros((60, 220), bool)
+    free[10:50, 10:150] = True   # a room, clearance up to 20 px
+    free[29:31, 150:200] = True  # the slit, clearance 1 px
+    clearance = ndi.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1]
+    bare = extract_gvg(free, criterion="auto")
+    assert (bare.edge_labels[:, 150:] > 0).sum() >= 45
+    for radius in (3.0, 6.0):
+        gvg = extract_gvg(free, criterion="auto", robot_radius=radius)
+        on = gvg.edge_labels > 0
+        assert not on[:, 150:].any()
+        assert clearance[on].max() == 20  # still through the room
+        ends = [d["pixel"] for _, d in gvg.graph.nodes(data=True) if d["kind"] == "end"]
+        assert all(clearance[r, c] >= radius for r, c in ends)
+        assert gvg.graph.graph["removed"]["trimmed_tips"] >= 1
+
+
+def test_removed_obstacles_and_spurs_are_listed_in_world_units():
+    free = np.zeros((40, 60), bool)
+    free[2:38, 2:58] = True
+    free[9:11, 19:21] = False  # 4 px at 0.5 m/px: 1 m^2, removed below 1.5
+    free[20:30, 30:40] = False  # 25 m^2, kept
+    occupancy = OccupancyMap(free=free, resolution=0.5, origin=(1.0, 2.0), source="<array>")
+    result = build_map_gvg(occupancy, criterion="auto", min_obstacle_area=1.5, spur_length=1.0)
+    # centroid (row 9.5, col 19.5); y counts up from the lower edge, 40 rows
+    assert result.removed_obstacles == [{"x": 1.0 + 20 * 0.5, "y": 2.0 + (40 - 10) * 0.5, "area": 1.0}]
+    assert result.gvg.n_obstacles == 2
+    spurs = result.gvg.graph.graph["removed"]["spurs"]
+    assert spurs and all(0 < s["length"] < 20 for s in spurs)
+    assert all(2 <= s["x"] <= 1 + 30 and 3 <= s["y"] <= 2 + 20 for s in spurs)  # inside the map
 
 
 def test_merge_cells_joins_the_lightest_with_its_lightest_neighbour():

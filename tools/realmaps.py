@@ -146,10 +146,8 @@ def field(run, *keys):
 
 
 def removed_obstacles(run):
-    # run.json has held this as "removed_obstacles" and as "removed": {"obstacles": ...}
-    if "removed_obstacles" in run:
-        return run["removed_obstacles"]
-    return field(run, "removed", "obstacles")
+    removed = field(run, "removed", "obstacles")  # a list, or "-"
+    return len(removed) if isinstance(removed, list) else removed
 
 
 def table_row(row):
