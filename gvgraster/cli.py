@@ -9,10 +9,11 @@ import argparse
 import sys
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 from gvgraster import __version__
-from gvgraster.exceptions import GvgrasterError
+from gvgraster.exceptions import GvgrasterError, MapWarning
 
 __all__ = ["main"]
 
@@ -320,13 +321,27 @@ def _cmd_cover(args):
     return 0
 
 
+_SHOW_WARNING = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings the user can act on are one line, like the errors."""
+    if issubclass(category, MapWarning):
+        print(f"gvgraster: warning: {message}", file=sys.stderr)
+    else:
+        _SHOW_WARNING(message, category, filename, lineno, file, line)
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code."""
     parser = _parser()
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
-        args = parser.parse_args(argv)
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", MapWarning)  # shown, never raised
+            warnings.showwarning = _show_warning
+            args = parser.parse_args(argv)
+            return args.func(args)
     except (UsageError, GvgrasterError) as exc:
         if debug:
             traceback.print_exc()

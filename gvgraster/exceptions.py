@@ -13,6 +13,7 @@ __all__ = [
     "DensityError",
     "BalanceError",
     "OutputError",
+    "MapWarning",
 ]
 
 
@@ -38,3 +39,8 @@ class BalanceError(GvgrasterError):
 
 class OutputError(GvgrasterError):
     """The output folder cannot be written as asked."""
+
+
+class MapWarning(UserWarning):
+    """A map was read with a repair the user should know of (the command line
+    prints it as one ``gvgraster: warning:`` line on stderr)."""

@@ -126,6 +126,7 @@ import operator
 import os
 import re
 import struct
+import warnings
 import zlib
 from pathlib import Path
 
@@ -133,7 +134,7 @@ import numpy as np
 import yaml
 from PIL import BmpImagePlugin, JpegImagePlugin, PngImagePlugin, PpmImagePlugin
 
-from gvgraster.exceptions import MapError
+from gvgraster.exceptions import MapError, MapWarning
 
 __all__ = ["OccupancyMap", "read_map", "pixel_to_world", "world_to_pixel"]
 
@@ -387,6 +388,16 @@ def read_map(
             )
         meta = _read_yaml(path)
         image_path = _yaml_image_path(path, meta["image"])
+        own = [path.with_suffix(ext) for ext in (".pgm", ".png")]
+        own = [p for p in own if p.is_file()]
+        if not image_path.exists() and own:
+            # a YAML copied or renamed with its image (nav2's empty_room.yaml
+            # names empty.pgm): its own name is the image meant
+            warnings.warn(MapWarning(
+                f"{path}: its image: key names {image_path.name!r}, which does not exist; "
+                f"reading {own[0].name}, the image of the YAML's own name (fix the image: key "
+                "to silence this)"), stacklevel=2)
+            image_path = own[0]
         image_head = _read_head(image_path, named_by=path)
         if _image_format(image_head) is None:
             raise MapError(

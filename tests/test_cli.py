@@ -144,3 +144,13 @@ def test_force_never_replaces_the_folder_holding_the_map(tmp_path, capsys):
     code, _, err = run(["gvg", folder / "corridor.png", "--out", folder, "--force"], capsys)
     assert code == 2 and "holds the input" in one_error_line(err)
     assert (folder / "corridor.png").read_bytes() == (MAPS / "corridor.png").read_bytes()
+
+
+def test_a_map_warning_is_one_line_and_the_run_goes_on(tmp_path, capsys):
+    (tmp_path / "paper.png").write_bytes((MAPS / "paper_four_holes.png").read_bytes())
+    (tmp_path / "paper.yaml").write_text("image: paper_map.png\nresolution: 0.1\norigin: [0, 0, 0]\n")
+    code, out, err = run(["gvg", tmp_path / "paper.yaml", "--out", tmp_path / "out", "--no-figures"], capsys)
+    assert code == 0 and "9 edges" in out
+    assert err.splitlines() == [f"gvgraster: warning: {tmp_path / 'paper.yaml'}: its image: key names "
+                                "'paper_map.png', which does not exist; reading paper.png, the image of "
+                                "the YAML's own name (fix the image: key to silence this)"]

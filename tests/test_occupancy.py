@@ -13,6 +13,7 @@ import hashlib
 import io
 import struct
 import tempfile
+import warnings
 import zlib
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from PIL import Image
 
-from gvgraster.exceptions import GvgrasterError, MapError
+from gvgraster.exceptions import GvgrasterError, MapError, MapWarning
 from gvgraster.occupancy import (
     OccupancyMap,
     pixel_to_world,
@@ -651,6 +652,16 @@ def test_yaml_names_missing_image_suggests_close_name(tmp_path):
         read_map(path)
 
 
+def test_yaml_naming_a_missing_image_reads_its_own_name_with_a_warning(tmp_path):
+    # nav2's empty_room.yaml names empty.pgm; empty_room.pgm lies next to it
+    write(tmp_path / "empty_room.pgm", pnm_bytes(STRIP))
+    wrong = write_yaml(tmp_path, "empty.pgm", name="empty_room.yaml")
+    with pytest.warns(MapWarning, match=r"names 'empty\.pgm', which does not exist; reading empty_room\.pgm"):
+        got = read_map(wrong)
+    right = read_map(write_yaml(tmp_path, "empty_room.pgm", name="right.yaml"))
+    assert np.array_equal(got.free, right.free) and got.resolution == right.resolution
+
+
 def test_yaml_names_image_in_missing_folder(tmp_path):
     with pytest.raises(
         MapError, match=r"names 'map\.pgm', but .*sub.map\.pgm does not exist;"
@@ -966,12 +977,12 @@ def test_public_yaml_matches_reference(path):
     doc = yaml.safe_load(path.read_text())
     image = path.parent / doc["image"]
     if not image.exists():
-        # the trap of empty_room.yaml, which names empty.pgm
-        with pytest.raises(
-            MapError, match=rf"names '{doc['image']}', but .* does not exist"
-        ):
-            read_map(path)
-        return
+        # the trap of empty_room.yaml, which names empty.pgm: its own name is read
+        image = path.with_suffix(".pgm")
+        with pytest.warns(MapWarning, match=rf"names '{doc['image']}', which does not exist"):
+            result = read_map(path)
+    else:
+        result = read_map(path)
     colour, alpha, maxval = decode_with_opencv(image)
     free, unknown = reference(
         colour,
@@ -982,7 +993,6 @@ def test_public_yaml_matches_reference(path):
         occupied_thresh=doc["occupied_thresh"],
         free_thresh=doc["free_thresh"],
     )
-    result = read_map(path)
     assert_same(result, free, unknown)
     assert result.resolution == doc["resolution"]
     assert result.origin == (doc["origin"][0], doc["origin"][1])
@@ -1008,12 +1018,10 @@ def test_public_traps():
     plain = read_map(nav2 / "100by100_20.pgm")
     assert not (negated.free & plain.free).any()
     assert negated.free.mean() == pytest.approx(0.794, abs=0.001)
-    # empty_room.yaml names empty.pgm; empty_room.pgm reads directly
-    with pytest.raises(MapError, match=r"empty\.pgm.*did you mean 'empty_room\.pgm'"):
-        read_map(nav2 / "empty_room.yaml")
-    assert read_map(
-        nav2 / "empty_room.pgm", resolution=0.1
-    ).free.mean() == pytest.approx(0.99, abs=0.005)
+    # empty_room.yaml names empty.pgm; empty_room.pgm is read, with a warning
+    with pytest.warns(MapWarning, match=r"'empty\.pgm', which does not exist; reading empty_room\.pgm"):
+        room = read_map(nav2 / "empty_room.yaml")
+    assert room.free.mean() == pytest.approx(0.99, abs=0.005) and room.resolution == 0.1
     # willow has no YAML (0.05 m per launch file) and grey 206 for unknown,
     # which map_server's default thresholds read as free
     willow = PUBLIC_MAPS / "ros-planning-navigation_tutorials" / "willow-full-0.05.pgm"
@@ -1043,7 +1051,9 @@ def test_public_maps_not_modified():
         if path.suffix in (".md",):
             continue
         try:
-            read_map(path, unknown="free")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", MapWarning)
+                read_map(path, unknown="free")
         except MapError:
             pass
     assert _snapshot(PUBLIC_MAPS) == before
