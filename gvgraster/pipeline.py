@@ -137,6 +137,8 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     say(f"cells of {gvg.n_edges} edges")
     t = time.perf_counter()
     cells = gvg_cells(gvg)
+    if removed:
+        cells[~occupancy.free] = 0  # the removed specks: no robot stands on them
     seconds["cells"] = time.perf_counter() - t
     return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels)
 

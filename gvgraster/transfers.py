@@ -68,18 +68,20 @@ def _onto_edge(gvg, cells, cell, xy, path):
         return free_path(lambda box: gvg.free[box], np.array([r0, c0]), target, cells.shape), k
 
 
-def _connect(free, pixels):
-    """Make a pixel route 8-connected through free pixels: a gap (from a node
-    pixel to an edge's first pixel across the junction) is bridged by the
-    shortest free path. Driving between 8-neighbours then never crosses a
-    blocked pixel."""
+def _connect(cells, pixels):
+    """Make a pixel route 8-connected through the cells: its pixels outside
+    them (a removed speck under the GVG) are dropped, and each gap
+    (also from a node pixel to an edge's first pixel across the junction) is
+    bridged by the shortest path through the cells. Driving between
+    8-neighbours then never crosses a blocked pixel."""
+    pixels = pixels[cells[pixels[:, 0], pixels[:, 1]] > 0]
     gaps = np.flatnonzero(np.abs(np.diff(pixels, axis=0)).max(axis=1) > 1)
     if not gaps.size:
         return pixels
     parts, last = [], 0
     for g in gaps:
         a, b = pixels[g], pixels[g + 1]
-        parts += [pixels[last:g], free_path(lambda box: free[box], a, b, free.shape)[:-1]]
+        parts += [pixels[last:g], free_path(lambda box: cells[box] > 0, a, b, cells.shape)[:-1]]
         last = g + 1
     parts.append(pixels[last:])
     return np.concatenate(parts)
@@ -144,7 +146,7 @@ def route_to_neighbour(gvg, cells, src, dst, xy, *, group=None):
     into = path2[: max(1, int(np.searchsorted(steps, reach)) + 1)]
     pixels = np.concatenate([lead, along, node_rc, into])
     keep = np.r_[True, (np.diff(pixels, axis=0) != 0).any(axis=1)]
-    points = _world(gvg, _connect(gvg.free, pixels[keep]))
+    points = _world(gvg, _connect(cells, pixels[keep]))
     points[0] = xy
     return points
 

@@ -4,8 +4,10 @@ import json
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
+from scipy import ndimage as ndi
 
 from gvgraster.cells import gvg_cells
 from gvgraster.cli import main
@@ -33,15 +35,32 @@ def public_maps():
 @pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
 @pytest.mark.parametrize("path", public_maps(), ids=lambda p: str(p.relative_to(PUBLIC)))
 def test_cover_with_defaults_on_every_public_map(path, tmp_path, capsys):
+    """Issue 5's acceptance, checked on the files alone."""
     out = tmp_path / "o"
     code = main(["cover", str(path), "--out", str(out), "--no-figures", "--quiet"])
-    if path.name == "empty_room.yaml":  # names empty.pgm, which is not there
-        assert code == 2 and "empty.pgm" in capsys.readouterr().err
-        return
     assert code == 0
+    if path.name == "empty_room.yaml":  # names empty.pgm: its own name is read, with a warning
+        assert "gvgraster: warning:" in capsys.readouterr().err
+    run = json.loads((out / "run.json").read_text())
+    free = cv2.imread(str(out / "free.png"), cv2.IMREAD_UNCHANGED) > 0
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    assert json.loads((out / "gvg.json").read_text())["edges"]
+    # the cells label whole 4-connected free components, the largest among
+    # them (a removed speck may join a pocket it enclosed to it)
+    labels, n = ndi.label(free)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    labelled = np.bincount(labels[(cells > 0) & free], minlength=n + 1)
+    assert ((labelled == 0) | (labelled == sizes))[1:].all()
+    assert labelled[1 + np.argmax(sizes[1:])] > 0
     alloc = json.loads((out / "allocation.json").read_text())
     finals = [c["final"] for c in alloc["cells"]]
-    assert sum(finals) == 20 and min(finals) >= 1
+    assert sum(finals) == 20 and min(finals) >= 1 and len(finals) == cells.max()
+    # every trajectory point on a free pixel (DESIGN.md's frame, by hand)
+    xy = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=(3, 4))
+    res, (x0, y0) = run["map"]["resolution"], run["map"]["origin"]
+    rows = np.floor(free.shape[0] - (xy[:, 1] - y0) / res).astype(int)
+    cols = np.floor((xy[:, 0] - x0) / res).astype(int)
+    assert free[rows, cols].all()
 
 
 def test_large_random_map_invariants():
