@@ -53,6 +53,9 @@ TINY_LOOP_PIXELS = 8
 CRITERIA = ("strict", "auto")
 DEFAULT_RATIO = 3.0
 _CHUNK = 1 << 18  # pixels per pass where whole-image temporaries would be large
+# the horizontal and the vertical 4-neighbour pairs of an image, as slices
+_PAIRS = (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+          ((slice(None, -1), slice(None)), (slice(1, None), slice(None))))
 
 
 @dataclass(frozen=True)
@@ -281,18 +284,20 @@ def thin(mask):
     return img.view(bool)
 
 
-def _band(free_p, near_p):
-    """Free pixels whose nearest obstacle differs from a free 4-neighbour's."""
+def _band(free_p, near_p, obstacles_p):
+    """Free pixels whose nearest obstacle differs from a 4-neighbour's: a
+    free neighbour's nearest obstacle, or a blocked neighbour's own (so that
+    a one-pixel gap between two obstacles, equidistant to both, is band)."""
     band = np.zeros_like(free_p)
     step = max(1, _CHUNK // free_p.shape[1])
     for top in range(0, free_p.shape[0], step):  # a few rows at a time: small temporaries
         rows = slice(top, top + step + 1)  # one row of overlap for the vertical pairs
-        near, free, out = near_p[rows], free_p[rows], band[rows]
-        for a, b in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
-                     ((slice(None), slice(1, None)), (slice(None), slice(None, -1)))):
-            change = (near[a] != near[b]) & free[a] & free[b]
-            out[a] |= change
-            out[b] |= change
+        free, out = free_p[rows], band[rows]
+        key = np.maximum(near_p[rows], obstacles_p[rows])  # each is -1 where the other is set
+        for a, b in _PAIRS:
+            change = key[a] != key[b]
+            out[a] |= change & free[a]
+            out[b] |= change & free[b]
     return band
 
 
@@ -331,8 +336,9 @@ def _boundary_arcs(obstacles_p):
 
 def _ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio):
     """Free pixels on a ridge of the clearance between two parts of one
-    obstacle boundary: the nearest boundary pixels of the pixel and of a free
-    4-neighbour lie farther apart along the boundary than ``ratio`` times the
+    obstacle boundary: the nearest boundary pixels of the pixel and of a
+    4-neighbour (a blocked neighbour is its own nearest pixel: one-pixel
+    doors) lie farther apart along the boundary than ``ratio`` times the
     clearance (a right-angle corner's spur has 2; the two sides of a door, a
     room or a corridor have far more). Nearest pixels on two different
     contours always count (two walls of one obstacle around a hole)."""
@@ -342,15 +348,14 @@ def _ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio):
     clearance = np.sqrt(sqdist, dtype=np.float32)
     length = lengths.astype(np.float32)
     band = np.zeros_like(free_p)
-    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
-                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
-        both = free_p[a] & free_p[b]
+    for a, b in _PAIRS:
         same = cid[a] == cid[b]
         gap = np.abs(pos[a] - pos[b])
         gap = np.minimum(gap, length[np.maximum(cid[a], 0)] - gap)
-        wide = both & (~same | (gap > ratio * np.maximum(clearance[a], 1.0)))
-        band[a] |= wide
-        band[b] |= wide
+        width = np.where(free_p[a], clearance[a], clearance[b])
+        wide = ~same | (gap > ratio * np.maximum(width, 1.0))
+        band[a] |= wide & free_p[a]
+        band[b] |= wide & free_p[b]
     return band
 
 
@@ -420,8 +425,10 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     spur_length : float, optional
         Shortest leaf edge kept under ``"auto"``, in world units.
     robot_radius : float, optional
-        Under ``"auto"``, leaf edges whose median clearance is below this
-        (world units) are pruned: a robot could not drive along them.
+        Under ``"auto"``, where a robot of this radius (world units) cannot
+        drive: edges that pass closer to an obstacle somewhere are dropped
+        (cracks), leaf edges are cut back to where the clearance reaches it
+        (scan streaks), and leaf edges of median clearance below it are pruned.
     components : (H, W) int32, optional
         Labels of several free components processed together: the largest
         connected piece of the GVG is kept in each (by default, the largest
@@ -431,10 +438,12 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     -------
     GVG
         Its ``graph`` is a :class:`networkx.MultiGraph`; ``graph.graph["removed"]``
-        lists the pruned leaf edges ("spurs": world ``x``, ``y`` of the free
-        end, which for a pruned tiny loop is a point of it, and ``length``)
-        and counts the leaf edges cut back to the robot's width
-        ("trimmed_tips") and the dropped detached edges ("fragments"). Its nodes are integers:
+        lists the edges dropped as too narrow for the robot ("narrow": world
+        ``x``, ``y`` of the narrowest pixel, and ``length``) and the pruned
+        leaf edges ("spurs": ``x``, ``y`` of the free end, which for a pruned
+        tiny loop is a point of it, and ``length``), and counts the leaf edges
+        cut back to the robot's width ("trimmed_tips") and the dropped
+        detached edges ("fragments"). Its nodes are integers:
         0..V-1 the junctions and ends in raster order of their pixel, then
         the anchors of loops without a node. Node attributes:
 
@@ -512,7 +521,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
 
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
-    band_p = _band(free_p, near_p)
+    band_p = _band(free_p, near_p, obstacles_p)
     if criterion == "auto":
         band_p |= _ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio)
     elif not band_p.any():
@@ -670,6 +679,9 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
             nodes[v] = ("end", pix[b])
         raw.append([u, v, pix[run], False])
 
+    narrow = []
+    if min_leaf is not None and min_leaf[1] > 0:
+        raw, narrow = _drop_narrow(raw, nodes, sqdist, min_leaf[1])
     raw, pruned, trimmed = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist,
                                             *(min_leaf or (0.0, 0.0)))
     kept = len(raw)
@@ -677,13 +689,14 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
     fragments = kept - len(raw)
     raw = _split_fours(raw, nodes, near_p, feature_flat)
     graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
-    spurs = []
-    for line in pruned:
-        xy = frame.world(np.stack(np.divmod(line, width), axis=1))
-        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-        spurs.append({"x": round(float(xy[0, 0]), 6), "y": round(float(xy[0, 1]), 6),
-                      "length": round(length, 6)})
-    graph.graph["removed"] = {"spurs": spurs, "trimmed_tips": trimmed, "fragments": fragments}
+    def listed(places):  # (flat pixel, length in pixels) -> world
+        xy = frame.world(np.stack(np.divmod(np.array([p for p, _ in places], int), width), axis=-1))
+        return [{"x": round(float(x), 6), "y": round(float(y), 6), "length": round(n * frame.resolution, 6)}
+                for (x, y), (_, n) in zip(xy.reshape(-1, 2), places)]
+
+    graph.graph["removed"] = {"narrow": listed(narrow), "spurs": listed([(line[0], _length(line, width))
+                                                                          for line in pruned]),
+                              "trimmed_tips": trimmed, "fragments": fragments}
     return graph
 
 
@@ -738,6 +751,35 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
                     del nodes[w]
         raw = _merge_twos(raw, nodes)
     return _merge_twos(raw, nodes), pruned, trimmed
+
+
+def _length(line, width):
+    """Length in pixels of a path of flat pixel indices."""
+    rows, cols = np.divmod(np.asarray(line), width)
+    return float(np.hypot(np.diff(rows), np.diff(cols)).sum())
+
+
+def _drop_narrow(raw, nodes, sqdist, min_width):
+    """Drop the edges that pass somewhere closer than ``min_width`` to an
+    obstacle (a crack no robot fits through); junctions left with one edge
+    become ends. Returns the edges and the narrowest pixel and the length
+    (pixels) of each dropped edge."""
+    narrow = [e for e in raw if e[2].size and sqdist.flat[e[2]].min() < min_width ** 2]
+    if len(narrow) == len(raw):
+        return raw, []
+    gone = {id(e) for e in narrow}
+    raw = [e for e in raw if id(e) not in gone]
+    degree = {}
+    for e in raw:
+        degree[e[0]] = degree.get(e[0], 0) + 1
+        degree[e[1]] = degree.get(e[1], 0) + 1
+    for w in list(nodes):
+        if w not in degree:
+            del nodes[w]
+        elif degree[w] == 1 and nodes[w][0] == "junction":
+            nodes[w] = ("end", nodes[w][1])
+    return _merge_twos(raw, nodes), [(e[2][np.argmin(sqdist.flat[e[2]])], _length(e[2], sqdist.shape[1]))
+                                     for e in narrow]
 
 
 def _trim_narrow_tips(e, nodes, sqdist, min_width):

@@ -184,6 +184,29 @@ def test_edge_obstacle_pairs_are_the_nearest_obstacles_along_the_edge():
         assert seen == set(d["obstacles"])
 
 
+def test_one_pixel_gap_between_two_holes_carries_their_edge():
+    """Every pixel of a 1-px gap is at distance 1 from both holes: the edge
+    between them runs through it, and Euler's counts hold (M = 2)."""
+    free = np.ones((40, 62), bool)
+    free[15:25, 10:30] = False
+    free[15:25, 31:51] = False  # column 30 is the gap
+    gvg = extract_gvg(free)
+    assert gvg.n_edges == 3 and junction_degrees(gvg) == [3, 3]
+    (gap,) = [d for d in gvg.edges() if d["obstacles"] == (1, 2)]
+    assert (gap["pixels"][:, 1] == 30).sum() >= 9
+
+
+def test_auto_roadmap_runs_through_a_one_pixel_door():
+    free = np.zeros((30, 61), bool)
+    free[1:29, 1:30] = True
+    free[1:29, 31:60] = True
+    free[14, 30] = True  # the door in the wall between two rooms
+    gvg = extract_gvg(free, criterion="auto")
+    on = gvg.edge_labels > 0
+    assert on[14, 29:32].all()
+    assert on[:, :30].any() and on[:, 31:].any()  # into both rooms
+
+
 def test_no_hole_means_no_gvg():
     free = np.ones((30, 40), bool)
     with pytest.raises(NoGVGError, match="only 1 obstacle"):

@@ -126,6 +126,28 @@ def test_robot_radius_cuts_a_leaf_back_to_where_a_robot_fits():
         assert gvg.graph.graph["removed"]["trimmed_tips"] >= 1
 
 
+def test_robot_radius_drops_edges_through_cracks_narrower_than_the_robot():
+    """Two rooms joined by a 15-px door and a 2-px crack: the wall piece
+    between them is an obstacle of its own, so the GVG loops round it
+    through both; a robot of radius 3 px only fits through the door."""
+    free = np.zeros((60, 240), bool)
+    free[10:50, 10:150] = True
+    free[10:50, 160:230] = True
+    free[20:35, 150:160] = True  # the door
+    free[44:46, 150:160] = True  # the crack
+    bare = extract_gvg(free, criterion="auto")
+    assert (bare.edge_labels[44:46, 150:160] > 0).any()
+    gvg = extract_gvg(free, criterion="auto", robot_radius=3.0)
+    assert not (gvg.edge_labels[44:46, 150:160] > 0).any()
+    assert (gvg.edge_labels[20:35, 150:160] > 0).sum() == 10  # straight through the door
+    assert nx.is_connected(gvg.graph)
+    # listed at its narrowest pixel, in world units (resolution 1, origin 0)
+    crack = [d for d in gvg.graph.graph["removed"]["narrow"] if d["length"] > 10]
+    assert len(crack) == 1
+    row, col = 60 - crack[0]["y"] - 0.5, crack[0]["x"] - 0.5
+    assert 44 <= row <= 45 and 150 <= col <= 159
+
+
 def test_removed_obstacles_and_spurs_are_listed_in_world_units():
     free = np.zeros((40, 60), bool)
     free[2:38, 2:58] = True
