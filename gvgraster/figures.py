@@ -36,6 +36,20 @@ def _extent(shape, resolution, origin):
     return (x0, x0 + width * resolution, y0, y0 + height * resolution)
 
 
+def _view(cells, origin, resolution, margin=0.05):
+    """The part of the map worth drawing: the cells' bounding box with a
+    margin (a SLAM map's unknown border can be most of the image). Returns
+    the (rows, cols) slices and the world origin of that part."""
+    rows, cols = np.flatnonzero(cells.any(axis=1)), np.flatnonzero(cells.any(axis=0))
+    if not rows.size:
+        return (slice(None), slice(None)), origin
+    pad = max(2, int(margin * max(rows[-1] - rows[0], cols[-1] - cols[0])))
+    r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, cells.shape[0])
+    c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, cells.shape[1])
+    x0, y0 = origin
+    return (slice(r0, r1), slice(c0, c1)), (x0 + c0 * resolution, y0 + (cells.shape[0] - r1) * resolution)
+
+
 def _figure(shape):
     height, width = shape
     aspect = height / width
@@ -79,10 +93,12 @@ def _save(fig, path):
 def fig_gvg(path, gvg, cells, *, title=None):
     """The paper's Fig. 2: obstacles black, each cell its own colour, the GVG
     red, nodes with their node circles."""
+    box, origin = _view(cells, gvg.origin, gvg.resolution)
+    cells = cells[box]
     fig, ax = _figure(cells.shape)
-    draw_map(ax, cells, resolution=gvg.resolution, origin=gvg.origin)
+    draw_map(ax, cells, resolution=gvg.resolution, origin=origin)
     draw_gvg(ax, gvg)
-    x0, x1, y0, y1 = _extent(cells.shape, gvg.resolution, gvg.origin)
+    x0, x1, y0, y1 = _extent(cells.shape, gvg.resolution, origin)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_title(title or f"GVG: {gvg.n_edges} edges, {gvg.n_edges} cells")
@@ -132,14 +148,16 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
     """After the paper's Fig. 5: (a) the initial robots as green triangles,
     (b) after load balancing, (c) the trajectories, (d) the final
     configuration over contours of the density."""
+    box, origin = _view(cells, gvg.origin, gvg.resolution)
+    cells, phi = cells[box], phi[box]
     height, width = cells.shape
     aspect = height / width
     fig, axes = plt.subplots(2, 2, figsize=(10.0, max(3.0, 10.0 * aspect) + 0.8))
-    extent = _extent(cells.shape, gvg.resolution, gvg.origin)
+    extent = _extent(cells.shape, gvg.resolution, origin)
     panels = [("(a) initial configuration", initial), ("(b) after load balancing", balanced),
               ("(c) trajectories", None), ("(d) final configuration and density", final)]
     for ax, (title, xy) in zip(axes.ravel(), panels):
-        draw_map(ax, cells, resolution=gvg.resolution, origin=gvg.origin)
+        draw_map(ax, cells, resolution=gvg.resolution, origin=origin)
         draw_gvg(ax, gvg, circles=False)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])

@@ -246,3 +246,15 @@ def test_fewer_robots_than_cells_merges_cells(tmp_path):
     rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
     label = cells[np.floor(rows + 0.5).astype(int), np.floor(cols + 0.5).astype(int)]
     assert (label > 0).all() and (label[phase == "coverage"] == cell[phase == "coverage"]).all()
+
+
+def test_figures_show_the_cells_bounding_box_with_a_margin():
+    from gvgraster.figures import _view
+
+    cells = np.zeros((100, 200), np.int32)
+    cells[40:60, 50:90] = 1  # 20 x 40 px; margin 5 % of 39 -> at least 2 px
+    box, origin = _view(cells, (10.0, 20.0), 0.5)
+    assert box == (slice(38, 62), slice(48, 92))
+    # lower-left corner of that part: column 48, the 38 rows below row 62
+    assert origin == (10.0 + 48 * 0.5, 20.0 + 38 * 0.5)
+    assert _view(np.ones((5, 5), np.int32), (0.0, 0.0), 1.0) == ((slice(0, 5), slice(0, 5)), (0.0, 0.0))
