@@ -4,7 +4,8 @@
   boundary samples, keeping the ridges between distinct obstacles.
 * :func:`retraction_labels` - the exact retraction of DESIGN.md: gradient
   ascent of the clearance, stepping away from the current nearest obstacle
-  point (recomputed every step) until the GVG is met.
+  point (recomputed every step) until the point is equidistant to two
+  obstacles (the GVG is met).
 * :func:`random_hole_map` - rectangles with separated discs and convex
   polygons, in general position.
 """
@@ -78,33 +79,78 @@ def symmetric_distances(a, b):
     return cKDTree(b).query(a)[0], cKDTree(a).query(b)[0]
 
 
-def retraction_labels(free, edge_labels, points, *, h=0.5, max_steps=4000):
+def retraction_labels(free, edge_labels, points, *, max_steps=4000):
     """Exact-retraction cell labels of ``points`` ((N, 2) row, col).
 
-    Each point climbs the clearance in steps of ``h`` pixels, directly away
-    from its current nearest blocked pixel centre, until it is within one
-    pixel of a GVG edge pixel; it takes that pixel's edge id. Points that
-    never arrive (a clearance maximum off the GVG) get 0.
+    Each point climbs the clearance directly away from its current nearest
+    blocked pixel centre (recomputed every step) until it is equidistant,
+    to 0.1 px, to its own obstacle A and another obstacle B: it has met the
+    GVG, on an edge that separates A and B, and takes the id of the nearest
+    edge pixel among the edges that separate that pair (an edge's pair: the
+    two nearest obstacles of most of its pixels). Steps are a quarter of the
+    gap between the two distances, so no point overshoots.
+
+    A point on a node's cut segment (the segment from the node to A's
+    closest point) retracts onto the node itself, which ends both edges that
+    A separates there; where the third obstacle C is also within 0.5 px of
+    equidistance when the GVG is met (a point within about a quarter pixel
+    of a cut segment), the edge of A and C is accepted too.
+
+    Returns
+    -------
+    labels, alternative : (N,) int
+        The edge id, 0 for points that never arrive (a clearance maximum off
+        the GVG); the other accepted id at a node, else 0.
     """
-    blocked = np.argwhere(np.pad(~free, 1, constant_values=True)) - 1.0
-    tree_b = cKDTree(blocked)
+    ids = _obstacle_ids(free)
+    rows, cols = np.nonzero(ids >= 0)
+    owner = ids[rows, cols]
+    sites = np.c_[rows - 1.0, cols - 1.0]
+    trees = [cKDTree(sites[owner == o]) for o in range(owner.max() + 1)]
+    tree_all = cKDTree(sites)
+
+    def nearest(q, k):
+        d = np.stack([t.query(q)[0] for t in trees], axis=1)  # (N, M)
+        order = np.argsort(d, axis=1, kind="stable")[:, :k]
+        return order, np.take_along_axis(d, order, axis=1)
+
     er, ec = np.nonzero(edge_labels)
-    tree_e = cKDTree(np.c_[er, ec].astype(float))
     lab = edge_labels[er, ec]
+    pair_of_pixel = np.sort(nearest(np.c_[er, ec].astype(float), 2)[0], axis=1)
+    by_pair = {}
+    for e in np.unique(lab):
+        pairs, counts = np.unique(pair_of_pixel[lab == e], axis=0, return_counts=True)
+        by_pair.setdefault(tuple(pairs[np.argmax(counts)]), []).append(e)
+    edge_trees = {pair: (cKDTree(np.c_[er, ec][np.isin(lab, es)].astype(float)), lab[np.isin(lab, es)])
+                  for pair, es in by_pair.items()}
+
+    def label(q, a, b):
+        pair = (min(a, b), max(a, b))
+        if pair not in edge_trees:
+            return 0
+        tree, labels = edge_trees[pair]
+        return labels[tree.query(q)[1]]
+
     q = np.asarray(points, float).copy()
     out = np.zeros(len(q), int)
+    alternative = np.zeros(len(q), int)
     active = np.arange(len(q))
+    k = min(3, len(trees))
     for _ in range(max_steps):
-        d, k = tree_e.query(q[active])
-        hit = d <= 1.0
-        out[active[hit]] = lab[k[hit]]
-        active = active[~hit]
+        order, d = nearest(q[active], k)
+        gap = d[:, 1] - d[:, 0]
+        met = gap <= 0.1
+        for i in np.flatnonzero(met):
+            out[active[i]] = label(q[active[i]], order[i, 0], order[i, 1])
+            if k == 3 and d[i, 2] - d[i, 0] <= 0.5:
+                alternative[active[i]] = label(q[active[i]], order[i, 0], order[i, 2])
+        active, gap = active[~met], gap[~met]
         if active.size == 0:
             break
-        _, kb = tree_b.query(q[active])
-        away = q[active] - blocked[kb]
-        q[active] += h * away / np.linalg.norm(away, axis=1, keepdims=True)
-    return out
+        _, kb = tree_all.query(q[active])
+        away = q[active] - sites[kb]
+        q[active] += (np.maximum(gap, 0.1) / 4)[:, None] * away / np.linalg.norm(away, axis=1, keepdims=True)
+    return out, alternative
 
 
 def random_hole_map(rng, *, shape=(160, 220), holes=4, gap=10, tries=400):
