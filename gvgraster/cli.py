@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 
 from gvgraster import __version__
-from gvgraster.exceptions import GvgrasterError, MapWarning
+from gvgraster.exceptions import GvgrasterError, GvgrasterWarning
 
 __all__ = ["main"]
 
@@ -326,7 +326,7 @@ _SHOW_WARNING = warnings.showwarning
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     """Warnings the user can act on are one line, like the errors."""
-    if issubclass(category, MapWarning):
+    if issubclass(category, GvgrasterWarning):
         print(f"gvgraster: warning: {message}", file=sys.stderr)
     else:
         _SHOW_WARNING(message, category, filename, lineno, file, line)
@@ -338,7 +338,7 @@ def main(argv=None) -> int:
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("always", MapWarning)  # shown, never raised
+            warnings.simplefilter("always", GvgrasterWarning)  # shown, never raised
             warnings.showwarning = _show_warning
             args = parser.parse_args(argv)
             return args.func(args)

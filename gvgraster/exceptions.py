@@ -13,7 +13,7 @@ __all__ = [
     "DensityError",
     "BalanceError",
     "OutputError",
-    "MapWarning",
+    "GvgrasterWarning",
 ]
 
 
@@ -41,6 +41,7 @@ class OutputError(GvgrasterError):
     """The output folder cannot be written as asked."""
 
 
-class MapWarning(UserWarning):
-    """A map was read with a repair the user should know of (the command line
+class GvgrasterWarning(UserWarning):
+    """Something the user should know of that did not stop the run: a map
+    read with a repair, components left without a robot (the command line
     prints it as one ``gvgraster: warning:`` line on stderr)."""

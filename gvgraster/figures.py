@@ -91,12 +91,12 @@ def _save(fig, path):
 
 
 def fig_gvg(path, gvg, cells, *, title=None):
-    """The paper's Fig. 2: obstacles black, each cell its own colour, the GVG
-    red, nodes with their node circles."""
+    """The paper's Fig. 2: obstacles black, each cell its own colour (free
+    pixels in no cell light grey), the GVG red, nodes with their node circles."""
     box, origin = _view(cells, gvg.origin, gvg.resolution)
     cells = cells[box]
     fig, ax = _figure(cells.shape)
-    draw_map(ax, cells, resolution=gvg.resolution, origin=origin)
+    draw_map(ax, cells, resolution=gvg.resolution, origin=origin, free=gvg.free[box])
     draw_gvg(ax, gvg)
     x0, x1, y0, y1 = _extent(cells.shape, gvg.resolution, origin)
     ax.set_xlim(x0, x1)

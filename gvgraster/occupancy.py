@@ -134,7 +134,7 @@ import numpy as np
 import yaml
 from PIL import BmpImagePlugin, JpegImagePlugin, PngImagePlugin, PpmImagePlugin
 
-from gvgraster.exceptions import MapError, MapWarning
+from gvgraster.exceptions import GvgrasterWarning, MapError
 
 __all__ = ["OccupancyMap", "read_map", "pixel_to_world", "world_to_pixel"]
 
@@ -393,7 +393,7 @@ def read_map(
         if not image_path.exists() and own:
             # a YAML copied or renamed with its image (nav2's empty_room.yaml
             # names empty.pgm): its own name is the image meant
-            warnings.warn(MapWarning(
+            warnings.warn(GvgrasterWarning(
                 f"{path}: its image: key names {image_path.name!r}, which does not exist; "
                 f"reading {own[0].name}, the image of the YAML's own name (fix the image: key "
                 "to silence this)"), stacklevel=2)

@@ -11,6 +11,7 @@ Shapes: K robots; E cells; T steps.
 import csv
 import platform
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import networkx as nx
@@ -21,7 +22,7 @@ from gvgraster.balance import Allocation, allocation_to_dict, balance
 from gvgraster.cells import cell_adjacency, group_curve, merge_cells
 from gvgraster.control import run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
-from gvgraster.exceptions import BalanceError, MapError
+from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
 from gvgraster.frenet import build_cell_frame
 from gvgraster.occupancy import pixel_to_world, world_to_pixel
 from gvgraster.pipeline import build_map_gvg, write_gvg_files
@@ -68,6 +69,7 @@ class CoverRun:
     seconds: dict = field(default_factory=dict)
     group: np.ndarray = None       # (E + 1,) merged cell of every GVG edge id
     cells: np.ndarray = None       # (H, W) merged cell labels
+    uncovered: list = field(default_factory=list)  # px of the free components left without a robot
 
 
 def _pixel_centres(gvg, rows, cols):
@@ -181,26 +183,29 @@ def _drive(routes, positions, cells_of):
     return np.array(frames_xy), np.array(frames_cell)
 
 
-def _place(gvg, edge_cells, region_of, regions, region_mass, settings, rng):
-    """Initial robot positions: --start, or uniform over the free pixels; with
-    several free components, the robots split by mass (largest remainder, at
-    least one each) and drawn within each."""
-    if settings["start"] is not None or len(regions) == 1:
-        return initial_positions(gvg, edge_cells, settings["robots"], rng, settings["start"])
-    robots = settings["robots"]
-    if robots < len(regions):
-        raise BalanceError(f"{robots} robots for {len(regions)} free components: each needs a "
-                           "robot; add robots or use --component largest")
-    share = 1 + (robots - len(regions)) * region_mass / region_mass.sum()
+def _split_robots(robots, region_mass):
+    """Robots per free component, by mass (largest remainder): at least one
+    each if there are enough robots, else the lightest may get none."""
+    n = len(region_mass)
+    spare = robots - n if robots >= n else robots
+    share = (robots >= n) + spare * region_mass / region_mass.sum()
     counts = np.floor(share).astype(int)
     counts[np.argsort(-(share - counts), kind="stable")[:robots - counts.sum()]] += 1
+    return counts
+
+
+def _place(gvg, edge_cells, region_of, regions, counts, settings, rng):
+    """Initial robot positions: --start, or uniform over the free pixels; with
+    several free components, ``counts[i]`` robots drawn within ``regions[i]``."""
+    if settings["start"] is not None or len(regions) == 1:
+        return initial_positions(gvg, edge_cells, settings["robots"], rng, settings["start"])
     free = np.flatnonzero(edge_cells.ravel() > 0)
     region = region_of[edge_cells.ravel()[free]]  # one pass over the free pixels
     order = np.argsort(region, kind="stable")
     bounds = np.searchsorted(region[order], regions + [np.inf])
     return np.concatenate([initial_positions(gvg, edge_cells, int(k), rng,
                                              pixels=free[order[bounds[i]:bounds[i + 1]]])
-                           for i, k in enumerate(counts)])
+                           for i, k in enumerate(counts) if k])
 
 
 def _combine(allocations, n_cells):
@@ -279,11 +284,22 @@ def run_cover(occupancy, settings, *, progress=None):
         region_of = np.zeros(n_edges + 1, int)
     regions = sorted(set(region_of[1:].tolist()))
     region_mass = np.array([edge_masses[region_of[1:] == r].sum() for r in regions])
-    xy0 = _place(gvg, edge_cells, region_of, regions, region_mass, settings, place_rng)
+    counts = _split_robots(settings["robots"], region_mass)
+    xy0 = _place(gvg, edge_cells, region_of, regions, counts, settings, place_rng)
     robots = len(xy0)
     rows, cols = _pixels_of(gvg, xy0)
     region_robots = np.bincount(np.searchsorted(regions, region_of[edge_cells[rows, cols]]),
                                 minlength=len(regions))
+    uncovered = []
+    if not region_robots.all():  # more free components than robots: the lightest go
+        left = [r for r, k in zip(regions, region_robots) if k == 0]
+        uncovered = [int(map_gvg.component_sizes[r - 1]) for r in left]
+        warnings.warn(GvgrasterWarning(
+            f"{robots} robots for {len(regions)} free components: {len(left)} of the lightest get "
+            "no robot and are not covered (listed in run.json); add robots to cover them"),
+            stacklevel=2)
+        regions = [r for r, k in zip(regions, region_robots) if k]
+        region_robots = region_robots[region_robots > 0]
     group = np.zeros(n_edges + 1, np.int32)
     parts = []
     for k, r in enumerate(regions):  # each free component is balanced on its own
@@ -360,7 +376,7 @@ def run_cover(occupancy, settings, *, progress=None):
                             inside=insides, progress=report, law=settings["law"])
     seconds["coverage"] = time.perf_counter() - t
     return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
-                    coverage, np.array(order, int), seconds, group, cells)
+                    coverage, np.array(order, int), seconds, group, cells, uncovered)
 
 
 def _versions():
@@ -432,6 +448,7 @@ def write_cover_files(folder, run, *, figures=True):
         "settings": {k: v for k, v in sorted(run.settings.items())},
         "seed": run.settings["seed"],
         "free_components": [int(s) for s in run.map_gvg.component_sizes],
+        "uncovered_components": run.uncovered,
         "obstacles": gvg.n_obstacles, "nodes": sum(1 for _ in gvg.junctions()), "edges": gvg.n_edges,
         "cells": n_cells, "cells_before_merge": gvg.n_edges,
         "removed": {"obstacles": run.map_gvg.removed_obstacles, **gvg.graph.graph.get("removed", {})},
@@ -469,4 +486,6 @@ def cover_summary(run, name):
     return (f"{name}: {cells}, {a.robots} robots ({a.method}: S_final "
             f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, H {cov.cost[0]:.6g} -> "
             f"{cov.cost[-1]:.6g} in {cov.steps} steps{'' if cov.converged else ' (not converged)'}, "
-            f"{sum(run.seconds.values()):.2f} s")
+            f"{sum(run.seconds.values()):.2f} s"
+            + (f"; {len(run.uncovered)} free components without a robot ({sum(run.uncovered)} px)"
+               if run.uncovered else ""))

@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from PIL import Image
 
-from gvgraster.exceptions import GvgrasterError, MapError, MapWarning
+from gvgraster.exceptions import GvgrasterError, MapError, GvgrasterWarning
 from gvgraster.occupancy import (
     OccupancyMap,
     pixel_to_world,
@@ -656,7 +656,7 @@ def test_yaml_naming_a_missing_image_reads_its_own_name_with_a_warning(tmp_path)
     # nav2's empty_room.yaml names empty.pgm; empty_room.pgm lies next to it
     write(tmp_path / "empty_room.pgm", pnm_bytes(STRIP))
     wrong = write_yaml(tmp_path, "empty.pgm", name="empty_room.yaml")
-    with pytest.warns(MapWarning, match=r"names 'empty\.pgm', which does not exist; reading empty_room\.pgm"):
+    with pytest.warns(GvgrasterWarning, match=r"names 'empty\.pgm', which does not exist; reading empty_room\.pgm"):
         got = read_map(wrong)
     right = read_map(write_yaml(tmp_path, "empty_room.pgm", name="right.yaml"))
     assert np.array_equal(got.free, right.free) and got.resolution == right.resolution
@@ -979,7 +979,7 @@ def test_public_yaml_matches_reference(path):
     if not image.exists():
         # the trap of empty_room.yaml, which names empty.pgm: its own name is read
         image = path.with_suffix(".pgm")
-        with pytest.warns(MapWarning, match=rf"names '{doc['image']}', which does not exist"):
+        with pytest.warns(GvgrasterWarning, match=rf"names '{doc['image']}', which does not exist"):
             result = read_map(path)
     else:
         result = read_map(path)
@@ -1019,7 +1019,7 @@ def test_public_traps():
     assert not (negated.free & plain.free).any()
     assert negated.free.mean() == pytest.approx(0.794, abs=0.001)
     # empty_room.yaml names empty.pgm; empty_room.pgm is read, with a warning
-    with pytest.warns(MapWarning, match=r"'empty\.pgm', which does not exist; reading empty_room\.pgm"):
+    with pytest.warns(GvgrasterWarning, match=r"'empty\.pgm', which does not exist; reading empty_room\.pgm"):
         room = read_map(nav2 / "empty_room.yaml")
     assert room.free.mean() == pytest.approx(0.99, abs=0.005) and room.resolution == 0.1
     # willow has no YAML (0.05 m per launch file) and grey 206 for unknown,
@@ -1052,7 +1052,7 @@ def test_public_maps_not_modified():
             continue
         try:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", MapWarning)
+                warnings.simplefilter("ignore", GvgrasterWarning)
                 read_map(path, unknown="free")
         except MapError:
             pass

@@ -239,10 +239,23 @@ def test_component_all_covers_every_component_without_passing_robots(tmp_path):
     assert (only[:, :120] > 0).any() != (only[:, 140:] > 0).any()  # one side, not both
 
 
-def test_component_all_with_too_few_robots_is_a_clear_error(tmp_path, capsys):
+def test_component_all_with_too_few_robots_leaves_the_lightest_out(tmp_path, capsys):
+    import json
+
     from gvgraster.cli import main
 
     two_rooms_png(tmp_path / "two.png")
+    out = tmp_path / "o"
     assert main(["cover", str(tmp_path / "two.png"), "--component", "all", "--robots", "1",
-                 "--out", str(tmp_path / "o")]) == 2
-    assert "1 robots for 2 free components" in capsys.readouterr().err
+                 "--out", str(out), "--no-figures"]) == 0
+    stdout, err = capsys.readouterr()
+    assert err.splitlines() == ["gvgraster: warning: 1 robots for 2 free components: 1 of the lightest "
+                                "get no robot and are not covered (listed in run.json); add robots to "
+                                "cover them"]
+    assert "1 free components without a robot" in stdout
+    # the left room, less of it blocked, is the heavier under the uniform density
+    run = json.loads((out / "run.json").read_text())
+    sizes = run["free_components"]
+    assert run["uncovered_components"] == [sizes[1]] and sizes[0] > sizes[1]
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    assert cells[:, :120].any() and not cells[:, 140:].any()
