@@ -293,7 +293,8 @@ def run_cover(occupancy, settings, *, progress=None):
     uncovered = []
     if not region_robots.all():  # more free components than robots: the lightest go
         left = [r for r, k in zip(regions, region_robots) if k == 0]
-        uncovered = [int(map_gvg.component_sizes[r - 1]) for r in left]
+        sizes = np.bincount(map_gvg.components.ravel())  # after the specks were removed
+        uncovered = [int(sizes[r]) for r in left]
         warnings.warn(GvgrasterWarning(
             f"{robots} robots for {len(regions)} free components: {len(left)} of the lightest get "
             "no robot and are not covered (listed in run.json); add robots to cover them"),
