@@ -40,6 +40,9 @@ class MapGVG:
         of the centroid and ``area`` (world units squared).
     components : (H, W) int32 or None
         With ``component="all"``, the labels of the free components.
+    free_specks : int
+        With ``component="all"``, the free components below the minimum
+        obstacle area that were filled (blocked).
     """
 
     occupancy: object
@@ -49,6 +52,7 @@ class MapGVG:
     seconds: dict = field(default_factory=dict)
     removed_obstacles: list = field(default_factory=list)
     components: np.ndarray = None
+    free_specks: int = 0
 
 
 def remove_small_obstacles(free, min_area):
@@ -113,9 +117,15 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     say = progress or (lambda message: None)
     seconds = {}
     t = time.perf_counter()
+    specks = 0
     if component == "all":
-        free = occupancy.free
-        sizes = free_component_labels(free)[1]
+        labels, sizes = free_component_labels(occupancy.free)
+        # free specks below the minimum area would each need a robot: filled
+        # (never the largest component)
+        small = np.r_[False, False, sizes[1:] < min_obstacle_area / occupancy.resolution ** 2]
+        specks = int(small.sum())
+        free = occupancy.free & ~small[labels] if specks else occupancy.free
+        sizes = sizes[~small[1:]]
     else:
         free, sizes = free_components(occupancy.free)
     if sizes.size == 0:
@@ -140,7 +150,7 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     if removed:
         cells[~occupancy.free] = 0  # the removed specks: no robot stands on them
     seconds["cells"] = time.perf_counter() - t
-    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels)
+    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels, specks)
 
 
 def write_gvg_files(folder, result, *, figures=True):

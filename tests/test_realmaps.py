@@ -239,6 +239,25 @@ def test_component_all_covers_every_component_without_passing_robots(tmp_path):
     assert (only[:, :120] > 0).any() != (only[:, 140:] > 0).any()  # one side, not both
 
 
+def test_component_all_fills_free_specks(tmp_path):
+    import json
+
+    from gvgraster.cli import main
+
+    two_rooms_png(tmp_path / "two.png")
+    img = cv2.imread(str(tmp_path / "two.png"), cv2.IMREAD_GRAYSCALE)
+    for r in (20, 50, 80):
+        img[r:r + 2, 125:127] = 255  # three 4-px free pockets inside the wall
+    cv2.imwrite(str(tmp_path / "two.png"), img)
+    out = tmp_path / "o"
+    assert main(["cover", str(tmp_path / "two.png"), "--component", "all", "--robots", "4",
+                 "--min-obstacle-area", "10", "--out", str(out), "--no-figures", "--quiet"]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["removed"]["free_specks"] == 3
+    assert len(run["free_components"]) == 2 and run["uncovered_components"] == []
+    assert not cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)[:, 120:140].any()
+
+
 def test_component_all_with_too_few_robots_leaves_the_lightest_out(tmp_path, capsys):
     import json
 
