@@ -185,7 +185,7 @@ def _cmd_gvg(args):
     result = build_map_gvg(occupancy, criterion=args.gvg or "strict",
                            min_obstacle_area=args.min_obstacle_area or 0.0,
                            spur_length=1.0 if args.spur_length is None else args.spur_length,
-                           robot_radius=args.robot_radius or 0.0, progress=progress)
+                           robot_radius=args.robot_radius or 0.0, connected=False, progress=progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write_gvg_files(tmp, result, figures=not args.no_figures)

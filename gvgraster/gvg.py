@@ -400,7 +400,8 @@ def _fill_pinholes(band, free_p):
 
 
 def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
-                ratio=DEFAULT_RATIO, spur_length=0.0, robot_radius=0.0, components=None):
+                ratio=DEFAULT_RATIO, spur_length=0.0, robot_radius=0.0, components=None,
+                connected=True):
     """Extract the GVG of a free space.
 
     Parameters
@@ -430,9 +431,15 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         (cracks), leaf edges are cut back to where the clearance reaches it
         (scan streaks), and leaf edges of median clearance below it are pruned.
     components : (H, W) int32, optional
-        Labels of several free components processed together: the largest
-        connected piece of the GVG is kept in each (by default, the largest
-        piece overall).
+        Labels of several free components processed together: with
+        ``connected``, the largest connected piece of the GVG is kept in each
+        (by default, the largest piece overall).
+    connected : bool, optional
+        Keep only the largest connected piece of the GVG (per component),
+        as coverage needs a connected roadmap (default). The strict GVG can
+        be disconnected: the outer wall is one obstacle, so between holes
+        that lie far apart across a narrow map no point is equidistant to
+        two obstacles. ``False`` keeps every piece.
 
     Returns
     -------
@@ -537,13 +544,14 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     min_leaf = (spur_length / resolution, robot_radius / resolution) if criterion == "auto" else None
     components_p = None if components is None else np.pad(components, 1)
     graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf,
-                         components_p)
+                         components_p, connected)
     if components is None and criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
             < np.sqrt(sqdist.max()) * resolution:
         # a round free space (or no ridge at all): its principal axis
         band_p = _principal_axis(free_p)
         edge_labels_p.fill(0)
-        graph = _build_graph(thin(band_p), near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf)
+        graph = _build_graph(thin(band_p), near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf,
+                             connected=connected)
     if graph.number_of_edges() == 0:
         raise NoGVGError(f"the free space ({int(free.sum())} px) is too small for a roadmap: no "
                          "GVG curve survived thinning and pruning")
@@ -585,7 +593,7 @@ def _lookup(sorted_keys, queries):
 
 
 def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min_leaf=None,
-                 components=None):
+                 components=None, connected=True):
     """Turn 1-px curves into a MultiGraph, writing each edge's id into ``edge_labels``."""
     width = skeleton.shape[1]
     offsets = RING[:, 0] * width + RING[:, 1]
@@ -685,7 +693,8 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
     raw, pruned, trimmed = _prune_and_merge(raw, nodes, None if min_leaf is None else sqdist,
                                             *(min_leaf or (0.0, 0.0)))
     kept = len(raw)
-    raw = _largest_component(raw, nodes, components)
+    if connected:
+        raw = _largest_component(raw, nodes, components)
     fragments = kept - len(raw)
     raw = _split_fours(raw, nodes, near_p, feature_flat)
     graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
@@ -907,9 +916,10 @@ def _split_fours(raw, nodes, near_p, feature_flat, radius=3):
 
 def _largest_component(raw, nodes, components=None):
     """Keep the connected part of the graph with the most pixels (in each
-    free component, with ``components``: padded labels). The GVG of a
-    connected free space is connected; detached bits are digitisation noise
-    (a few pixels at an image corner or a jagged wall)."""
+    free component, with ``components``: padded labels): the roadmap that
+    robots can drive. Detached parts are digitisation noise (a few pixels at
+    an image corner or a jagged wall), ridges that break under "auto", or
+    strict GVG pieces that no curve joins."""
     graph = nx.MultiGraph()
     graph.add_nodes_from({w for e in raw for w in e[:2]})
     for k, e in enumerate(raw):

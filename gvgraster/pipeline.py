@@ -83,7 +83,7 @@ def remove_small_obstacles(free, min_area):
 
 
 def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obstacle_area=0.0,
-                  spur_length=0.0, robot_radius=0.0, progress=None):
+                  spur_length=0.0, robot_radius=0.0, connected=True, progress=None):
     """Pick the largest free component, extract its GVG and its cells.
 
     Parameters
@@ -99,7 +99,11 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     spur_length : float
         Shortest leaf edge kept under ``"auto"`` (world units).
     robot_radius : float
-        Under ``"auto"``, leaf edges narrower than this are pruned (world units).
+        Under ``"auto"``, where a robot this wide cannot drive, the GVG does
+        not go (world units; see :func:`gvgraster.gvg.extract_gvg`).
+    connected : bool
+        Keep only the largest connected piece of the GVG (coverage) or every
+        piece (``gvgraster gvg``).
     progress : callable(str), optional
         Called with a short message before each stage.
 
@@ -142,7 +146,7 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     t = time.perf_counter()
     gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin,
                       criterion=criterion, spur_length=spur_length, robot_radius=robot_radius,
-                      components=labels)
+                      components=labels, connected=connected)
     seconds["gvg"] = time.perf_counter() - t
     say(f"cells of {gvg.n_edges} edges")
     t = time.perf_counter()

@@ -119,3 +119,19 @@ def test_cell_areas_sum_to_the_free_area():
     assert areas.shape == (6,)
     assert areas.sum() == pytest.approx(free.sum() * 0.05 ** 2)
     assert (areas > 0).all()
+
+
+def test_a_disconnected_strict_gvg_keeps_every_piece_unless_asked():
+    """Two discs far apart in a narrow map: the points between them are
+    nearest the side walls, one obstacle with the frame, so no GVG curve joins
+    the discs' two loops. ``connected=False`` (``gvgraster gvg``) keeps both;
+    coverage keeps the larger."""
+    rows, cols = np.mgrid[:300, :100]
+    free = (np.hypot(rows - 50, cols - 50) > 10) & (np.hypot(rows - 250, cols - 50) > 10)
+    gvg = extract_gvg(free, connected=False)
+    assert sorted(d["obstacles"] for d in gvg.edges()) == [(0, 1), (0, 2)]
+    assert all(d["loop"] for d in gvg.edges()) and not gvg.junctions()
+    check_partition(gvg, gvg_cells(gvg))
+    assert gvg_cells(gvg)[30, 50] != gvg_cells(gvg)[270, 50]
+    largest = extract_gvg(free)
+    assert largest.n_edges == 1 and largest.graph.graph["removed"]["fragments"] == 1

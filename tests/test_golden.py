@@ -55,7 +55,7 @@ def first_field_difference(got, want, where="$"):
 @pytest.fixture(scope="module", params=NAMES)
 def case(request):
     name = request.param
-    result = build_map_gvg(read_map(MAPS / f"{name}.png"))
+    result = build_map_gvg(read_map(MAPS / f"{name}.png"), connected=False)  # as `gvgraster gvg`
     return name, result
 
 

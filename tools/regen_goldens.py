@@ -30,7 +30,7 @@ def main():
     from gvgraster.pipeline import build_map_gvg
 
     for path in sorted((ROOT / "maps").glob("*.png")):
-        result = build_map_gvg(read_map(path))
+        result = build_map_gvg(read_map(path), connected=False)  # as `gvgraster gvg`
         out = GOLDEN / path.stem
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
