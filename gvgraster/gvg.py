@@ -35,7 +35,8 @@ from skimage.graph import route_through_array
 from gvgraster.exceptions import NoGVGError
 from gvgraster.occupancy import pixel_to_world
 
-__all__ = ["CRITERIA", "GVG", "free_component_labels", "free_components", "free_path", "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
+__all__ = ["CRITERIA", "GVG", "free_component_labels", "free_components", "free_path",
+           "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
 
 # The 8-neighbourhood in ring order: bit k of a neighbourhood code is the
 # neighbour at RING[k] (E, NE, N, NW, W, SW, S, SE).
@@ -545,8 +546,8 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     components_p = None if components is None else np.pad(components, 1)
     graph = _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels_p, min_leaf,
                          components_p, connected)
-    if components is None and criterion == "auto" and max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0) \
-            < np.sqrt(sqdist.max()) * resolution:
+    longest = max((d["length"] for _, _, d in graph.edges(data=True)), default=0.0)
+    if components is None and criterion == "auto" and longest < np.sqrt(sqdist.max()) * resolution:
         # a round free space (or no ridge at all): its principal axis
         band_p = _principal_axis(free_p)
         edge_labels_p.fill(0)
@@ -698,13 +699,14 @@ def _build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min
     fragments = kept - len(raw)
     raw = _split_fours(raw, nodes, near_p, feature_flat)
     graph = _assemble(raw, nodes, near_p, sqdist, feature_flat, frame, edge_labels)
+
     def listed(places):  # (flat pixel, length in pixels) -> world
         xy = frame.world(np.stack(np.divmod(np.array([p for p, _ in places], int), width), axis=-1))
         return [{"x": round(float(x), 6), "y": round(float(y), 6), "length": round(n * frame.resolution, 6)}
                 for (x, y), (_, n) in zip(xy.reshape(-1, 2), places)]
 
-    graph.graph["removed"] = {"narrow": listed(narrow), "spurs": listed([(line[0], _length(line, width))
-                                                                          for line in pruned]),
+    spurs = [(line[0], _length(line, width)) for line in pruned]
+    graph.graph["removed"] = {"narrow": listed(narrow), "spurs": listed(spurs),
                               "trimmed_tips": trimmed, "fragments": fragments}
     return graph
 

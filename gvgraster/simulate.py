@@ -212,6 +212,7 @@ def _combine(allocations, n_cells):
     """One Allocation from those of several free components (cells by index)."""
     if len(allocations) == 1:
         return allocations[0][1]
+
     def gather(name):
         out = np.zeros(n_cells)
         for members, a in allocations:
@@ -484,7 +485,8 @@ def cover_summary(run, name):
     """One line for stdout."""
     a, cov = run.allocation, run.coverage
     merged = int(run.group.max())
-    cells = f"{merged} cells" + (f" (merged from {run.map_gvg.gvg.n_edges})" if merged < run.map_gvg.gvg.n_edges else "")
+    edges = run.map_gvg.gvg.n_edges
+    cells = f"{merged} cells" + (f" (merged from {edges})" if merged < edges else "")
     return (f"{name}: {cells}, {a.robots} robots ({a.method}: S_final "
             f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, H {cov.cost[0]:.6g} -> "
             f"{cov.cost[-1]:.6g} in {cov.steps} steps{'' if cov.converged else ' (not converged)'}, "
