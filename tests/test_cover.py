@@ -258,3 +258,36 @@ def test_figures_show_the_cells_bounding_box_with_a_margin():
     # lower-left corner of that part: column 48, the 38 rows below row 62
     assert origin == (10.0 + 48 * 0.5, 20.0 + 38 * 0.5)
     assert _view(np.ones((5, 5), np.int32), (0.0, 0.0), 1.0) == ((slice(0, 5), slice(0, 5)), (0.0, 0.0))
+
+
+def test_no_robot_drives_over_a_removed_speck(tmp_path):
+    """Specks (2 x 2 px) on every 6th pixel of the GVG are removed before the
+    GVG is computed, so its edges run over them; drives and coverage go
+    round them and cells.png leaves them 0."""
+    import cv2
+
+    from gvgraster.gvg import extract_gvg
+
+    from scipy import ndimage as ndi
+
+    free = read_free("t_junction")
+    clearance = ndi.distance_transform_edt(free)
+    specks = np.zeros_like(free)
+    for d in extract_gvg(free).edges():
+        for r, c in d["pixels"][::6]:
+            if clearance[r, c] > 4:
+                specks[r:r + 2, c:c + 2] = True
+    cv2.imwrite(str(tmp_path / "specks.png"), np.where(free & ~specks, 255, 0).astype(np.uint8))
+    out = tmp_path / "out"
+    assert main(["cover", str(tmp_path / "specks.png"), "--robots", "9", "--seed", "3", "--min-obstacle-area",
+                 "20", "--gvg", "strict", "--out", str(out), "--quiet", "--no-figures"]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert sum(o["area"] for o in run["removed"]["obstacles"]) == specks.sum()
+    assert len(run["removed"]["obstacles"]) > 20
+    cells = cells_image(out)
+    assert not cells[specks].any() and (cells[free & ~specks] > 0).all()
+    _, phase, _, xy, _ = trajectory(out)
+    r, c = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
+    on = specks[np.floor(r + 0.5).astype(int), np.floor(c + 0.5).astype(int)]
+    assert not on.any()
+    assert (phase == "balance").sum() > 9  # some robots drove
