@@ -292,13 +292,13 @@ def run_cover(occupancy, settings, *, progress=None):
     region_robots = np.bincount(np.searchsorted(regions, region_of[edge_cells[rows, cols]]),
                                 minlength=len(regions))
     uncovered = []
-    if not region_robots.all():  # more free components than robots: the lightest go
+    if not region_robots.all():  # the lightest components, or those where no --start robot is
         left = [r for r, k in zip(regions, region_robots) if k == 0]
         sizes = np.bincount(map_gvg.components.ravel())  # after the specks were removed
         uncovered = [int(sizes[r]) for r in left]
         warnings.warn(GvgrasterWarning(
-            f"{robots} robots for {len(regions)} free components: {len(left)} of the lightest get "
-            "no robot and are not covered (listed in run.json); add robots to cover them"),
+            f"{robots} robots for {len(regions)} free components: {len(left)} get no robot and are "
+            "not covered (listed in run.json); add robots to cover them"),
             stacklevel=2)
         regions = [r for r, k in zip(regions, region_robots) if k]
         region_robots = region_robots[region_robots > 0]

@@ -268,9 +268,8 @@ def test_component_all_with_too_few_robots_leaves_the_lightest_out(tmp_path, cap
     assert main(["cover", str(tmp_path / "two.png"), "--component", "all", "--robots", "1",
                  "--out", str(out), "--no-figures"]) == 0
     stdout, err = capsys.readouterr()
-    assert err.splitlines() == ["gvgraster: warning: 1 robots for 2 free components: 1 of the lightest "
-                                "get no robot and are not covered (listed in run.json); add robots to "
-                                "cover them"]
+    assert err.splitlines() == ["gvgraster: warning: 1 robots for 2 free components: 1 get no robot "
+                                "and are not covered (listed in run.json); add robots to cover them"]
     assert "1 free components without a robot" in stdout
     # the left room, less of it blocked, is the heavier under the uniform density
     run = json.loads((out / "run.json").read_text())
