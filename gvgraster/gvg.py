@@ -756,10 +756,6 @@ def _prune_and_merge(raw, nodes, sqdist=None, min_leaf=0.0, min_width=0.0):
         for e in best.values():  # the pixel line from the free end to the hub
             line = np.r_[nodes[e[0]][1], e[2], nodes[e[1]][1]]
             pruned.append(line[::-1] if nodes[e[1]][0] == "end" else line)
-        for e in best.values():
-            for w in (e[0], e[1]):
-                if w in nodes and nodes[w][0] == "end":
-                    del nodes[w]
         raw = _merge_twos(raw, nodes)
     return _merge_twos(raw, nodes), pruned, trimmed
 
@@ -779,18 +775,8 @@ def _drop_narrow(raw, nodes, sqdist, min_width):
     if len(narrow) == len(raw):
         return raw, []
     gone = {id(e) for e in narrow}
-    raw = [e for e in raw if id(e) not in gone]
-    degree = {}
-    for e in raw:
-        degree[e[0]] = degree.get(e[0], 0) + 1
-        degree[e[1]] = degree.get(e[1], 0) + 1
-    for w in list(nodes):
-        if w not in degree:
-            del nodes[w]
-        elif degree[w] == 1 and nodes[w][0] == "junction":
-            nodes[w] = ("end", nodes[w][1])
-    return _merge_twos(raw, nodes), [(e[2][np.argmin(sqdist.flat[e[2]])], _length(e[2], sqdist.shape[1]))
-                                     for e in narrow]
+    kept = _merge_twos([e for e in raw if id(e) not in gone], nodes)
+    return kept, [(e[2][np.argmin(sqdist.flat[e[2]])], _length(e[2], sqdist.shape[1])) for e in narrow]
 
 
 def _trim_narrow_tips(e, nodes, sqdist, min_width):
@@ -944,14 +930,18 @@ def _largest_component(raw, nodes, components=None):
 
 
 def _merge_twos(raw, nodes):
-    """Merge the two edges at every junction left with degree 2."""
+    """Tidy the nodes after edges were removed: drop the nodes left without
+    an edge, make junctions left with one edge ends, and merge the two edges
+    at every junction left with degree 2."""
     while True:
         degree = {}
         for e in raw:
             degree[e[0]] = degree.get(e[0], 0) + 1
             degree[e[1]] = degree.get(e[1], 0) + 1
-        for w in [w for w in nodes if w not in degree and nodes[w][0] == "junction"]:
+        for w in [w for w in nodes if w not in degree]:
             del nodes[w]
+        for w in [w for w, d in degree.items() if d == 1 and nodes[w][0] == "junction"]:
+            nodes[w] = ("end", nodes[w][1])
         twos = [w for w, d in degree.items() if d == 2 and nodes[w][0] == "junction"]
         if not twos:
             return raw

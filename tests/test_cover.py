@@ -265,10 +265,9 @@ def test_no_robot_drives_over_a_removed_speck(tmp_path):
     GVG is computed, so its edges run over them; drives and coverage go
     round them and cells.png leaves them 0."""
     import cv2
+    from scipy import ndimage as ndi
 
     from gvgraster.gvg import extract_gvg
-
-    from scipy import ndimage as ndi
 
     free = read_free("t_junction")
     clearance = ndi.distance_transform_edt(free)

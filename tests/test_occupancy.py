@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from PIL import Image
 
-from gvgraster.exceptions import GvgrasterError, MapError, GvgrasterWarning
+from gvgraster.exceptions import GvgrasterError, GvgrasterWarning, MapError
 from gvgraster.occupancy import (
     OccupancyMap,
     pixel_to_world,
