@@ -121,25 +121,26 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     say = progress or (lambda message: None)
     seconds = {}
     t = time.perf_counter()
+    min_px = min_obstacle_area / occupancy.resolution ** 2
     specks = 0
     if component == "all":
         labels, sizes = free_component_labels(occupancy.free)
         # free specks below the minimum area would each need a robot: filled
         # (never the largest component)
-        small = np.r_[False, False, sizes[1:] < min_obstacle_area / occupancy.resolution ** 2]
-        specks = int(small.sum())
-        free = occupancy.free & ~small[labels] if specks else occupancy.free
-        sizes = sizes[~small[1:]]
+        speck = np.r_[False, False, sizes[1:] < min_px]
+        specks = int(speck.sum())
+        free = occupancy.free & ~speck[labels] if specks else occupancy.free
+        sizes = sizes[~speck[1:]]
     else:
         free, sizes = free_components(occupancy.free)
     if sizes.size == 0:
         raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
-    free, small = remove_small_obstacles(free, min_obstacle_area / occupancy.resolution ** 2)
-    x, y = pixel_to_world(small[:, 0], small[:, 1], height=free.shape[0],
+    free, freed = remove_small_obstacles(free, min_px)
+    x, y = pixel_to_world(freed[:, 0], freed[:, 1], height=free.shape[0],
                           resolution=occupancy.resolution, origin=occupancy.origin)
     removed = [{"x": round(float(a), 6), "y": round(float(b), 6),
                 "area": round(float(n) * occupancy.resolution ** 2, 6)}
-               for a, b, n in zip(x, y, small[:, 2])]
+               for a, b, n in zip(x, y, freed[:, 2])]
     labels = free_component_labels(free)[0] if component == "all" else None
     seconds["components"] = time.perf_counter() - t
     say(f"GVG ({criterion}) of {int(free.sum())} free pixels")
