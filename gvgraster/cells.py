@@ -19,6 +19,8 @@ pixels near a node on the correct side of the node's cut segments.
 Shapes: (H, W) the image; E edges (= cells).
 """
 
+import heapq
+
 import networkx as nx
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -28,7 +30,7 @@ from skimage.segmentation import watershed
 
 from gvgraster.gvg import _CHUNK, RING, _lookup
 
-__all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "merge_cells", "group_curve"]
+__all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "cell_moments", "merge_cells", "group_curve"]
 
 _TAN_22_5 = np.tan(np.pi / 8)
 _NO_BAND, _FAN = -1, -2  # provisional labels (-2, -3, ...: the fans of split features)
@@ -319,21 +321,43 @@ def cell_areas(cells, n_cells, *, pixel_area=1.0):
     return np.bincount(cells.ravel(), minlength=n_cells + 1)[1:] * float(pixel_area)
 
 
-def merge_cells(adjacency, masses, max_cells):
-    """Merge adjacent cells until at most ``max_cells`` remain.
+def cell_moments(cells, n_cells):
+    """Area moments of every cell in pixel units: (E, 3) float of the pixel
+    count and the sums of row and col (index 0 is cell 1). One pass over
+    the image."""
+    flat = cells.ravel()
+    idx = np.flatnonzero(flat > 0)
+    rows, cols = np.divmod(idx, cells.shape[1])
+    out = [np.bincount(flat[idx], weights=w, minlength=n_cells + 1)[1:] for w in (None, rows, cols)]
+    return np.stack(out, axis=1)
 
-    The rule: the lightest cell (by mass; ties to the lower id) joins its
-    lightest neighbour, again and again. Light cells are the ones a robot
-    would otherwise stand in for nothing, and joining neighbours keeps every
-    merged cell connected along the GVG.
+
+def merge_cells(adjacency, masses, robots, *, moments=None):
+    """Merge adjacent cells until every cell's ideal share of the robots is
+    at least one.
+
+    A cell's share is ``K*_i = robots m_i / M`` (``M`` the total mass). While
+    some cell has ``K*_i < 1``, the lightest such cell joins the neighbour
+    with which the merge least increases the polar moment of area about the
+    cells' centroids (Ward's criterion): ``A_i A_j / (A_i + A_j) |c_i - c_j|^2``
+    with ``A`` the areas and ``c`` the centroids. It prefers small, near
+    partners, so that merged cells grow as compact blobs rather than as long
+    chains along the GVG or one cell swallowing the rest. Without
+    ``moments``, the lightest neighbour. Merging stops as soon as
+    every cell can hold a robot: heavy cells are left as they are, and keep
+    several robots. Then every cell has ``K*_i >= 1``, so there are at most
+    ``robots`` cells.
 
     Parameters
     ----------
     adjacency : networkx.Graph
-        Cell adjacency on the ids 1..E (connected).
+        Cell adjacency on the ids 1..E.
     masses : (E,) float
         Mass of cell id k at index k - 1.
-    max_cells : int
+    robots : int
+        K.
+    moments : (E, 3) float, optional
+        Area moments of the cells (:func:`cell_moments`).
 
     Returns
     -------
@@ -343,10 +367,12 @@ def merge_cells(adjacency, masses, max_cells):
 
     Notes
     -----
-    O(E^2) in the worst case with a Python loop over merges, which is fine
-    for the few thousand cells of a real map.
+    O(E log E) heap operations plus the neighbours scanned at each merge.
+    A cell without neighbours is left alone, whatever its share.
     """
     n = len(masses)
+    total = float(np.sum(masses))
+    need = total / robots if total > 0 else np.inf  # the mass of one robot's share
     parent = list(range(n + 1))
 
     def find(k):
@@ -356,19 +382,40 @@ def merge_cells(adjacency, masses, max_cells):
         return k
 
     mass = {k: float(masses[k - 1]) for k in range(1, n + 1)}
+    mom = None if moments is None else {k: np.asarray(moments[k - 1], float) for k in range(1, n + 1)}
     links = {k: set(adjacency[k]) for k in range(1, n + 1)}
-    alive = set(range(1, n + 1))
-    while len(alive) > max(max_cells, 1):
-        k = min(alive, key=lambda c: (mass[c], c))
+
+    def ward(a, b):
+        area = a[0] + b[0]
+        if a[0] <= 0 or b[0] <= 0:
+            return 0.0
+        d = a[1:3] / a[0] - b[1:3] / b[0]
+        return a[0] * b[0] / area * float(d @ d)
+
+    def partner(k):
+        if mom is None:
+            return min(links[k], key=lambda c: (mass[c], c))
+        return min(links[k], key=lambda c: (ward(mom[k], mom[c]), mass[c], c))
+
+    heap = [(mass[k], k) for k in range(1, n + 1)]
+    heapq.heapify(heap)
+    while heap:
+        m, k = heapq.heappop(heap)
+        if k not in mass or m != mass[k]:
+            continue  # merged away, or grown since it was pushed
+        if m >= need * (1.0 - 1e-12):
+            break  # the lightest cell can hold a robot: so can every cell
         if not links[k]:
-            break  # a disconnected cell graph: nothing to join
-        j = min(links[k], key=lambda c: (mass[c], c))
+            continue  # nothing to join
+        j = partner(k)
         parent[k] = j
         mass[j] += mass.pop(k)
+        if mom is not None:
+            mom[j] = mom[j] + mom.pop(k)
         links[j] = (links[j] | links.pop(k)) - {j, k}
         for c in links[j]:
             links[c] = (links[c] - {k}) | {j}
-        alive.remove(k)
+        heapq.heappush(heap, (mass[j], j))
     roots = [find(k) for k in range(1, n + 1)]
     first = {}
     for k, r in enumerate(roots, start=1):

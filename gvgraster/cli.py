@@ -18,6 +18,9 @@ from gvgraster.exceptions import GvgrasterError, GvgrasterWarning
 __all__ = ["main"]
 
 
+METHODS_DEFAULT = ("gvg-paper", "gvg-ideal", "gvg-voronoi", "gvg-polish", "lloyd", "geodesic-lloyd")
+
+
 class UsageError(Exception):
     """A flag or argument is wrong."""
 
@@ -91,6 +94,30 @@ def _gvg_options(p, *, default):
                         "(default 0.15 for cover, 0 for gvg)")
 
 
+def _cover_options(p):
+    """The flags of a cover run (also those of compare)."""
+    _map_options(p)
+    _gvg_options(p, default="auto")
+    p.add_argument("--component", choices=("largest", "all"),
+                   help="free components covered: the largest (default) or all of them, the robots "
+                        "split by mass and never passed between components")
+    p.add_argument("--no-merge", action="store_true",
+                   help="with fewer robots than cells, stop with an error instead of merging cells")
+    p.add_argument("--config", help="TOML file of settings (flags override it)")
+    p.add_argument("--robots", type=_positive_int, help="number of robots (default 20)")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--density", help="density phi in world x, y, e.g. '1e-8*((x-186)**2+(y-86)**2)' "
+                                         "(default uniform)")
+    group.add_argument("--density-image", help="grey image of the map's size: phi = value / max value")
+    p.add_argument("--seed", type=_seed, help="seed of every random choice (default 0)")
+    p.add_argument("--steps", type=_positive_int, help="most coverage steps (default 400)")
+    p.add_argument("--gain", type=_positive_float, help="controller gain k_g (default 0.1, the paper's)")
+    p.add_argument("--dt", type=_positive_float, help="time step of the controller (default 1)")
+    p.add_argument("--rounds", type=_positive_int, help="rounds of Algorithm 2 (default 80)")
+    p.add_argument("--start", help="CSV of initial robot positions x,y in world units (default: "
+                                   "uniformly random free pixels)")
+
+
 def _common(p):
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -119,32 +146,26 @@ def _parser():
     p.set_defaults(func=_cmd_balance)
 
     p = sub.add_parser("cover", help="the whole method: GVG, cells, balancing, transfers, coverage")
-    _map_options(p)
-    _gvg_options(p, default="auto")
-    p.add_argument("--component", choices=("largest", "all"),
-                   help="free components covered: the largest (default) or all of them, the robots "
-                        "split by mass and never passed between components")
-    p.add_argument("--no-merge", action="store_true",
-                   help="with fewer robots than cells, stop with an error instead of merging cells")
-    p.add_argument("--config", help="TOML file of settings (flags override it)")
-    p.add_argument("--robots", type=_positive_int, help="number of robots (default 20)")
-    group = p.add_mutually_exclusive_group()
-    group.add_argument("--density", help="density phi in world x, y, e.g. '1e-8*((x-186)**2+(y-86)**2)' "
-                                         "(default uniform)")
-    group.add_argument("--density-image", help="grey image of the map's size: phi = value / max value")
-    p.add_argument("--method", choices=("paper", "ideal"), help="balancing method (default paper)")
-    p.add_argument("--seed", type=_seed, help="seed of every random choice (default 0)")
-    p.add_argument("--steps", type=_positive_int, help="most coverage steps (default 400)")
-    p.add_argument("--gain", type=_positive_float, help="controller gain k_g (default 0.1, the paper's)")
-    p.add_argument("--dt", type=_positive_float, help="time step of the controller (default 1)")
-    p.add_argument("--rounds", type=_positive_int, help="rounds of Algorithm 2 (default 80)")
-    p.add_argument("--start", help="CSV of initial robot positions x,y in world units (default: "
-                                   "uniformly random free pixels)")
-    p.add_argument("--law", choices=("centroid", "rewritten"),
-                   help="controller: centroid = Eq. (5), a pull to each region's mass centre (default); "
+    _cover_options(p)
+    p.add_argument("--method", choices=("paper", "ideal"),
+                   help="balancing: paper = Algorithms 1 and 2; ideal = then relay robots to the ideal "
+                        "configuration (default)")
+    p.add_argument("--law", choices=("voronoi", "centroid", "rewritten"),
+                   help="controller in each cell: voronoi = geodesic Lloyd inside the cell (default); "
+                        "centroid = Eq. (5), a pull to each region's mass centre along the edge; "
                         "rewritten = the paper's rewritten form, whose cost H can rise")
+    p.add_argument("--polish", action=argparse.BooleanOptionalAction, default=None,
+                   help="after the cells' coverage, geodesic Lloyd over all covered pixels, robots free "
+                        "to change cells (default on; the paper's method is --no-polish)")
     _common(p)
     p.set_defaults(func=_cmd_cover)
+
+    p = sub.add_parser("compare", help="every method and the Lloyd baselines from the same start, by J")
+    _cover_options(p)
+    p.add_argument("--methods", default=",".join(METHODS_DEFAULT),
+                   help=f"comma-separated methods (default {','.join(METHODS_DEFAULT)})")
+    _common(p)
+    p.set_defaults(func=_cmd_compare)
     return parser
 
 
@@ -213,6 +234,7 @@ _CONFIG_TYPES = {
     "gain": _positive_float, "dt": _positive_float, "density": str, "density_image": str,
     "start": str, "method": str, "law": str, "component": str, "unknown": str, "resolution": _positive_float,
     "out": str, "figures": bool, "max_pixels": _positive_int, "gvg": str, "merge": bool,
+    "polish": bool,
     "min_obstacle_area": _nonnegative_float, "spur_length": _nonnegative_float,
     "robot_radius": _nonnegative_float,
 }
@@ -267,8 +289,8 @@ def _read_config(path):
         raise UsageError(f"--config {path}: gvg must be 'auto' or 'strict'")
     if "component" in settings and settings["component"] not in ("largest", "all"):
         raise UsageError(f"--config {path}: component must be 'largest' or 'all'")
-    if "law" in settings and settings["law"] not in ("centroid", "rewritten"):
-        raise UsageError(f"--config {path}: law must be 'centroid' or 'rewritten'")
+    if "law" in settings and settings["law"] not in ("centroid", "rewritten", "voronoi"):
+        raise UsageError(f"--config {path}: law must be 'centroid', 'rewritten' or 'voronoi'")
     if "unknown" in settings and settings["unknown"] not in ("blocked", "free"):
         raise UsageError(f"--config {path}: unknown must be 'blocked' or 'free'")
     if "density" in settings and "density_image" in settings:
@@ -318,6 +340,31 @@ def _cmd_cover(args):
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write_cover_files(tmp, run, figures=settings["figures"])
     print(cover_summary(run, Path(args.map).name))
+    return 0
+
+
+def _cmd_compare(args):
+    from gvgraster._output import atomic_output_dir, check_output_dir
+    from gvgraster.compare import compare, compare_summary, parse_methods, write_compare_files
+    from gvgraster.simulate import DEFAULTS
+
+    try:
+        methods = parse_methods(args.methods)
+    except ValueError as exc:
+        raise UsageError(f"--methods: {exc}") from None
+    settings = _cover_settings(args)
+    args.unknown, args.max_pixels = settings["unknown"], settings["max_pixels"]
+    args.resolution, args.origin = settings["resolution"], settings["origin"]
+    out = settings["out"] if settings["out"] is not None else Path("gvgraster-out") / f"{Path(args.map).stem}-compare"
+    inputs = [args.map, args.config, settings["start"], settings["density_image"]]
+    out = check_output_dir(_out_path(out, args.map), force=args.force, inputs=inputs)
+    progress = _Progress(args.quiet)
+    occupancy = _read(args)
+    result = compare(occupancy, {k: settings[k] for k in DEFAULTS}, methods, progress=progress)
+    progress(f"writing {out}")
+    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
+        write_compare_files(tmp, result, Path(args.map).name, figures=settings["figures"])
+    print(compare_summary(result, Path(args.map).name))
     return 0
 
 

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost"]
+__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare"]
 
 _DPI = 110
 _METADATA = {"Software": None}
@@ -186,4 +186,42 @@ def fig_cost(path, cost, *, scale=1.0):
     ax.set_ylabel("H" if scale == 1.0 else f"{scale:g} H")
     ax.set_title("Coverage cost H")
     ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def fig_compare(path, gvg, cells, *, start, start_cost, methods):
+    """The final configuration of every method on the cells (the start as
+    grey crosses), and J per method as bars (dashed: J at the start).
+    ``methods`` is a list of (name, (K, 2) final positions, J)."""
+    box, origin = _view(cells, gvg.origin, gvg.resolution)
+    cells = cells[box]
+    n = len(methods) + 1
+    ncol = min(3, n)
+    nrow = -(-n // ncol)
+    aspect = cells.shape[0] / cells.shape[1]
+    panel = 4.0
+    fig, axes = plt.subplots(nrow, ncol, figsize=(panel * ncol, max(2.5, panel * aspect) * nrow + 0.6),
+                             squeeze=False)
+    extent = _extent(cells.shape, gvg.resolution, origin)
+    best = min(j for _, _, j in methods)
+    for ax, (name, xy, j) in zip(axes.ravel(), methods):
+        draw_map(ax, cells, resolution=gvg.resolution, origin=origin)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+        _robots(ax, np.asarray(start), marker="x", color="0.4", markersize=4)
+        _robots(ax, np.asarray(xy), marker="o", color="blue", markersize=4, markeredgecolor="black")
+        ax.set_title(f"{name}: J = {j:.4g} ({j / best:.2f}x best)", fontsize=9)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    ax = axes.ravel()[len(methods)]
+    names = [name for name, _, _ in methods]
+    values = [j for _, _, j in methods]
+    ax.barh(np.arange(len(names)), values, color="tab:blue")
+    ax.set_yticks(np.arange(len(names)), names, fontsize=8)
+    ax.axvline(start_cost, color="0.4", linestyle="--", linewidth=1.0)
+    ax.invert_yaxis()
+    ax.set_xlabel("J (final; dashed: start)")
+    ax.set_title("geodesic coverage cost J", fontsize=9)
+    for ax in axes.ravel()[len(methods) + 1:]:
+        ax.set_axis_off()
     _save(fig, path)

@@ -19,11 +19,13 @@ import numpy as np
 
 from gvgraster._output import write_json, write_png
 from gvgraster.balance import Allocation, allocation_to_dict, balance
-from gvgraster.cells import cell_adjacency, group_curve, merge_cells
-from gvgraster.control import run_coverage
+from gvgraster.cells import cell_adjacency, cell_moments, group_curve, merge_cells
+from gvgraster.baselines import geodesic_lloyd
+from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
 from gvgraster.frenet import build_cell_frame
+from gvgraster.geodesic import Grid, coverage_cost
 from gvgraster.occupancy import pixel_to_world, world_to_pixel
 from gvgraster.pipeline import build_map_gvg, write_gvg_files
 from gvgraster.transfers import net_transfers, plan_transfers
@@ -35,14 +37,16 @@ DEFAULTS = {
     "robots": 20,
     "density": None,         # expression in world x, y; None = uniform
     "density_image": None,   # path of a grey image of the map's size
-    "method": "paper",
+    "method": "ideal",
     "seed": 0,
     "steps": 400,
     "gain": 0.1,
     "dt": 1.0,
     "rounds": 80,            # rounds of Algorithm 2 before it runs on until balanced
     "start": None,           # CSV of initial world positions x,y
-    "law": "centroid",       # controller targets: "centroid" (Eq. 5) or "rewritten" (the paper's form)
+    "law": "voronoi",        # in-cell controller: "voronoi" (geodesic Lloyd inside each cell),
+                             # "centroid" (Eq. 5 along the edge) or "rewritten" (the paper's form)
+    "polish": True,          # then geodesic Lloyd over all covered pixels (robots may change cells)
     "gvg": "auto",           # GVG criterion: "auto" (also ridges of one obstacle) or "strict" (the paper's)
     "min_obstacle_area": 0.05,  # obstacles smaller than this (world units^2) are removed
     "spur_length": 1.0,      # shortest leaf edge kept under "auto" (world units)
@@ -70,6 +74,23 @@ class CoverRun:
     group: np.ndarray = None       # (E + 1,) merged cell of every GVG edge id
     cells: np.ndarray = None       # (H, W) merged cell labels
     uncovered: list = field(default_factory=list)  # px of the free components left without a robot
+    J: dict = field(default_factory=dict)  # the geodesic cost at start, balanced and final; unreached_pixels
+    polish: object = None          # the LloydResult of the polish (robots in id order), if any
+
+    def trajectory(self):
+        """(T + 1, K, 2) positions of every robot (by id) at every step of
+        every phase: balancing drives, coverage, polish."""
+        parts = [self.balance_positions, self.coverage.positions[:, np.argsort(self.robot_order)]]
+        if self.polish is not None:
+            parts.append(self.polish.positions[1:])
+        return np.concatenate(parts)
+
+    @property
+    def final(self):
+        """(K, 2) final positions, by robot id."""
+        if self.polish is not None:
+            return self.polish.positions[-1]
+        return self.coverage.positions[-1][np.argsort(self.robot_order)]
 
 
 def _pixel_centres(gvg, rows, cols):
@@ -242,7 +263,60 @@ def _combine(allocations, n_cells):
                                for r, i, j in a.transfers)))
 
 
-def run_cover(occupancy, settings, *, progress=None):
+@dataclass
+class Scene:
+    """What every method run on a map starts from (see :func:`prepare`)."""
+
+    map_gvg: object
+    phi: np.ndarray          # (H, W) density, 0 off the covered pixels
+    edge_masses: np.ndarray  # (E,) mass of every GVG edge's cell
+    region_of: np.ndarray    # (E + 1,) free component of every edge (all 0 unless component="all")
+    regions: list            # the components with an edge
+    xy0: np.ndarray          # (K, 2) initial world positions
+    seconds: dict = field(default_factory=dict)
+
+
+def prepare(occupancy, settings, *, progress=None):
+    """The map's GVG and cells, the density, and the robots' initial
+    positions: the part of a run that does not depend on the method.
+
+    Parameters
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    settings : dict
+        Keys of :data:`DEFAULTS` (missing ones take their defaults).
+    progress : callable(str), optional
+
+    Returns
+    -------
+    Scene
+    """
+    say = progress or (lambda message: None)
+    settings = {**DEFAULTS, **settings}
+    place_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[0])
+    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"], component=settings["component"],
+                            min_obstacle_area=settings["min_obstacle_area"],
+                            spur_length=settings["spur_length"],
+                            robot_radius=settings["robot_radius"], progress=say)
+    seconds = dict(map_gvg.seconds)
+    gvg, edge_cells = map_gvg.gvg, map_gvg.cells
+    t = time.perf_counter()
+    say("density and cell masses")
+    phi = density_map(gvg, edge_cells, settings)
+    edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
+    seconds["density"] = time.perf_counter() - t
+    if settings["component"] == "all":
+        region_of = np.array([0] + [int(map_gvg.components[tuple(d["pixels"][0])]) for d in gvg.edges()])
+    else:
+        region_of = np.zeros(gvg.n_edges + 1, int)
+    regions = sorted(set(region_of[1:].tolist()))
+    region_mass = np.array([edge_masses[region_of[1:] == r].sum() for r in regions])
+    counts = _split_robots(settings["robots"], region_mass)
+    xy0 = _place(gvg, edge_cells, region_of, regions, counts, settings, place_rng)
+    return Scene(map_gvg, phi, edge_masses, region_of, regions, xy0, seconds)
+
+
+def run_cover(occupancy, settings, *, progress=None, scene=None):
     """Run the paper's method on a map.
 
     Parameters
@@ -251,6 +325,9 @@ def run_cover(occupancy, settings, *, progress=None):
     settings : dict
         Keys of :data:`DEFAULTS`.
     progress : callable(str), optional
+    scene : Scene, optional
+        What :func:`prepare` made of the same map and settings (so that
+        several methods share it); made here if not given.
 
     Returns
     -------
@@ -258,35 +335,17 @@ def run_cover(occupancy, settings, *, progress=None):
     """
     say = progress or (lambda message: None)
     settings = {**DEFAULTS, **settings}
-    seconds = {}
-    place_rng, balance_rng = (np.random.default_rng(s)
-                              for s in np.random.SeedSequence(settings["seed"]).spawn(2))
-
-    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"], component=settings["component"],
-                            min_obstacle_area=settings["min_obstacle_area"],
-                            spur_length=settings["spur_length"],
-                            robot_radius=settings["robot_radius"], progress=say)
-    seconds.update(map_gvg.seconds)
+    if scene is None:
+        scene = prepare(occupancy, settings, progress=say)
+    seconds = dict(scene.seconds)
+    balance_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[1])
+    map_gvg, phi, edge_masses, xy0 = scene.map_gvg, scene.phi, scene.edge_masses, scene.xy0
+    region_of, regions = scene.region_of, list(scene.regions)
     gvg, edge_cells = map_gvg.gvg, map_gvg.cells
     n_edges = gvg.n_edges
 
     t = time.perf_counter()
-    say("density and cell masses")
-    phi = density_map(gvg, edge_cells, settings)
-    pixel_area = gvg.resolution ** 2
-    edge_masses = cell_masses(edge_cells, phi, pixel_area, n_edges)
-    seconds["density"] = time.perf_counter() - t
-
-    t = time.perf_counter()
     adjacency = cell_adjacency(gvg.graph)
-    if settings["component"] == "all":
-        region_of = np.array([0] + [int(map_gvg.components[tuple(d["pixels"][0])]) for d in gvg.edges()])
-    else:
-        region_of = np.zeros(n_edges + 1, int)
-    regions = sorted(set(region_of[1:].tolist()))
-    region_mass = np.array([edge_masses[region_of[1:] == r].sum() for r in regions])
-    counts = _split_robots(settings["robots"], region_mass)
-    xy0 = _place(gvg, edge_cells, region_of, regions, counts, settings, place_rng)
     robots = len(xy0)
     rows, cols = _pixels_of(gvg, xy0)
     region_robots = np.bincount(np.searchsorted(regions, region_of[edge_cells[rows, cols]]),
@@ -303,19 +362,21 @@ def run_cover(occupancy, settings, *, progress=None):
         regions = [r for r, k in zip(regions, region_robots) if k]
         region_robots = region_robots[region_robots > 0]
     group = np.zeros(n_edges + 1, np.int32)
+    moments = cell_moments(edge_cells, n_edges) if settings["merge"] else None
     parts = []
     for k, r in enumerate(regions):  # each free component is balanced on its own
         ids = np.flatnonzero(region_of == r)
         ids = ids[ids > 0]
         sub = adjacency.subgraph(ids.tolist())
-        if region_robots[k] < ids.size:
-            if not settings["merge"]:
-                raise BalanceError(f"{region_robots[k]} robots for {ids.size} cells: every cell needs a "
-                                   f"robot; use --robots {n_edges} or more, or let cells merge "
-                                   "(drop --no-merge)")
-            say(f"merging {ids.size} cells into {region_robots[k]}")
+        if settings["merge"]:
             local = merge_cells(nx.relabel_nodes(sub, {c: i + 1 for i, c in enumerate(ids)}),
-                                edge_masses[ids - 1], region_robots[k])[1:]
+                                edge_masses[ids - 1], region_robots[k], moments=moments[ids - 1])[1:]
+            if local.max() < ids.size:
+                say(f"merged {ids.size} cells into {local.max()} (every cell's share >= 1 robot)")
+        elif region_robots[k] < ids.size:
+            raise BalanceError(f"{region_robots[k]} robots for {ids.size} cells: every cell needs a "
+                               f"robot; use --robots {n_edges} or more, or let cells merge "
+                               "(drop --no-merge)")
         else:
             local = np.arange(1, ids.size + 1)
         group[ids] = group.max() + local
@@ -349,7 +410,58 @@ def run_cover(occupancy, settings, *, progress=None):
     seconds["transfers"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    steps = settings["steps"]
+
+    def report(step, cost):
+        if step % 50 == 0:
+            say(f"coverage step {step}/{steps}, H = {cost:.6g}")
+
+    grid = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin)
+    phi_nodes = phi.ravel()[grid.pixels]
+    if settings["law"] == "voronoi":
+        say("coverage: geodesic Lloyd inside each cell")
+        in_cells = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin, labels=cells)
+        inner = geodesic_lloyd(in_cells, phi_nodes, xy1, steps=steps, progress=report)
+        k = len(xy1)
+        coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost,
+                                  cell_cost=None, cell=cell1 - 1, steps=inner.steps,
+                                  converged=inner.converged)
+        order = np.arange(k)
+        seconds["coverage"] = time.perf_counter() - t
+    else:
+        coverage, order = _frenet_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say,
+                                           seconds)
+
+    final = coverage.positions[-1][np.argsort(order)]
+    polish = None
+    if settings["polish"]:
+        t = time.perf_counter()
+        say("polish: geodesic Lloyd over all covered pixels")
+
+        def report_polish(step, j):
+            if step % 50 == 0:
+                say(f"polish step {step}, J = {j:.6g}")
+
+        polish = geodesic_lloyd(grid, phi_nodes, final, steps=steps, progress=report_polish)
+        final = polish.positions[-1]
+        seconds["polish"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    J = {name: coverage_cost(grid, phi_nodes, xy) for name, xy in
+         (("start", xy0), ("balanced", balance_xy[-1]), ("final", final))}
+    seconds["J"] = time.perf_counter() - t
+    return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
+                    coverage, order, seconds, group, cells, uncovered,
+                    J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
+                    polish=polish)
+
+
+def _frenet_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say, seconds):
+    """Theorem 3's controller along each cell's curve (laws centroid and
+    rewritten). Returns the CoverageResult and the robot id of every column."""
+    t = time.perf_counter()
     say("Frenet frames of the cells")
+    n_cells = int(group.max())
     frames, starts, insides, order = [], [], [], []
     flat_cells = cells.ravel()
     pixel_order = np.argsort(flat_cells, kind="stable")
@@ -360,25 +472,17 @@ def run_cover(occupancy, settings, *, progress=None):
         curve, closed = group_curve(gvg.graph, set(np.flatnonzero(group == cid).tolist()))
         frames.append(build_cell_frame(curve, _pixel_centres(gvg, rr, cc), phi[rr, cc],
                                        closed=closed, resolution=gvg.resolution,
-                                       pixel_area=pixel_area))
+                                       pixel_area=gvg.resolution ** 2))
         mine = np.flatnonzero(cell1 == cid)
         order.extend(mine.tolist())
         starts.append(xy1[mine])
         insides.append(_inside(gvg, cells, cid))
     seconds["frames"] = time.perf_counter() - t
-
     t = time.perf_counter()
-    steps = settings["steps"]
-
-    def report(step, cost):
-        if step % 50 == 0:
-            say(f"coverage step {step}/{steps}, H = {cost:.6g}")
-
-    coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"], steps=steps,
+    coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"], steps=settings["steps"],
                             inside=insides, progress=report, law=settings["law"])
     seconds["coverage"] = time.perf_counter() - t
-    return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
-                    coverage, np.array(order, int), seconds, group, cells, uncovered)
+    return coverage, np.array(order, int)
 
 
 def _versions():
@@ -398,13 +502,17 @@ def _versions():
 
 def _write_trajectory(path, run):
     """trajectory.csv: (step, phase, robot, x, y, cell) for every robot at
-    every step of both phases, steps increasing; whole arrays, no row loop."""
+    every step of every phase, steps increasing; whole arrays, no row loop."""
     cov = run.coverage
     n_bal, k = run.balance_positions.shape[:2]
     order = np.argsort(run.robot_order)  # coverage column of every robot
     phases = [("balance", 0, run.balance_positions, run.balance_cells),
               ("coverage", n_bal, cov.positions[:, order],
                np.broadcast_to(np.asarray(cov.cell, int)[order] + 1, cov.positions.shape[:2]))]
+    if run.polish is not None:
+        xy = run.polish.positions[1:]
+        rows, cols = _pixels_of(run.map_gvg.gvg, xy.reshape(-1, 2))
+        phases.append(("polish", n_bal + cov.positions.shape[0], xy, run.cells[rows, cols].reshape(xy.shape[:2])))
     with open(path, "w") as handle:
         handle.write("step,phase,robot,x,y,cell\n")
         for phase, first, xy, cell in phases:
@@ -459,6 +567,10 @@ def write_cover_files(folder, run, *, figures=True):
         "balance": {"rounds": allocation["rounds"], "passes": len(run.allocation.transfers),
                     "drives": len(run.routes), "S_final": allocation["S_final"],
                     "S_ideal": allocation["S_ideal"], "S2": allocation["S2"], "bound": allocation["bound"]},
+        "J": run.J,
+        "polish": None if run.polish is None else {"steps": int(run.polish.steps),
+                                                   "converged": bool(run.polish.converged),
+                                                   "J_before": float(run.polish.cost[0])},
         "coverage": {"steps": int(cov.steps), "converged": bool(cov.converged),
                      "H_initial": float(cov.cost[0]), "H_final": float(cov.cost[-1]),
                      "H_rise": float(np.clip(np.diff(cov.cost), 0, None).sum())},
@@ -473,11 +585,9 @@ def write_cover_files(folder, run, *, figures=True):
         alloc = run.allocation
         fig_balance(folder / "fig_balance.png", alloc.history, alloc.ideal)
         fig_allocation(folder / "fig_allocation.png", alloc.ideal, alloc.final)
-        order = np.argsort(run.robot_order)
         fig_coverage(folder / "fig_coverage.png", gvg, cells, phi=run.phi,
                      initial=run.balance_positions[0], balanced=run.balance_positions[-1],
-                     trajectory=np.concatenate([run.balance_positions, cov.positions[:, order]]),
-                     final=cov.positions[-1])
+                     trajectory=run.trajectory(), final=run.final)
         fig_cost(folder / "fig_cost.png", cov.cost)
 
 
@@ -488,7 +598,8 @@ def cover_summary(run, name):
     edges = run.map_gvg.gvg.n_edges
     cells = f"{merged} cells" + (f" (merged from {edges})" if merged < edges else "")
     return (f"{name}: {cells}, {a.robots} robots ({a.method}: S_final "
-            f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, H {cov.cost[0]:.6g} -> "
+            f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, J {run.J['start']:.6g} -> "
+            f"{run.J['final']:.6g}, H {cov.cost[0]:.6g} -> "
             f"{cov.cost[-1]:.6g} in {cov.steps} steps{'' if cov.converged else ' (not converged)'}, "
             f"{sum(run.seconds.values()):.2f} s"
             + (f"; {len(run.uncovered)} free components without a robot ({sum(run.uncovered)} px)"

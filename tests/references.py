@@ -8,7 +8,14 @@
   obstacles (the GVG is met).
 * :func:`random_hole_map` - rectangles with separated discs and convex
   polygons, in general position.
+* :func:`geodesic_cost` - the coverage cost J from its definition: a
+  pixel-by-pixel multi-source Dijkstra with heapq over the covered pixels.
+* :func:`plain_geodesic_lloyd` - a geodesic Lloyd iteration on top of it:
+  regions by geodesic distance, each robot jumps to the region's pixel
+  nearest the region's mass centre, until nothing moves.
 """
+
+import heapq
 
 from pathlib import Path
 
@@ -177,3 +184,83 @@ def random_hole_map(rng, *, shape=(160, 220), holes=4, gap=10, tries=400):
             poly = np.c_[c + radius * np.cos(ang), r + radius * np.sin(ang)]
             cv2.fillPoly(img, [np.rint(poly).astype(np.int32)], 0)
     return img > 127, len(placed)
+
+
+def _steps_of(covered, r, c):
+    """The grid steps from pixel (r, c) and their lengths in pixels: the
+    8 neighbours that are covered, a diagonal only if both pixels beside it
+    are covered too."""
+    height, width = covered.shape
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if (dr or dc) and 0 <= r + dr < height and 0 <= c + dc < width and covered[r + dr, c + dc]:
+                if dr and dc and not (covered[r + dr, c] and covered[r, c + dc]):
+                    continue
+                yield r + dr, c + dc, (2 ** 0.5 if dr and dc else 1.0)
+
+
+def geodesic_distances(covered, sources, resolution=1.0):
+    """(H, W) shortest-path length to the nearest source pixel (row, col), and
+    (H, W) the index of that source (-1 unreached); inf off the covered
+    pixels and where no source reaches."""
+    dist = np.full(covered.shape, np.inf)
+    owner = np.full(covered.shape, -1)
+    heap = []
+    for k, (r, c) in enumerate(sources):
+        if dist[r, c] > 0:
+            dist[r, c] = 0.0
+            owner[r, c] = k
+            heap.append((0.0, k, r, c))
+    heapq.heapify(heap)
+    while heap:
+        d, k, r, c = heapq.heappop(heap)
+        if d > dist[r, c]:
+            continue
+        for rr, cc, step in _steps_of(covered, r, c):
+            nd = d + step * resolution
+            if nd < dist[rr, cc]:
+                dist[rr, cc] = nd
+                owner[rr, cc] = k
+                heapq.heappush(heap, (nd, k, rr, cc))
+    return dist, owner
+
+
+def pixel_of(xy, shape, resolution=1.0, origin=(0.0, 0.0)):
+    """(row, col) of the pixel whose square contains the world point (x, y)
+    (DESIGN.md's frame, y up)."""
+    col = int(np.floor((xy[0] - origin[0]) / resolution))
+    row = shape[0] - 1 - int(np.floor((xy[1] - origin[1]) / resolution))
+    return row, col
+
+
+def geodesic_cost(covered, phi, positions, resolution=1.0, origin=(0.0, 0.0)):
+    """J = r^2 sum phi d^2 over the reached covered pixels, and the number of
+    covered pixels no robot reaches. ``phi`` is (H, W)."""
+    sources = [pixel_of(p, covered.shape, resolution, origin) for p in positions]
+    dist, _ = geodesic_distances(covered, sources, resolution)
+    reached = covered & np.isfinite(dist)
+    return resolution ** 2 * float((phi[reached] * dist[reached] ** 2).sum()), int((covered & ~reached).sum())
+
+
+def plain_geodesic_lloyd(covered, phi, positions, *, steps=200):
+    """Geodesic Lloyd on a unit-pixel map: returns the final (row, col) of
+    every robot. No descent test: each robot jumps to its region's pixel
+    nearest the region's mass centre (ties: the first in row-major order)."""
+    sources = [pixel_of(p, covered.shape) for p in positions]
+    rows, cols = np.mgrid[0:covered.shape[0], 0:covered.shape[1]]
+    for _ in range(steps):
+        _, owner = geodesic_distances(covered, sources)
+        new = []
+        for k, src in enumerate(sources):
+            mine = covered & (owner == k)
+            m = phi[mine].sum()
+            if m <= 0:
+                new.append(src)
+                continue
+            cr, cc = (phi[mine] * rows[mine]).sum() / m, (phi[mine] * cols[mine]).sum() / m
+            d2 = np.where(mine, (rows - cr) ** 2 + (cols - cc) ** 2, np.inf)
+            new.append(tuple(int(v) for v in np.unravel_index(np.argmin(d2), d2.shape)))
+        if new == sources:
+            break
+        sources = new
+    return sources

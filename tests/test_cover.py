@@ -27,8 +27,15 @@ def paper(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def t_uniform(tmp_path_factory):
+    """The paper's controller with a uniform density."""
     return cover(tmp_path_factory, ["cover", MAPS / "t_junction.png", "--robots", "9", "--seed", "3",
-                                    "--no-figures"], "t")
+                                    "--law", "centroid", "--no-polish", "--no-figures"], "t")
+
+
+@pytest.fixture(scope="module")
+def t_default(tmp_path_factory):
+    return cover(tmp_path_factory, ["cover", MAPS / "t_junction.png", "--robots", "9", "--seed", "3",
+                                    "--no-figures"], "t_default")
 
 
 def read_rows(path):
@@ -52,7 +59,7 @@ def cells_image(out):
     return cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
 
 
-@pytest.mark.parametrize("run", ["paper", "t_uniform"])
+@pytest.mark.parametrize("run", ["paper", "t_uniform", "t_default"])
 def test_every_trajectory_point_is_free_and_in_its_cell(run, request):
     out = request.getfixturevalue(run)
     cells = cells_image(out)
@@ -69,7 +76,10 @@ def test_every_trajectory_point_is_free_and_in_its_cell(run, request):
     steps = np.unique(step)
     assert (np.diff(steps) == 1).all() and steps[0] == 0
     assert (np.bincount(step) == robot.max() + 1).all()
-    assert phase[step == steps.max()][0] == "coverage" and phase[0] == "balance"
+    assert phase[step == steps.max()][0] in ("coverage", "polish") and phase[0] == "balance"
+    # the phases follow each other: balance, coverage, polish
+    order = {"balance": 0, "coverage": 1, "polish": 2}
+    assert (np.diff([order[p] for p in phase[np.r_[0, np.flatnonzero(np.diff(step)) + 1]]]) >= 0).all()
 
 
 @pytest.mark.parametrize("run", ["paper", "t_uniform"])
@@ -224,24 +234,29 @@ def test_balance_command_on_the_papers_table(tmp_path, capsys):
     assert all(c["final"] - int(c["ideal"]) in (0, 1) for c in out["cells"])
 
 
-def test_fewer_robots_than_cells_merges_cells(tmp_path):
+def test_fewer_robots_than_cells_merges_cells_until_each_holds_a_robot(tmp_path):
     import cv2
 
     out = tmp_path / "m"
     assert main(["cover", str(MAPS / "paper_four_holes.png"), "--robots", "4", "--out", str(out),
                  "--quiet", "--steps", "60", "--density", "x + 1"]) == 0
-    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
     edges = cv2.imread(str(out / "gvg_cells.png"), cv2.IMREAD_UNCHANGED)
-    assert set(np.unique(cells)) == set(range(5)) and set(np.unique(edges)) == set(range(10))
+    n = cells.max()
+    assert 1 <= n <= 4 and set(np.unique(cells)) == set(range(n + 1)) and set(np.unique(edges)) == set(range(10))
+    # every merged cell's share K m_i / M of the 4 robots is at least one (x + 1 at the pixel centres)
+    x = np.broadcast_to(np.arange(cells.shape[1]) + 0.5 + 1.0, cells.shape)
+    mass = np.bincount(cells.ravel(), weights=x.ravel())[1:]
+    assert (4 * mass / mass.sum() >= 1).all()
     assert ((cells > 0) == (edges > 0)).all()
     alloc = json.loads((out / "allocation.json").read_text())
     groups = [c["edges"] for c in alloc["cells"]]
     assert sorted(e for g in groups for e in g) == list(range(1, 10))  # a partition of the edges
     for c in alloc["cells"]:  # a merged cell is the union of its edges' cells
         assert set(np.unique(edges[cells == c["id"]])) == set(c["edges"])
-    assert [c["final"] for c in alloc["cells"]] == [1, 1, 1, 1]
+    assert sum(c["final"] for c in alloc["cells"]) == 4 and min(c["final"] for c in alloc["cells"]) >= 1
     info = json.loads((out / "run.json").read_text())
-    assert info["cells"] == 4 and info["cells_before_merge"] == 9
+    assert info["cells"] == n and info["cells_before_merge"] == 9
     step, phase, robot, xy, cell = trajectory(out)
     rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
     label = cells[np.floor(rows + 0.5).astype(int), np.floor(cols + 0.5).astype(int)]

@@ -163,24 +163,47 @@ def test_removed_obstacles_and_spurs_are_listed_in_world_units():
     assert all(2 <= s["x"] <= 1 + 30 and 3 <= s["y"] <= 2 + 20 for s in spurs)  # inside the map
 
 
-def test_merge_cells_joins_the_lightest_with_its_lightest_neighbour():
+def test_merge_cells_joins_light_cells_until_each_holds_a_robot():
     path = nx.path_graph([1, 2, 3, 4])
-    group = merge_cells(path, np.array([1.0, 5.0, 2.0, 7.0]), 2)
-    # 1 joins 2 (6), then 3 (2) joins the lighter of {1,2} (6) and 4 (7)
-    assert group.tolist() == [0, 1, 1, 1, 2]
-    assert merge_cells(path, np.array([1.0, 5.0, 2.0, 7.0]), 4).tolist() == [0, 1, 2, 3, 4]
+    masses = np.array([1.0, 5.0, 2.0, 7.0])  # M = 15
+    # 3 robots: a share needs mass 5. 1 joins 2 (6); 3 (2) joins the lighter
+    # of {1, 2} (6) and 4 (7); then the lightest, 4 (7), holds a robot
+    assert merge_cells(path, masses, 3).tolist() == [0, 1, 1, 1, 2]
+    assert merge_cells(path, masses, 1).tolist() == [0, 1, 1, 1, 1]
+    # 20 robots: a share needs 0.75, every cell has it; nothing merges
+    assert merge_cells(path, masses, 20).tolist() == [0, 1, 2, 3, 4]
 
 
-def test_merged_cells_are_connected_along_the_gvg():
+def test_merge_cells_prefers_the_compact_union():
+    from gvgraster.cells import cell_moments
+
+    labels = np.zeros((30, 60), np.int32)
+    labels[0:10, 0:10] = 1   # the light cell
+    labels[0:10, 10:20] = 2  # beside it: the union is a 10 x 20 block
+    labels[10:12, 0:60] = 3  # below it, a long strip: the union is an L, lighter than 2
+    adjacency = nx.Graph([(1, 2), (1, 3)])
+    masses = np.array([1.0, 100.0, 80.0])
+    moments = cell_moments(labels, 3)
+    assert moments[:, 0].tolist() == [100, 100, 120]
+    assert merge_cells(adjacency, masses, 3, moments=moments).tolist() == [0, 1, 1, 2]
+    assert merge_cells(adjacency, masses, 3).tolist() == [0, 1, 2, 1]  # without moments: the lightest
+
+
+def test_merged_cells_are_connected_and_hold_a_robot_each():
     gvg = extract_gvg(read_free("paper_four_holes"))
     adjacency = cell_adjacency(gvg.graph)
-    masses = np.arange(1, 10, dtype=float)
-    for k in range(1, 10):
+    rng = np.random.default_rng(4)
+    for k in range(1, 12):
+        masses = rng.uniform(0.1, 3.0, 9)
         group = merge_cells(adjacency, masses, k)
-        assert group.max() == k
-        for g in range(1, k + 1):
+        merged = np.bincount(group[1:], weights=masses)[1:]
+        assert group.max() <= k and (k * merged / masses.sum() >= 1 - 1e-12).all()
+        for g in range(1, group.max() + 1):
             members = [c for c in range(1, 10) if group[c] == g]
             assert nx.is_connected(adjacency.subgraph(members))
+            # only cells short of a robot join others: a merged cell holds at
+            # most one cell that had a share of one robot on its own
+            assert (k * masses[np.array(members) - 1] / masses.sum() >= 1).sum() <= 1
 
 
 @pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
@@ -220,8 +243,11 @@ def test_component_all_covers_every_component_without_passing_robots(tmp_path):
                  "--no-figures", "--steps", "30"]) == 0
     cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
     assert ((cells > 0) == (cv2.imread(str(tmp_path / "two.png"), cv2.IMREAD_GRAYSCALE) > 127)).all()
+    edges = cv2.imread(str(out / "gvg_cells.png"), cv2.IMREAD_UNCHANGED)
+    assert len(set(np.unique(edges[:, :120])) - {0}) == 3  # 3M - 3 GVG cells on each side
+    assert len(set(np.unique(edges[:, 140:])) - {0}) == 6
     left, right = set(np.unique(cells[:, :120])) - {0}, set(np.unique(cells[:, 140:])) - {0}
-    assert len(left) == 3 and len(right) == 6 and not left & right  # 3M - 3 cells on each side
+    assert left and right and not left & right  # merged cells never span the wall
     alloc = json.loads((out / "allocation.json").read_text())
     final = {c["id"]: c["final"] for c in alloc["cells"]}
     assert sum(final.values()) == 20 and min(final.values()) >= 1

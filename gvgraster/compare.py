@@ -1,0 +1,187 @@
+"""``gvgraster compare``: every method from the same start, judged by J.
+
+The map's GVG, cells, density and the robots' initial positions are made
+once (:func:`gvgraster.simulate.prepare`); each method then runs from those
+positions, and its final positions are scored with the geodesic coverage
+cost J over the covered pixels (:mod:`gvgraster.geodesic`).
+
+Methods
+-------
+``gvg-paper``
+    ``cover --method paper --law centroid``: the paper's Algorithms 1 and 2
+    and the controller of Theorem 3 along each cell's edge.
+``gvg-ideal``
+    ``cover --method ideal --law centroid``.
+``gvg-voronoi``
+    ``cover --method ideal --law voronoi --no-polish``: geodesic Lloyd inside
+    each cell; robots never leave their cell.
+``gvg-polish``
+    ``cover``'s default, ``--method ideal --law voronoi --polish``: then
+    geodesic Lloyd over all covered pixels, from the in-cell result.
+``lloyd``, ``geodesic-lloyd``
+    The baselines of :mod:`gvgraster.baselines`.
+
+Other settings (merging, cleaning, steps) are the run's, as for ``cover``.
+
+``through_walls`` counts the moves whose straight segment crosses a pixel
+that is blocked in the map as read (:func:`gvgraster.baselines.through_walls`),
+for the moves that are straight: the Lloyd jumps, the GVG drives and the
+Frenet controller's steps. A geodesic Lloyd step (``geodesic-lloyd``, the
+in-cell steps of ``--law voronoi`` and the polish) follows a shortest path through covered
+pixels, which never crosses a wall, and counts 0.
+"""
+
+import csv
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
+from gvgraster.geodesic import Grid, coverage_cost
+from gvgraster.simulate import DEFAULTS, prepare, run_cover
+
+__all__ = ["METHODS", "parse_methods", "compare", "compare_to_dict", "write_compare_files", "compare_summary"]
+
+#: Every method and the cover settings behind it (None: a baseline).
+METHODS = {
+    "gvg-paper": {"method": "paper", "law": "centroid", "polish": False},
+    "gvg-ideal": {"method": "ideal", "law": "centroid", "polish": False},
+    "gvg-voronoi": {"method": "ideal", "law": "voronoi", "polish": False},
+    "gvg-polish": {"method": "ideal", "law": "voronoi", "polish": True},
+    "lloyd": None,
+    "geodesic-lloyd": None,
+}
+
+
+def parse_methods(text):
+    """A comma-separated list of method names, checked; in the order given,
+    without repeats."""
+    names = [n.strip() for n in str(text).split(",") if n.strip()]
+    if not names:
+        raise ValueError(f"no method named; choose among {', '.join(METHODS)}")
+    unknown = [n for n in names if n not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method {unknown[0]!r}; choose among {', '.join(METHODS)}")
+    return list(dict.fromkeys(names))
+
+
+@dataclass
+class MethodResult:
+    """One row of compare.json."""
+
+    name: str
+    J_start: float
+    J_final: float
+    steps: int
+    seconds: float
+    through_walls: int
+    final_positions: np.ndarray  # (K, 2)
+    unreached_pixels: int
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare` returns."""
+
+    settings: dict
+    scene: object
+    methods: list  # of MethodResult
+
+
+def compare(occupancy, settings, methods, *, progress=None):
+    """Run ``methods`` (names of :data:`METHODS`) from the same initial positions.
+
+    Parameters
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    settings : dict
+        Keys of :data:`gvgraster.simulate.DEFAULTS`; ``method`` and ``law``
+        are set by each GVG method.
+    methods : sequence of str
+    progress : callable(str), optional
+
+    Returns
+    -------
+    Comparison
+    """
+    say = progress or (lambda message: None)
+    settings = {**DEFAULTS, **settings}
+    scene = prepare(occupancy, settings, progress=say)
+    gvg = scene.map_gvg.gvg
+    grid = Grid.from_mask(scene.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin)
+    phi = scene.phi.ravel()[grid.pixels]
+    start, _ = coverage_cost(grid, phi, scene.xy0)
+    walls = dict(free=occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin)
+    runs = {}  # (method, law) -> (CoverRun without polish, seconds): gvg-polish reuses gvg-voronoi's
+    rows = []
+    for name in methods:
+        say(f"method {name}")
+        t = time.perf_counter()
+        spec = METHODS[name]
+        if spec is not None:
+            key = (spec["method"], spec["law"])
+            if key not in runs:
+                run = run_cover(occupancy, {**settings, **spec, "polish": False}, scene=scene)
+                runs[key] = run, time.perf_counter() - t
+            run, seconds = runs[key]
+            t = time.perf_counter() - seconds  # the run's own seconds count for every method that uses it
+            final = run.final
+            steps = run.trajectory().shape[0] - 1
+            straight = [run.balance_positions]
+            if spec["law"] != "voronoi":
+                straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])
+            crossed = sum(through_walls(p, **walls) for p in straight)
+            if spec["polish"]:  # as cover does it: geodesic Lloyd from the cells' final positions
+                polish = geodesic_lloyd(grid, phi, final, steps=settings["steps"])
+                final, steps = polish.positions[-1], steps + polish.steps
+        elif name == "lloyd":
+            res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
+            final, steps, crossed = res.positions[-1], res.steps, through_walls(res.positions, **walls)
+        else:
+            res = geodesic_lloyd(grid, phi, scene.xy0, steps=settings["steps"])
+            final, steps, crossed = res.positions[-1], res.steps, 0
+        seconds = time.perf_counter() - t
+        j, unreached = coverage_cost(grid, phi, final)
+        rows.append(MethodResult(name, start, j, int(steps), seconds, int(crossed), final, unreached))
+    return Comparison(settings, scene, rows)
+
+
+def compare_to_dict(result, map_name):
+    """compare.json's content."""
+    return {
+        "map": map_name,
+        "robots": int(len(result.scene.xy0)),
+        "seed": result.settings["seed"],
+        "methods": [{"name": m.name, "J_start": m.J_start, "J_final": m.J_final, "steps": m.steps,
+                     "seconds": round(m.seconds, 4), "through_walls": m.through_walls,
+                     "unreached_pixels": m.unreached_pixels,
+                     "final_positions": np.round(m.final_positions, 6).tolist()}
+                    for m in result.methods],
+    }
+
+
+def write_compare_files(folder, result, map_name, *, figures=True):
+    """compare.json, compare.csv and fig_compare.png in ``folder``."""
+    from gvgraster._output import write_json
+
+    write_json(folder / "compare.json", compare_to_dict(result, map_name))
+    with open(folder / "compare.csv", "w", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["method", "J_start", "J_final", "J_final_over_start", "steps", "seconds",
+                      "through_walls"])
+        for m in result.methods:
+            out.writerow([m.name, repr(m.J_start), repr(m.J_final), f"{m.J_final / m.J_start:.6f}",
+                          m.steps, f"{m.seconds:.4f}", m.through_walls])
+    if figures:
+        from gvgraster.figures import fig_compare
+
+        fig_compare(folder / "fig_compare.png", result.scene.map_gvg.gvg, result.scene.map_gvg.cells,
+                    start=result.scene.xy0, start_cost=result.methods[0].J_start, methods=[(m.name, m.final_positions, m.J_final)
+                                                     for m in result.methods])
+
+
+def compare_summary(result, map_name):
+    """One line for stdout: J of every method, relative to the start."""
+    parts = ", ".join(f"{m.name} {m.J_final:.4g} ({m.J_final / m.J_start:.3f})" for m in result.methods)
+    return f"{map_name}: {len(result.scene.xy0)} robots, J start {result.methods[0].J_start:.4g} -> {parts}"

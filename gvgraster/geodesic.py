@@ -1,0 +1,181 @@
+"""Geodesic distances on the covered pixels, and the common coverage cost J.
+
+The covered pixels (``cells > 0``) form an 8-connected grid graph: an
+orthogonal step costs ``r`` (the resolution), a diagonal one ``r sqrt(2)``, and
+a diagonal step is allowed only when both pixels beside it are covered too
+(no corner cutting). A robot stands on the pixel whose square contains it.
+
+The geodesic coverage cost of robot positions P (DESIGN item 9) is
+
+    J(P) = r^2 sum_q phi(q) d(q)^2
+
+over the covered pixels q that some robot can reach, with d(q) the length of
+the shortest path from q to the nearest robot. One evaluation is one
+multi-source Dijkstra pass (``scipy.sparse.csgraph.dijkstra`` with
+``min_only=True``): O(N log N) for N covered pixels, no Python loop over them.
+
+A grid may also be *split* by a label image: steps then join only pixels of
+the same label, so every label is a graph of its own (the cells of
+``--law voronoi``, or the regions of one Lloyd step).
+
+Shapes: (H, W) the image; N covered pixels; K robots.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+__all__ = ["Grid", "coverage_cost"]
+
+# The 8 steps (row, col), each with its length in pixels; the first four
+# are orthogonal.
+_STEPS = np.array([(0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)])
+_LENGTHS = np.r_[np.ones(4), np.full(4, np.sqrt(2.0))]
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """The covered pixels of an image as a weighted graph.
+
+    Attributes
+    ----------
+    shape : (int, int)
+        (H, W) of the image.
+    resolution : float
+        World units per pixel.
+    origin : (float, float)
+        World (x0, y0) of the image's lower-left corner.
+    pixels : (N,) int64
+        Flat indices of the covered pixels, ascending: node ``i`` is pixel
+        ``pixels[i]``.
+    node : (H W,) int64
+        Node of every pixel, -1 where it is not covered.
+    graph : scipy.sparse.csr_matrix, (N, N)
+        Step lengths in world units (both directions).
+    """
+
+    shape: tuple
+    resolution: float
+    origin: tuple
+    pixels: np.ndarray
+    node: np.ndarray
+    graph: csr_matrix
+
+    @classmethod
+    def from_mask(cls, covered, *, resolution=1.0, origin=(0.0, 0.0), labels=None):
+        """The grid of ``covered`` (H, W) bool; with ``labels`` (H, W) int,
+        steps join only pixels of equal label.
+
+        Notes
+        -----
+        O(N): the neighbours of every node are listed in node order, so the
+        CSR arrays are built without sorting.
+        """
+        covered = np.asarray(covered, bool)
+        height, width = covered.shape
+        pixels = np.flatnonzero(covered)
+        node = np.full(covered.size, -1, np.int64)
+        node[pixels] = np.arange(pixels.size)
+        pad = np.pad(node.reshape(covered.shape), 1, constant_values=-1)
+        rows, cols = np.divmod(pixels, width)
+        rows, cols = rows + 1, cols + 1
+        nbr = np.empty((pixels.size, 8), np.int64)
+        for k, (dr, dc) in enumerate(_STEPS):
+            nbr[:, k] = pad[rows + dr, cols + dc]
+        ok = nbr >= 0
+        for k in range(4, 8):  # a diagonal step needs both pixels beside it
+            dr, dc = _STEPS[k]
+            ok[:, k] &= (pad[rows + dr, cols] >= 0) & (pad[rows, cols + dc] >= 0)
+        if labels is not None:
+            flat = np.asarray(labels).ravel()
+            own = flat[pixels]
+            ok &= flat[pixels[np.where(ok, nbr, 0)]] == own[:, None]
+        indptr = np.r_[0, np.cumsum(ok.sum(axis=1))]
+        data = np.broadcast_to(_LENGTHS * float(resolution), ok.shape)[ok]
+        graph = csr_matrix((data, nbr[ok], indptr), shape=(pixels.size, pixels.size))
+        return cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph)
+
+    @property
+    def n(self):
+        """N, the number of covered pixels."""
+        return self.pixels.size
+
+    def centres(self):
+        """(N, 2) world (x, y) of every node's pixel centre."""
+        rows, cols = np.divmod(self.pixels, self.shape[1])
+        x0, y0 = self.origin
+        r = self.resolution
+        return np.stack([x0 + (cols + 0.5) * r, y0 + (self.shape[0] - rows - 0.5) * r], axis=1)
+
+    def nodes_of(self, xy):
+        """(K,) node of the pixel whose square contains each world point
+        (K, 2); -1 for a point off the covered pixels."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        x0, y0 = self.origin
+        cols = np.floor((xy[:, 0] - x0) / self.resolution).astype(np.int64)
+        rows = self.shape[0] - 1 - np.floor((xy[:, 1] - y0) / self.resolution).astype(np.int64)
+        inside = (rows >= 0) & (rows < self.shape[0]) & (cols >= 0) & (cols < self.shape[1])
+        out = np.full(len(xy), -1, np.int64)
+        out[inside] = self.node[rows[inside] * self.shape[1] + cols[inside]]
+        return out
+
+    def nearest(self, sources):
+        """Shortest-path distance (world units) of every node to the nearest
+        of the nodes ``sources`` (K,), and which source that is.
+
+        Returns
+        -------
+        dist : (N,) float
+            ``inf`` where no source can be reached.
+        owner : (N,) int64
+            Index into ``sources`` of the nearest one (ties: any shortest),
+            -1 where none is reached.
+        """
+        sources = np.asarray(sources, np.int64)
+        if sources.size == 0:
+            return np.full(self.n, np.inf), np.full(self.n, -1, np.int64)
+        first, where = np.unique(sources, return_index=True)
+        dist, _, src = dijkstra(self.graph, directed=True, indices=first, min_only=True,
+                                return_predecessors=True)
+        owner = np.full(self.n, -1, np.int64)
+        hit = src >= 0
+        owner[hit] = where[np.searchsorted(first, src[hit])]
+        return dist, owner
+
+
+def coverage_cost(grid, phi, xy):
+    """The geodesic coverage cost J of robots at world positions ``xy`` (K, 2).
+
+    Parameters
+    ----------
+    grid : Grid
+    phi : (N,) float
+        Density at every node's pixel centre.
+    xy : (K, 2) float
+        Robot positions; each must lie on a covered pixel.
+
+    Returns
+    -------
+    J : float
+        ``r^2 sum phi d^2`` over the reached nodes.
+    unreached : int
+        Nodes that no robot can reach (left out of the sum).
+
+    Examples
+    --------
+    One robot at the end of a 1 x 4 corridor of unit pixels: d = 0, 1, 2, 3.
+
+    >>> grid = Grid.from_mask(np.ones((1, 4), bool))
+    >>> coverage_cost(grid, np.ones(4), [[0.5, 0.5]])
+    (14.0, 0)
+    """
+    nodes = grid.nodes_of(xy)
+    if (nodes < 0).any():
+        k = int(np.flatnonzero(nodes < 0)[0])
+        raise ValueError(f"robot {k} at {tuple(np.asarray(xy, float).reshape(-1, 2)[k])} is not on a "
+                         "covered pixel")
+    dist, _ = grid.nearest(nodes)
+    reached = np.isfinite(dist)
+    return float(grid.resolution ** 2 * np.dot(phi[reached], dist[reached] ** 2)), int((~reached).sum())

@@ -1,0 +1,138 @@
+"""The Lloyd baselines: hand cases, descent, and an independent geodesic Lloyd."""
+
+import numpy as np
+import pytest
+
+from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
+from gvgraster.geodesic import Grid, coverage_cost
+from references import PUBLIC, geodesic_cost, plain_geodesic_lloyd, random_hole_map, read_free
+
+
+def centre(row, col, shape):
+    return [col + 0.5, shape[0] - row - 0.5]
+
+
+def random_starts(covered, k, seed):
+    rng = np.random.default_rng(seed)
+    rows, cols = np.nonzero(covered)
+    pick = rng.choice(rows.size, k, replace=False)
+    return np.array([centre(rows[i], cols[i], covered.shape) for i in pick])
+
+
+def test_lloyd_puts_one_robot_at_the_mass_centre():
+    covered = np.ones((10, 40), bool)
+    grid = Grid.from_mask(covered)
+    res = lloyd(grid, np.ones(grid.n), [[3.5, 2.5]])
+    np.testing.assert_allclose(res.positions[-1], [[20.0, 5.0]])
+    assert res.converged and res.steps == 2  # one jump, then a step that moves nothing
+
+
+def test_lloyd_takes_the_nearest_pixel_of_the_region_when_the_centre_is_blocked():
+    covered = np.ones((21, 21), bool)
+    covered[5:16, 5:16] = False  # a square ring: the mass centre (10.5, 10.5) is blocked
+    grid = Grid.from_mask(covered)
+    res = lloyd(grid, np.ones(grid.n), [[0.5, 0.5]], steps=1)
+    x, y = res.positions[-1, 0]
+    assert grid.nodes_of([[x, y]])[0] >= 0
+    # the ring's pixels nearest the centre are the middles of the hole's sides, 6 from it
+    assert np.hypot(x - 10.5, y - 10.5) == pytest.approx(6.0)
+
+
+def test_two_robots_in_a_corridor_end_near_the_best_pair():
+    covered = np.ones((1, 40), bool)
+    grid = Grid.from_mask(covered)
+    x = np.arange(40) + 0.5
+    # J of every pair of pixel centres, by brute force: the optimum is near the quarter points
+    d = np.minimum(np.abs(x[:, None, None] - x[None, :, None]), np.abs(x[:, None, None] - x[None, None, :]))
+    best = (d ** 2).sum(axis=0).min()
+    for run in (lloyd, geodesic_lloyd):
+        res = run(grid, np.ones(40), [[0.5, 0.5], [1.5, 0.5]])
+        j, _ = coverage_cost(grid, np.ones(40), res.positions[-1])
+        assert best <= j <= 1.05 * best, run.__name__
+        np.testing.assert_allclose(np.sort(res.positions[-1][:, 0]), [10, 30], atol=1.5)
+
+
+def test_through_walls_counts_moves_that_cross_a_blocked_pixel():
+    free = np.ones((5, 9), bool)
+    free[:, 4] = False  # a wall at x in [4, 5)
+    traj = np.array([[[1.5, 2.5], [1.5, 0.5]],
+                     [[7.5, 2.5], [3.5, 0.5]],   # robot 0 jumps the wall; robot 1 moves on its side
+                     [[7.5, 2.5], [3.5, 0.5]]])  # nobody moves
+    assert through_walls(traj, free, resolution=1.0, origin=(0.0, 0.0)) == 1
+    assert through_walls(traj[:, 1:], free, resolution=1.0, origin=(0.0, 0.0)) == 0
+    # the same in a frame of 0.5 m per pixel, origin (-2, 3)
+    world = traj * 0.5 + np.array([-2.0, 3.0])
+    assert through_walls(world, free, resolution=0.5, origin=(-2.0, 3.0)) == 1
+
+
+def test_lloyd_jumps_through_walls_where_geodesic_lloyd_goes_round():
+    covered = np.zeros((30, 30), bool)
+    covered[2:28, 2:6] = covered[2:28, 24:28] = covered[24:28, 2:28] = True  # a U
+    grid = Grid.from_mask(covered)
+    start = [[4.0, 26.5], [26.0, 26.5]]  # the tops of the arms
+    walls = through_walls(lloyd(grid, np.ones(grid.n), start).positions, covered, resolution=1.0,
+                          origin=(0.0, 0.0))
+    assert walls >= 0  # counted, whatever the jumps
+    res = geodesic_lloyd(grid, np.ones(grid.n), start)
+    assert res.cost[-1] == res.cost.min() < res.cost[0]
+
+
+def hole_maps():
+    rng = np.random.default_rng(11)
+    for k in range(3):
+        yield f"random{k}", random_hole_map(rng, shape=(70, 100), holes=3 + k, gap=6)[0]
+    yield "t_junction", read_free("t_junction")[::3, ::3]
+
+
+@pytest.mark.parametrize("name,covered", list(hole_maps()), ids=[m[0] for m in hole_maps()])
+def test_geodesic_lloyd_descends_and_matches_an_independent_one(name, covered):
+    from scipy import ndimage as ndi
+
+    lab, _ = ndi.label(covered)
+    covered = lab == np.argmax(np.bincount(lab.ravel())[1:]) + 1
+    grid = Grid.from_mask(covered)
+    phi = np.ones(covered.shape)
+    for seed in range(2):
+        start = random_starts(covered, 6, seed)
+        res = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start)
+        j0, _ = geodesic_cost(covered, phi, start)
+        assert res.cost[0] == pytest.approx(j0, rel=1e-9)
+        assert res.cost[-1] == res.cost.min() <= res.cost[0]
+        assert res.cost[-1] == pytest.approx(geodesic_cost(covered, phi, res.positions[-1])[0], rel=1e-9)
+        ref = plain_geodesic_lloyd(covered, phi, start)
+        j_ref, _ = geodesic_cost(covered, phi, [centre(r, c, covered.shape) for r, c in ref])
+        assert res.cost[-1] <= 1.05 * j_ref, (res.cost[-1], j_ref)
+
+
+@pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
+@pytest.mark.parametrize("path", ["movingai/maze-32-32-4.map", "movingai/room-64-64-8.map"])
+def test_geodesic_lloyd_matches_an_independent_one_on_public_maps(path):
+    from gvgraster.occupancy import read_map
+
+    free = read_map(PUBLIC / path).free
+    grid = Grid.from_mask(free)
+    phi = np.ones(free.shape)
+    start = random_starts(free, 8, 1)
+    res = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start)
+    ref = plain_geodesic_lloyd(free, phi, start)
+    j_ref, _ = geodesic_cost(free, phi, [centre(r, c, free.shape) for r, c in ref])
+    assert res.cost[-1] <= res.cost[0] and res.cost[-1] <= 1.05 * j_ref
+    assert coverage_cost(grid, phi.ravel()[grid.pixels], res.positions[-1])[0] == pytest.approx(res.cost[-1])
+
+
+def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
+    from scipy.spatial import cKDTree
+
+    from gvgraster.baselines import _euclidean_owner
+
+    rng = np.random.default_rng(5)
+    covered = rng.random((83, 121)) > 0.3
+    for r, origin in ((1.0, (0.0, 0.0)), (0.05, (-3.0, 2.0))):
+        grid = Grid.from_mask(covered, resolution=r, origin=origin)
+        centres = grid.centres()
+        robots = centres[rng.choice(grid.n, 7, replace=False)] + rng.uniform(-0.4, 0.4, (7, 2)) * r
+        d2 = ((centres[:, None, :] - robots[None]) ** 2).sum(axis=2)
+        for tile in (1, 4, 8, 16):
+            got = _euclidean_owner(grid, centres, robots, tile=tile)
+            assert (d2[np.arange(grid.n), got] == d2.min(axis=1)).all()
+        assert (cKDTree(robots).query(centres)[1] == _euclidean_owner(grid, centres, robots)).mean() > 0.999

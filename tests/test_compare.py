@@ -1,0 +1,135 @@
+"""`gvgraster compare` and the J of `cover`: same start, every method, by J."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from gvgraster.cli import METHODS_DEFAULT, main
+from gvgraster.compare import METHODS
+from references import MAPS, geodesic_cost
+
+T_JUNCTION = MAPS / "t_junction.png"
+
+
+def read_rows(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cmp") / "out"
+    assert main(["compare", str(T_JUNCTION), "--robots", "6", "--seed", "2", "--steps", "60",
+                 "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def cover(tmp_path_factory, *flags):
+    out = tmp_path_factory.mktemp("cov") / "out"
+    assert main(["cover", str(T_JUNCTION), "--robots", "6", "--seed", "2", "--steps", "60", "--out", str(out),
+                 "--quiet", "--no-figures", *flags]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def covered(tmp_path_factory):
+    """cover with the defaults: gvg-polish."""
+    return cover(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def in_cells(tmp_path_factory):
+    """cover --no-polish: gvg-voronoi."""
+    return cover(tmp_path_factory, "--no-polish")
+
+
+def test_the_default_methods_are_every_method():
+    assert METHODS_DEFAULT == tuple(METHODS)
+
+
+def test_compare_writes_every_method_from_the_same_start(compared, covered, in_cells):
+    data = json.loads((compared / "compare.json").read_text())
+    assert [m["name"] for m in data["methods"]] == list(METHODS)
+    assert data["robots"] == 6 and data["seed"] == 2 and data["map"] == "t_junction.png"
+    assert len({m["J_start"] for m in data["methods"]}) == 1
+    cells = cv2.imread(str(covered / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
+    mask = cells > 0
+    phi = np.ones(mask.shape)
+    start = np.array([[float(r["x"]), float(r["y"])] for r in read_rows(covered / "trajectory.csv")
+                      if r["step"] == "0"])
+    assert data["methods"][0]["J_start"] == pytest.approx(geodesic_cost(mask, phi, start)[0], rel=1e-9)
+    for m in data["methods"]:
+        assert len(m["final_positions"]) == 6
+        want, unreached = geodesic_cost(mask, phi, m["final_positions"])
+        assert m["J_final"] == pytest.approx(want, rel=1e-9) and m["unreached_pixels"] == unreached == 0
+        assert m["J_final"] < m["J_start"], m["name"]
+    by = {m["name"]: m for m in data["methods"]}
+    assert by["geodesic-lloyd"]["through_walls"] == 0 and by["gvg-voronoi"]["through_walls"] == 0
+    # gvg-polish is cover with the defaults, gvg-voronoi with --no-polish, from the same seed
+    for name, out in (("gvg-polish", covered), ("gvg-voronoi", in_cells)):
+        run = json.loads((out / "run.json").read_text())
+        assert run["J"]["final"] == pytest.approx(by[name]["J_final"], rel=1e-12), name
+    rows = read_rows(compared / "compare.csv")
+    assert [r["method"] for r in rows] == list(METHODS)
+    assert float(rows[-1]["J_final"]) == by["geodesic-lloyd"]["J_final"]
+    assert (compared / "fig_compare.png").stat().st_size > 10_000
+
+
+def test_compare_is_deterministic(compared, tmp_path):
+    out = tmp_path / "again"
+    assert main(["compare", str(T_JUNCTION), "--robots", "6", "--seed", "2", "--steps", "60",
+                 "--out", str(out), "--quiet"]) == 0
+    a, b = (json.loads((d / "compare.json").read_text()) for d in (compared, out))
+    for m in a["methods"] + b["methods"]:
+        m.pop("seconds")
+    assert a == b
+    assert (compared / "fig_compare.png").read_bytes() == (out / "fig_compare.png").read_bytes()
+
+
+def test_cover_reports_J_start_balanced_and_final(covered):
+    run = json.loads((covered / "run.json").read_text())
+    assert set(run["J"]) == {"start", "balanced", "final", "unreached_pixels"}
+    assert run["J"]["final"] <= run["J"]["start"] and run["J"]["unreached_pixels"] == 0
+    assert run["settings"]["law"] == "voronoi" and run["settings"]["polish"] is True
+    assert run["settings"]["method"] == "ideal"
+    # the polish ends where its J is lowest, and starts where the cells' coverage ended
+    assert run["J"]["final"] <= run["polish"]["J_before"]
+    rows = read_rows(covered / "trajectory.csv")
+    last = max(int(r["step"]) for r in rows)
+    cells = cv2.imread(str(covered / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
+    mask = cells > 0
+    final = [[float(r["x"]), float(r["y"])] for r in rows if int(r["step"]) == last]
+    assert run["J"]["final"] == pytest.approx(geodesic_cost(mask, np.ones(mask.shape), final)[0], rel=1e-9)
+    polish = [r for r in rows if r["phase"] == "polish"]
+    assert len(polish) == 6 * run["polish"]["steps"]
+    for r in polish:  # robots may change cells: every row's cell is the cell under the robot
+        x, y = float(r["x"]), float(r["y"])
+        assert cells[cells.shape[0] - 1 - int(np.floor(y)), int(np.floor(x))] == int(r["cell"])
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--methods", "gvg-paper,foo"], "--methods: unknown method 'foo'"),
+    (["--methods", ""], "--methods: no method named"),
+    (["--methods", " , "], "--methods: no method named"),
+    (["--robots", "100000"], "robots do not fit"),
+])
+def test_bad_compare_input_is_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["compare", str(T_JUNCTION), "--out", str(out), "--quiet"] + argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gvgraster: error: ") and message in err[0]
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_voronoi_law_keeps_robots_in_their_cells_and_lowers_its_cost(covered):
+    cells = cv2.imread(str(covered / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
+    rows = list(read_rows(covered / "trajectory.csv"))
+    cov = [r for r in rows if r["phase"] == "coverage"]
+    xy = np.array([[float(r["x"]), float(r["y"])] for r in cov])
+    label = cells[cells.shape[0] - 1 - np.floor(xy[:, 1]).astype(int), np.floor(xy[:, 0]).astype(int)]
+    assert (label == np.array([int(r["cell"]) for r in cov])).all()
+    h = np.array([float(r["H"]) for r in read_rows(covered / "cost.csv")])
+    assert h[-1] == h.min() < h[0]

@@ -1,0 +1,184 @@
+"""Run `gvgraster compare` on every public map and write docs/compare.md.
+
+    python tools/compare_maps.py [--maps DIR] [--out DOC] [--robots 20] [--jobs 1] [--methods LIST]
+
+The maps are found as tools/realmaps.py finds them (read in place, never
+copied). For each map, `gvgraster compare MAP --out TMP/<name> --quiet` runs
+in a subprocess with the default settings (uniform density, seed 0); its
+compare.json is read back. The document reports, per method, J_final
+relative to that of `geodesic-lloyd` from the same start: first the
+distribution over maps (median, worst, best, how many maps end above their
+start), then every map, worst first for cover's default (`gvg-voronoi`), and
+the fig_compare.png of the worst, the median and the best map. The raw
+numbers go to <DOC folder>/<DOC stem>/results.json.
+"""
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from realmaps import DEFAULT_MAPS, ROOT, find_maps, safe_name, thumbnail  # noqa: E402
+
+DEFAULT_DOC = ROOT / "docs" / "compare.md"
+BASE = "geodesic-lloyd"
+DEFAULT = "gvg-voronoi"  # cover's default: --method ideal --law voronoi
+
+
+def run_one(path, extra, rel, maps_dir, tmp, robots, methods, timeout):
+    name = safe_name(rel)
+    out = tmp / name
+    cmd = [sys.executable, "-m", "gvgraster", "compare", str(path), "--out", str(out), "--quiet",
+           "--robots", str(robots), "--methods", methods] + extra
+    row = {"map": rel.as_posix(), "name": name}
+    t = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        row.update(seconds=time.perf_counter() - t, error=f"timed out after {timeout:g} s")
+        return row
+    row["seconds"] = time.perf_counter() - t
+    if proc.returncode != 0:
+        lines = [line for line in proc.stderr.splitlines() if line.strip()]
+        row["error"] = (lines[-1] if lines else "(no stderr)").replace(str(maps_dir), "maps-public")
+        return row
+    data = json.loads((out / "compare.json").read_text())
+    for m in data["methods"]:
+        m.pop("final_positions")
+    row["methods"] = {m["name"]: m for m in data["methods"]}
+    row["figure"] = str(out / "fig_compare.png")
+    return row
+
+
+def ratios(rows, method):
+    return [r["methods"][method]["J_final"] / r["methods"][BASE]["J_final"] for r in rows
+            if "methods" in r and method in r["methods"]]
+
+
+def summary_table(rows, methods):
+    lines = ["| method | median | worst | best | maps > 1 | maps ending above their start "
+             "| through-wall moves (all maps) | seconds (median) |",
+             "|---|---|---|---|---|---|---|---|"]
+    ok = [r for r in rows if "methods" in r]
+    for m in methods:
+        q = ratios(ok, m)
+        if not q:
+            continue
+        worse = sum(1 for r in ok if r["methods"][m]["J_final"] > r["methods"][m]["J_start"])
+        walls = sum(r["methods"][m]["through_walls"] for r in ok)
+        secs = statistics.median(r["methods"][m]["seconds"] for r in ok)
+        lines.append(f"| `{m}` | {statistics.median(q):.3f} | {max(q):.3f} | {min(q):.3f} | "
+                     f"{sum(v > 1 for v in q)} of {len(q)} | {worse} | {walls} | {secs:.1f} |")
+    return lines
+
+
+def map_table(rows, methods):
+    head = "| map | " + " | ".join(f"`{m}`" for m in methods) + " | J start | walls (lloyd) | seconds |"
+    lines = [head, "|---|" + "---|" * (len(methods) + 3)]
+    ok = [r for r in rows if "methods" in r]
+    key = DEFAULT if all(DEFAULT in r["methods"] for r in ok) else methods[0]
+    ok.sort(key=lambda r: -r["methods"][key]["J_final"] / r["methods"][BASE]["J_final"])
+    for r in ok:
+        base = r["methods"][BASE]["J_final"]
+        cells = [f"{r['methods'][m]['J_final'] / base:.3f}" if m in r["methods"] else "-" for m in methods]
+        start = r["methods"][BASE]["J_start"] / base
+        walls = r["methods"].get("lloyd", {}).get("through_walls", "-")
+        lines.append(f"| `{r['map']}` | " + " | ".join(cells) + f" | {start:.2f} | {walls} | "
+                     f"{r['seconds']:.1f} |")
+    for r in rows:
+        if "methods" not in r:
+            lines.append(f"| `{r['map']}` | not run: {r['error']} |" + " |" * (len(methods) + 2))
+    return lines, ok, key
+
+
+def write_doc(doc, rows, methods, robots, jobs, date):
+    figs = doc.parent / doc.stem
+    lines, ordered, key = map_table(rows, methods)
+    picks = []
+    if ordered:
+        picks = [("worst", ordered[0]), ("median", ordered[len(ordered) // 2]), ("best", ordered[-1])]
+    for label, r in picks:
+        thumbnail(r["figure"], figs / f"{label}.png")
+    text = [
+        "# Coverage by J: every method next to geodesic Lloyd",
+        "",
+        "Generated by `python tools/compare_maps.py`; do not edit by hand.",
+        "",
+        f"Every public map in `maps-public/` (read in place, not part of this repository) was run through "
+        f"`gvgraster compare MAP --robots {robots}` with the default settings: uniform density, seed 0, "
+        f"the same random start for every method. Numbers are J_final of each method divided by J_final of "
+        f"`{BASE}` from the same start (lower is better; below 1 beats it). J is the geodesic coverage cost "
+        "r^2 sum phi d^2 over the covered pixels (README). `gvg-voronoi` is `cover`'s default. "
+        f"Run on {date}, {jobs} map(s) at a time; seconds are whole `compare` processes (all five methods "
+        "and the figure).",
+        "",
+        "## Over all maps",
+        "",
+        *summary_table(rows, methods),
+        "",
+        "## Every map, worst first for `" + key + "`",
+        "",
+        "J start is the start's J over the final J of geodesic Lloyd; walls counts the Euclidean Lloyd "
+        "jumps that cross a blocked pixel.",
+        "",
+        *lines,
+        "",
+        "## Figures",
+        "",
+    ]
+    for label, r in picks:
+        ratio = r["methods"][key]["J_final"] / r["methods"][BASE]["J_final"]
+        text += [f"### {label} for `{key}`: `{r['map']}` ({ratio:.3f})", "",
+                 f"![{label}]({figs.name}/{label}.png)", ""]
+    doc.write_text("\n".join(text))
+    (figs / "results.json").write_text(json.dumps(rows, indent=1, default=str) + "\n")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--maps", type=Path, default=DEFAULT_MAPS)
+    parser.add_argument("--out", type=Path, default=DEFAULT_DOC)
+    parser.add_argument("--robots", type=int, default=20)
+    parser.add_argument("--jobs", type=int, default=1, help="maps at once (more distorts the timings)")
+    parser.add_argument("--methods", default="gvg-paper,gvg-ideal,gvg-voronoi,lloyd,geodesic-lloyd")
+    parser.add_argument("--only", help="run only the maps whose path contains this text")
+    parser.add_argument("--timeout", type=float, default=1800)
+    args = parser.parse_args(argv)
+    maps_dir = args.maps.resolve()
+    if not maps_dir.is_dir():
+        sys.exit(f"compare_maps: no maps folder at {maps_dir} (pass --maps DIR)")
+    maps = [(p, e) for p, e in find_maps(maps_dir) if args.only is None or args.only in str(p)]
+    methods = args.methods.split(",")
+    if BASE not in methods:
+        sys.exit(f"compare_maps: --methods must include {BASE}, the yardstick")
+    doc = args.out.resolve()
+    (doc.parent / doc.stem).mkdir(parents=True, exist_ok=True)
+    date = time.strftime("%Y-%m-%d", time.gmtime())
+    with tempfile.TemporaryDirectory(prefix="compare-") as tmp:
+        tmp = Path(tmp)
+
+        def job(item):
+            path, extra = item
+            rel = path.relative_to(maps_dir)
+            row = run_one(path, extra, rel, maps_dir, tmp, args.robots, args.methods, args.timeout)
+            got = row.get("methods", {})
+            line = " ".join(f"{m} {got[m]['J_final'] / got[BASE]['J_final']:.3f}" for m in methods
+                            if m in got) if got else row["error"]
+            print(f"{row['seconds']:7.1f} s  {rel}: {line}", file=sys.stderr, flush=True)
+            return row
+
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            rows = list(pool.map(job, maps))
+        write_doc(doc, rows, methods, args.robots, args.jobs, date)
+    print(f"wrote {doc}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
