@@ -69,7 +69,9 @@ class LloydResult:
     steps : int
         T.
     converged : bool
-        Whether it stopped because no robot moved more than ``tol``.
+        Whether it stopped before running out of steps: no robot moved more
+        than ``tol`` (for :func:`geodesic_lloyd`, no robot moved, or J reached
+        no new low for ``patience`` steps).
     """
 
     positions: np.ndarray
@@ -170,9 +172,9 @@ def geodesic_lloyd(grid, phi, xy, *, steps=400, patience=PATIENCE, relax=RELAX, 
         if costs[-1] < costs[best]:
             best = t
         elif t - best >= patience:
+            converged = True
             break
-    return LloydResult(np.array(history[:best + 1]), np.array(costs[:best + 1]), best,
-                       converged and best == len(costs) - 1)
+    return LloydResult(np.array(history[:best + 1]), np.array(costs[:best + 1]), best, converged)
 
 
 def _reached_sum(phi, dist):

@@ -177,8 +177,8 @@ def write_compare_files(folder, result, map_name, *, figures=True):
         from gvgraster.figures import fig_compare
 
         fig_compare(folder / "fig_compare.png", result.scene.map_gvg.gvg, result.scene.map_gvg.cells,
-                    start=result.scene.xy0, start_cost=result.methods[0].J_start, methods=[(m.name, m.final_positions, m.J_final)
-                                                     for m in result.methods])
+                    start=result.scene.xy0, start_cost=result.methods[0].J_start,
+                    methods=[(m.name, m.final_positions, m.J_final) for m in result.methods])
 
 
 def compare_summary(result, map_name):

@@ -1,5 +1,14 @@
 """The whole run behind ``gvgraster cover``: map, GVG, cells, allocation,
-transfers and coverage, and the files it writes.
+transfers, coverage in the cells, the polish, and the files it writes.
+
+Coverage in the cells follows ``law``: ``"voronoi"`` runs the geodesic Lloyd
+of :mod:`gvgraster.baselines` on the grid cut along the cell boundaries (its
+``CoverageResult`` has no Frenet state: ``s``, ``delta`` and ``cell_cost`` are
+None, and its ``cost`` is the cells' own geodesic cost); ``"centroid"`` and
+``"rewritten"`` run the Frenet controller of :mod:`gvgraster.control`. With
+``polish``, geodesic Lloyd over all covered pixels follows. Every run
+reports the geodesic coverage cost J (:mod:`gvgraster.geodesic`) at the
+start, after the transfers and at the end.
 
 Every random choice flows from one seed: ``numpy.random.SeedSequence(seed)``
 spawns one generator for the initial positions and one for the balancing's
@@ -19,8 +28,8 @@ import numpy as np
 
 from gvgraster._output import write_json, write_png
 from gvgraster.balance import Allocation, allocation_to_dict, balance
-from gvgraster.cells import cell_adjacency, cell_moments, group_curve, merge_cells
 from gvgraster.baselines import geodesic_lloyd
+from gvgraster.cells import cell_adjacency, cell_moments, group_curve, merge_cells
 from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
@@ -317,7 +326,8 @@ def prepare(occupancy, settings, *, progress=None):
 
 
 def run_cover(occupancy, settings, *, progress=None, scene=None):
-    """Run the paper's method on a map.
+    """Run ``cover`` on a map: the paper's method, or our variants of it
+    (see the module notes).
 
     Parameters
     ----------
@@ -409,7 +419,6 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
     balance_xy, balance_cells = _drive(routes, xy0, cell0)
     seconds["transfers"] = time.perf_counter() - t
 
-    t = time.perf_counter()
     steps = settings["steps"]
 
     def report(step, cost):
@@ -419,14 +428,14 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
     grid = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin)
     phi_nodes = phi.ravel()[grid.pixels]
     if settings["law"] == "voronoi":
+        t = time.perf_counter()
         say("coverage: geodesic Lloyd inside each cell")
         in_cells = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin, labels=cells)
         inner = geodesic_lloyd(in_cells, phi_nodes, xy1, steps=steps, progress=report)
-        k = len(xy1)
         coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost,
                                   cell_cost=None, cell=cell1 - 1, steps=inner.steps,
                                   converged=inner.converged)
-        order = np.arange(k)
+        order = np.arange(len(xy1))
         seconds["coverage"] = time.perf_counter() - t
     else:
         coverage, order = _frenet_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say,

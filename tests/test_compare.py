@@ -133,3 +133,23 @@ def test_voronoi_law_keeps_robots_in_their_cells_and_lowers_its_cost(covered):
     assert (label == np.array([int(r["cell"]) for r in cov])).all()
     h = np.array([float(r["H"]) for r in read_rows(covered / "cost.csv")])
     assert h[-1] == h.min() < h[0]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_cover_with_defaults_never_makes_coverage_worse(seed, tmp_path):
+    from references import random_hole_map
+
+    free, _ = random_hole_map(np.random.default_rng(100 + seed), shape=(120, 170), holes=3 + seed, gap=8)
+    cv2.imwrite(str(tmp_path / "m.png"), free.astype(np.uint8) * 255)
+    out = tmp_path / "o"
+    assert main(["cover", str(tmp_path / "m.png"), "--robots", str(5 + 3 * seed), "--seed", str(seed),
+                 "--density", "1 + x / 50", "--out", str(out), "--quiet", "--no-figures"]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["J"]["final"] < run["J"]["start"]
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
+    mask = cells > 0
+    x = np.broadcast_to(np.arange(mask.shape[1]) + 0.5, mask.shape)
+    rows = read_rows(out / "trajectory.csv")
+    last = max(int(r["step"]) for r in rows)
+    final = [[float(r["x"]), float(r["y"])] for r in rows if int(r["step"]) == last]
+    assert run["J"]["final"] == pytest.approx(geodesic_cost(mask, 1 + x / 50, final)[0], rel=1e-9)

@@ -12,7 +12,7 @@ from scipy import ndimage as ndi
 from gvgraster.cells import gvg_cells
 from gvgraster.cli import main
 from gvgraster.gvg import extract_gvg, free_components
-from references import PUBLIC
+from references import PUBLIC, geodesic_cost
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 
@@ -56,11 +56,20 @@ def test_cover_with_defaults_on_every_public_map(path, tmp_path, capsys):
     finals = [c["final"] for c in alloc["cells"]]
     assert sum(finals) == 20 and min(finals) >= 1 and len(finals) == cells.max()
     # every trajectory point on a free pixel (DESIGN.md's frame, by hand)
-    xy = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=(3, 4))
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=(0, 3, 4))
+    xy = table[:, 1:]
     res, (x0, y0) = run["map"]["resolution"], run["map"]["origin"]
     rows = np.floor(free.shape[0] - (xy[:, 1] - y0) / res).astype(int)
     cols = np.floor((xy[:, 0] - x0) / res).astype(int)
     assert free[rows, cols].all()
+    # issue 10: cover never makes coverage worse, and its J is the definition's
+    assert run["J"]["final"] <= run["J"]["start"]
+    covered = cells > 0
+    if covered.sum() < 300_000:  # the pure-Python reference takes about 10 s per 1e5 pixels
+        final = xy[table[:, 0] == table[:, 0].max()]
+        want, unreached = geodesic_cost(covered, np.ones(covered.shape), final, res, (x0, y0))
+        assert run["J"]["final"] == pytest.approx(want, rel=1e-9)
+        assert run["J"]["unreached_pixels"] == unreached
 
 
 def test_large_random_map_invariants():

@@ -8,7 +8,7 @@ in a subprocess with the default settings (uniform density, seed 0); its
 compare.json is read back. The document reports, per method, J_final
 relative to that of `geodesic-lloyd` from the same start: first the
 distribution over maps (median, worst, best, how many maps end above their
-start), then every map, worst first for cover's default (`gvg-voronoi`), and
+start), then every map, worst first for cover's default (`gvg-polish`), and
 the fig_compare.png of the worst, the median and the best map. The raw
 numbers go to <DOC folder>/<DOC stem>/results.json.
 """
@@ -28,7 +28,8 @@ from realmaps import DEFAULT_MAPS, ROOT, find_maps, safe_name, thumbnail  # noqa
 
 DEFAULT_DOC = ROOT / "docs" / "compare.md"
 BASE = "geodesic-lloyd"
-DEFAULT = "gvg-voronoi"  # cover's default: --method ideal --law voronoi
+FIGURE_WIDTH = 1000  # px of the figures in the document
+DEFAULT = "gvg-polish"  # cover's default: --method ideal --law voronoi --polish
 
 
 def run_one(path, extra, rel, maps_dir, tmp, robots, methods, timeout):
@@ -63,7 +64,7 @@ def ratios(rows, method):
 
 def summary_table(rows, methods):
     lines = ["| method | median | worst | best | maps > 1 | maps ending above their start "
-             "| through-wall moves (all maps) | seconds (median) |",
+             "| through-wall moves (all maps) | seconds per method (median) |",
              "|---|---|---|---|---|---|---|---|"]
     ok = [r for r in rows if "methods" in r]
     for m in methods:
@@ -104,7 +105,7 @@ def write_doc(doc, rows, methods, robots, jobs, date):
     if ordered:
         picks = [("worst", ordered[0]), ("median", ordered[len(ordered) // 2]), ("best", ordered[-1])]
     for label, r in picks:
-        thumbnail(r["figure"], figs / f"{label}.png")
+        thumbnail(r["figure"], figs / f"{label}.png", width=FIGURE_WIDTH)
     text = [
         "# Coverage by J: every method next to geodesic Lloyd",
         "",
@@ -114,8 +115,8 @@ def write_doc(doc, rows, methods, robots, jobs, date):
         f"`gvgraster compare MAP --robots {robots}` with the default settings: uniform density, seed 0, "
         f"the same random start for every method. Numbers are J_final of each method divided by J_final of "
         f"`{BASE}` from the same start (lower is better; below 1 beats it). J is the geodesic coverage cost "
-        "r^2 sum phi d^2 over the covered pixels (README). `gvg-voronoi` is `cover`'s default. "
-        f"Run on {date}, {jobs} map(s) at a time; seconds are whole `compare` processes (all five methods "
+        "r^2 sum phi d^2 over the covered pixels (README). `gvg-polish` is `cover`'s default. "
+        f"Run on {date}, {jobs} map(s) at a time; seconds are whole `compare` processes (every method "
         "and the figure).",
         "",
         "## Over all maps",
@@ -137,7 +138,8 @@ def write_doc(doc, rows, methods, robots, jobs, date):
         text += [f"### {label} for `{key}`: `{r['map']}` ({ratio:.3f})", "",
                  f"![{label}]({figs.name}/{label}.png)", ""]
     doc.write_text("\n".join(text))
-    (figs / "results.json").write_text(json.dumps(rows, indent=1, default=str) + "\n")
+    plain = [{k: v for k, v in r.items() if k != "figure"} for r in rows]  # no temporary paths
+    (figs / "results.json").write_text(json.dumps(plain, indent=1) + "\n")
 
 
 def main(argv=None):
@@ -146,7 +148,7 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=DEFAULT_DOC)
     parser.add_argument("--robots", type=int, default=20)
     parser.add_argument("--jobs", type=int, default=1, help="maps at once (more distorts the timings)")
-    parser.add_argument("--methods", default="gvg-paper,gvg-ideal,gvg-voronoi,lloyd,geodesic-lloyd")
+    parser.add_argument("--methods", default="gvg-paper,gvg-ideal,gvg-voronoi,gvg-polish,lloyd,geodesic-lloyd")
     parser.add_argument("--only", help="run only the maps whose path contains this text")
     parser.add_argument("--timeout", type=float, default=1800)
     args = parser.parse_args(argv)

@@ -84,12 +84,12 @@ def safe_name(rel):
     return re.sub(r"[^A-Za-z0-9_-]+", "_", rel.as_posix().replace("/", "__"))
 
 
-def thumbnail(src, dst):
+def thumbnail(src, dst, width=THUMB_WIDTH):
     with Image.open(src) as img:
         img = img.convert("RGB")
-        if img.width > THUMB_WIDTH:
-            height = max(1, round(img.height * THUMB_WIDTH / img.width))
-            img = img.resize((THUMB_WIDTH, height), Image.LANCZOS)
+        if img.width > width:
+            height = max(1, round(img.height * width / img.width))
+            img = img.resize((width, height), Image.LANCZOS)
         # a palette keeps the thumbnails small; the figures use few colours
         img = img.quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
         img.save(dst, optimize=True)
