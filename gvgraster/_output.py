@@ -62,11 +62,15 @@ class atomic_output_dir:
 
     On success the temporary folder replaces ``path`` (an existing folder is
     removed only then, so ``force`` replaces it whole); on an exception it is
-    deleted and ``path`` is left as it was.
+    deleted and ``path`` is left as it was. Without ``force`` the move is
+    one rename that fails if a result has appeared at ``path`` since the
+    check (a concurrent run): of two runs with the same folder, one wins
+    and the other gets an :class:`OutputError`, and nothing is left behind.
     """
 
     def __init__(self, path, *, force=False, inputs=()):
         self.path = check_output_dir(path, force=force, inputs=inputs)
+        self.force = force
         self.tmp = None
 
     def __enter__(self):
@@ -81,6 +85,16 @@ class atomic_output_dir:
     def __exit__(self, exc_type, exc, tb):
         if exc_type is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
+            return False
+        if not self.force:
+            # One atomic rename, which fails if another run has put a result
+            # there since the check (it replaces only an empty folder).
+            try:
+                os.rename(self.tmp, self.path)
+            except OSError:
+                shutil.rmtree(self.tmp, ignore_errors=True)
+                raise OutputError(f"{self.path} already holds a result (another run wrote it meanwhile); "
+                                  "pass --force to replace it, or choose another --out") from None
             return False
         old = None
         if self.path.exists():

@@ -21,6 +21,10 @@ __all__ = ["main"]
 METHODS_DEFAULT = ("gvg-paper", "gvg-ideal", "gvg-voronoi", "gvg-polish", "lloyd", "geodesic-lloyd")
 
 
+#: How maps are read unless a flag or the config says otherwise.
+_READ_DEFAULTS = {"unknown": "blocked", "max_pixels": 100_000_000}
+
+
 class UsageError(Exception):
     """A flag or argument is wrong."""
 
@@ -68,12 +72,12 @@ def _map_options(p):
     p.add_argument("--out", help="output folder (default gvgraster-out/<map stem>/)")
     p.add_argument("--force", action="store_true", help="replace an output folder that holds a result")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
-    p.add_argument("--unknown", choices=("blocked", "free"), default="blocked",
-                   help="what unknown pixels become (default blocked)")
+    p.add_argument("--unknown", choices=("blocked", "free"),
+                   help=f"what unknown pixels become (default {_READ_DEFAULTS['unknown']})")
     p.add_argument("--resolution", type=_positive_float, help="world units per pixel of a plain image (default 1)")
     p.add_argument("--origin", type=float, nargs=2, metavar=("X0", "Y0"),
                    help="world position of a plain image's lower-left corner (default 0 0)")
-    p.add_argument("--max-pixels", type=_positive_int, default=100_000_000,
+    p.add_argument("--max-pixels", type=_positive_int,
                    help="refuse larger images before decoding them (default 1e8)")
 
 
@@ -139,7 +143,7 @@ def _parser():
                    help="number of robots; must equal the sum of the initial counts (default: that sum)")
     p.add_argument("--method", choices=("paper", "ideal"), default="paper",
                    help="paper: Algorithms 1 and 2; ideal: then relay robots to the ideal configuration")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random tie-break (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random tie-break (default 0)")
     p.add_argument("--rounds", type=_positive_int, default=80,
                    help="rounds of Algorithm 2 before it runs on until balanced (default 80, the paper's)")
     _common(p)
@@ -190,7 +194,8 @@ def _read(args):
     if args.origin is not None:
         kwargs["origin"] = tuple(args.origin)
     try:
-        return read_map(args.map, unknown=args.unknown, max_pixels=args.max_pixels, **kwargs)
+        return read_map(args.map, unknown=args.unknown or _READ_DEFAULTS["unknown"],
+                        max_pixels=args.max_pixels or _READ_DEFAULTS["max_pixels"], **kwargs)
     except ValueError as exc:  # flags that do not go with this map
         raise UsageError(str(exc)) from exc
 
@@ -302,8 +307,7 @@ def _cover_settings(args):
     """Defaults < config file < flags."""
     from gvgraster.simulate import DEFAULTS
 
-    settings = dict(DEFAULTS, unknown="blocked", resolution=None, origin=None, out=None,
-                    figures=True, max_pixels=100_000_000)
+    settings = dict(DEFAULTS, **_READ_DEFAULTS, resolution=None, origin=None, out=None, figures=True)
     if args.config:
         config = _read_config(args.config)
         if ("density" in config or "density_image" in config) and (args.density or args.density_image):
@@ -311,10 +315,6 @@ def _cover_settings(args):
             config.pop("density_image", None)
         settings.update(config)
     flags = {k: getattr(args, k) for k in settings if getattr(args, k, None) is not None}
-    if args.unknown != "blocked":
-        flags["unknown"] = args.unknown
-    if args.max_pixels != 100_000_000:
-        flags["max_pixels"] = args.max_pixels
     if args.no_figures:
         flags["figures"] = False
     if args.no_merge:

@@ -154,3 +154,73 @@ def test_a_map_warning_is_one_line_and_the_run_goes_on(tmp_path, capsys):
     assert err.splitlines() == [f"gvgraster: warning: {tmp_path / 'paper.yaml'}: its image: key names "
                                 "'paper_map.png', which does not exist; reading paper.png, the image of "
                                 "the YAML's own name (fix the image: key to silence this)"]
+
+
+def test_two_runs_into_one_folder_at_once_one_wins(tmp_path):
+    out = tmp_path / "same"
+    cmd = [sys.executable, "-m", "gvgraster", "cover", str(MAPS / "paper_four_holes.png"), "--no-figures",
+           "--quiet", "--out", str(out)]  # about a second of work after the check
+    runs = [subprocess.Popen(cmd + ["--seed", str(seed)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True) for seed in (1, 2)]
+    results = [(p.wait(timeout=120), p.stdout.read(), p.stderr.read()) for p in runs]
+    for p in runs:
+        p.stdout.close()
+        p.stderr.close()
+    codes = sorted(code for code, _, _ in results)
+    assert codes == [0, 2], results
+    loser = next(err for code, _, err in results if code == 2).strip().splitlines()
+    assert len(loser) == 1 and loser[0].startswith("gvgraster: error: ") and "already holds a result" in loser[0]
+    winner = next(i for i, (code, _, _) in enumerate(results) if code == 0)
+    run = json.loads((out / "run.json").read_text())
+    assert run["seed"] == (1, 2)[winner]  # the winner's whole result
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["same"]  # no partial folder left
+
+
+def test_config_settings_of_the_map_reader_are_honoured(tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text("max_pixels = 10\n")
+    out = tmp_path / "o"
+    assert main(["cover", str(MAPS / "t_junction.png"), "--config", str(config), "--out", str(out), "--quiet"]) == 2
+    assert "more than max_pixels=10" in capsys.readouterr().err and not out.exists()
+    # a flag still beats the config
+    assert main(["cover", str(MAPS / "t_junction.png"), "--config", str(config), "--max-pixels", "1000000",
+                 "--robots", "4", "--steps", "5", "--no-figures", "--out", str(out), "--quiet"]) == 0
+    assert json.loads((out / "run.json").read_text())["map"]["width"] > 0
+
+
+def test_config_unknown_free_reads_unknown_pixels_as_free(tmp_path):
+    img = np.full((60, 80), 255, np.uint8)
+    img[:, 40:] = 205  # unknown (between the thresholds)
+    img[20:30, 10:20] = 0
+    cv2.imwrite(str(tmp_path / "u.pgm"), img)
+    (tmp_path / "c.toml").write_text('unknown = "free"\n')
+    for name, extra in (("flag", ["--unknown", "free"]), ("config", ["--config", str(tmp_path / "c.toml")])):
+        assert main(["cover", str(tmp_path / "u.pgm"), "--out", str(tmp_path / f"c-{name}"), "--quiet",
+                     "--no-figures", "--robots", "3", "--steps", "5"] + extra) == 0
+    a, b = (cv2.imread(str(tmp_path / f"c-{n}" / "free.png"), cv2.IMREAD_UNCHANGED) for n in ("flag", "config"))
+    assert (a > 0).mean() > 0.9 and (a == b).all()
+
+
+def test_balance_refuses_a_negative_seed(tmp_path, capsys):
+    graph = tmp_path / "g.json"
+    graph.write_text(json.dumps({"cells": [{"id": 1, "mass": 1, "initial": 2}, {"id": 2, "mass": 3, "initial": 1}],
+                                 "adjacency": [[1, 2]]}))
+    assert main(["balance", str(graph), "--robots", "3", "--seed", "-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--seed" in err[0] and ">= 0" in err[0]
+
+
+def test_the_second_of_two_overlapping_writers_fails_and_leaves_nothing(tmp_path):
+    from gvgraster._output import atomic_output_dir
+    from gvgraster.exceptions import OutputError
+
+    out = tmp_path / "o"
+    first, second = atomic_output_dir(out), atomic_output_dir(out)  # both pass the check
+    a, b = first.__enter__(), second.__enter__()
+    (a / "run.json").write_text("first")
+    (b / "run.json").write_text("second")
+    first.__exit__(None, None, None)
+    with pytest.raises(OutputError, match="already holds a result"):
+        second.__exit__(None, None, None)
+    assert (out / "run.json").read_text() == "first"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
