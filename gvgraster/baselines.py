@@ -183,24 +183,31 @@ def _reached_sum(phi, dist):
     return float(np.dot(phi[ok], dist[ok] ** 2))
 
 
-def _euclidean_owner(grid, centres, robots, tile=TILE):
-    """(N,) index of the Euclidean-nearest robot of every node.
-
-    Voronoi regions are convex, so the pixels of a ``tile`` x ``tile`` block
-    whose four corner pixel centres share their nearest robot all have it:
-    only the other blocks (along the regions' boundaries) are asked pixel by
-    pixel. With K robots on N pixels a step asks the k-d tree about
-    ``4 N / tile^2`` corners and the boundary pixels instead of all N.
-    """
-    tree = cKDTree(robots)
+def _blocks(grid, tile):
+    """The ``tile`` x ``tile`` block of every node, and the world positions
+    of every block's four corner pixel centres (n_blocks, 4, 2)."""
     rows, cols = np.divmod(grid.pixels, grid.shape[1])
     block = (rows // tile) * (-(-grid.shape[1] // tile)) + cols // tile
-    blocks, first, which = np.unique(block, return_index=True, return_inverse=True)
+    _, first, which = np.unique(block, return_index=True, return_inverse=True)
     r0, c0 = rows[first] - rows[first] % tile, cols[first] - cols[first] % tile
     x0, y0 = grid.origin
     res = grid.resolution
     corners = np.stack([np.stack([x0 + (c0 + dc + 0.5) * res, y0 + (grid.shape[0] - r0 - dr - 0.5) * res], axis=1)
                         for dr in (0, tile - 1) for dc in (0, tile - 1)], axis=1)
+    return which, corners
+
+
+def _euclidean_owner(blocks, centres, robots):
+    """(N,) index of the Euclidean-nearest robot of every node.
+
+    Voronoi regions are convex, so the pixels of a block (:func:`_blocks`)
+    whose four corner pixel centres share their nearest robot all have it:
+    only the other blocks (along the regions' boundaries) are asked pixel by
+    pixel. With N pixels in blocks of side b, a step asks the k-d tree of
+    the robots about ``4 N / b^2`` corners and the boundary pixels, not N.
+    """
+    which, corners = blocks
+    tree = cKDTree(robots)
     near = tree.query(corners.reshape(-1, 2), workers=-1)[1].reshape(-1, 4)
     same = (near == near[:, :1]).all(axis=1)
     owner = near[which, 0]
@@ -232,17 +239,18 @@ def lloyd(grid, phi, xy, *, steps=400, tol=None, progress=None):
 
     Notes
     -----
-    A step costs O(N) for the block index plus k-d tree queries of the
-    block corners and the pixels of the blocks that regions cut.
+    A step costs k-d tree queries of the block corners and of the pixels
+    of the blocks that regions cut, plus O(N) sums.
     """
     xy = np.asarray(xy, float).reshape(-1, 2)
     k = len(xy)
     tol = 0.1 * grid.resolution if tol is None else float(tol)
     centres = grid.centres()
+    blocks = _blocks(grid, TILE)
     history = [xy]
     converged = False
     for t in range(1, steps + 1):
-        owner = _euclidean_owner(grid, centres, xy)
+        owner = _euclidean_owner(blocks, centres, xy)
         mass, centre = _centres_of(owner, phi, centres, k)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))

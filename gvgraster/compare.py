@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
-from gvgraster.geodesic import Grid, coverage_cost
+from gvgraster.geodesic import coverage_cost
 from gvgraster.simulate import DEFAULTS, prepare, run_cover
 
 __all__ = ["METHODS", "parse_methods", "compare", "compare_to_dict", "write_compare_files", "compare_summary"]
@@ -108,9 +108,7 @@ def compare(occupancy, settings, methods, *, progress=None):
     say = progress or (lambda message: None)
     settings = {**DEFAULTS, **settings}
     scene = prepare(occupancy, settings, progress=say)
-    gvg = scene.map_gvg.gvg
-    grid = Grid.from_mask(scene.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin)
-    phi = scene.phi.ravel()[grid.pixels]
+    grid, phi = scene.grid, scene.phi_nodes
     start, _ = coverage_cost(grid, phi, scene.xy0)
     walls = dict(free=occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin)
     runs = {}  # (method, law) -> (CoverRun without polish, seconds): gvg-polish reuses gvg-voronoi's

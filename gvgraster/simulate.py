@@ -22,6 +22,7 @@ import platform
 import time
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import networkx as nx
 import numpy as np
@@ -284,6 +285,20 @@ class Scene:
     xy0: np.ndarray          # (K, 2) initial world positions
     seconds: dict = field(default_factory=dict)
 
+    @cached_property
+    def grid(self):
+        """The covered pixels as a :class:`gvgraster.geodesic.Grid`, the
+        domain of J: every processed free pixel (``gvg_cells.png > 0``),
+        also those of free components left without a robot, which count as
+        unreached."""
+        gvg = self.map_gvg.gvg
+        return Grid.from_mask(self.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin)
+
+    @cached_property
+    def phi_nodes(self):
+        """(N,) the density on the grid's nodes."""
+        return self.phi.ravel()[self.grid.pixels]
+
 
 def prepare(occupancy, settings, *, progress=None):
     """The map's GVG and cells, the density, and the robots' initial
@@ -425,13 +440,12 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
         if step % 50 == 0:
             say(f"coverage step {step}/{steps}, H = {cost:.6g}")
 
-    grid = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin)
-    phi_nodes = phi.ravel()[grid.pixels]
+    grid, phi_nodes = scene.grid, scene.phi_nodes
     if settings["law"] == "voronoi":
         t = time.perf_counter()
         say("coverage: geodesic Lloyd inside each cell")
         in_cells = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin, labels=cells)
-        inner = geodesic_lloyd(in_cells, phi_nodes, xy1, steps=steps, progress=report)
+        inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy1, steps=steps, progress=report)
         coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost,
                                   cell_cost=None, cell=cell1 - 1, steps=inner.steps,
                                   converged=inner.converged)

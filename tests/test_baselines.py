@@ -123,7 +123,7 @@ def test_geodesic_lloyd_matches_an_independent_one_on_public_maps(path):
 def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
     from scipy.spatial import cKDTree
 
-    from gvgraster.baselines import _euclidean_owner
+    from gvgraster.baselines import _blocks, _euclidean_owner
 
     rng = np.random.default_rng(5)
     covered = rng.random((83, 121)) > 0.3
@@ -133,6 +133,6 @@ def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
         robots = centres[rng.choice(grid.n, 7, replace=False)] + rng.uniform(-0.4, 0.4, (7, 2)) * r
         d2 = ((centres[:, None, :] - robots[None]) ** 2).sum(axis=2)
         for tile in (1, 4, 8, 16):
-            got = _euclidean_owner(grid, centres, robots, tile=tile)
+            got = _euclidean_owner(_blocks(grid, tile), centres, robots)
             assert (d2[np.arange(grid.n), got] == d2.min(axis=1)).all()
-        assert (cKDTree(robots).query(centres)[1] == _euclidean_owner(grid, centres, robots)).mean() > 0.999
+        assert (cKDTree(robots).query(centres)[1] == _euclidean_owner(_blocks(grid, 8), centres, robots)).mean() > 0.999

@@ -303,3 +303,5 @@ def test_component_all_with_too_few_robots_leaves_the_lightest_out(tmp_path, cap
     assert run["uncovered_components"] == [sizes[1]] and sizes[0] > sizes[1]
     cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
     assert cells[:, :120].any() and not cells[:, 140:].any()
+    # J leaves the room without a robot out and counts its pixels (no specks here)
+    assert run["J"]["unreached_pixels"] == sizes[1]

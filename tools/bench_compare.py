@@ -44,7 +44,7 @@ def main(argv=None):
     parser.add_argument("--robots", type=int, default=20)
     args = parser.parse_args(argv)
 
-    from gvgraster.geodesic import Grid, coverage_cost
+    from gvgraster.geodesic import coverage_cost
     from gvgraster.occupancy import read_map
     from gvgraster.simulate import prepare
 
@@ -62,9 +62,7 @@ def main(argv=None):
                       f"J / geodesic-lloyd {m['J_final'] / base:.3f}")
 
         scene = prepare(read_map(png), {"robots": args.robots, "seed": 0})
-        gvg = scene.map_gvg.gvg
-        grid = Grid.from_mask(scene.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin)
-        phi = scene.phi.ravel()[grid.pixels]
+        grid, phi = scene.grid, scene.phi_nodes
         times = []
         for _ in range(5):
             t = time.perf_counter()
