@@ -106,7 +106,8 @@ def _cover_options(p):
                    help="free components covered: the largest (default) or all of them, the robots "
                         "split by mass and never passed between components")
     p.add_argument("--no-merge", action="store_true",
-                   help="with fewer robots than cells, stop with an error instead of merging cells")
+                   help="keep every GVG cell instead of merging those whose share of the robots is below "
+                        "one (with fewer robots than cells, an error)")
     p.add_argument("--config", help="TOML file of settings (flags override it)")
     p.add_argument("--robots", type=_positive_int, help="number of robots (default 20)")
     group = p.add_mutually_exclusive_group()
@@ -323,49 +324,52 @@ def _cover_settings(args):
     return settings
 
 
-def _cmd_cover(args):
+def _run_job(args, *, suffix, run, write, summary):
+    """A cover-like job: settings (defaults < config < flags), the output
+    folder checked before any work, the map read, ``run(occupancy,
+    settings, progress)``, its files written into a folder that appears
+    whole, and its summary line printed."""
     from gvgraster._output import atomic_output_dir, check_output_dir
-    from gvgraster.simulate import DEFAULTS, cover_summary, run_cover, write_cover_files
+    from gvgraster.simulate import DEFAULTS
 
     settings = _cover_settings(args)
     args.unknown, args.max_pixels = settings["unknown"], settings["max_pixels"]
     args.resolution, args.origin = settings["resolution"], settings["origin"]
-    out = _out_path(settings["out"], args.map)
+    out = settings["out"]
+    if out is None:
+        out = Path("gvgraster-out") / f"{Path(args.map).stem}{suffix}"
     inputs = [args.map, args.config, settings["start"], settings["density_image"]]
-    out = check_output_dir(out, force=args.force, inputs=inputs)
+    out = check_output_dir(_out_path(out, args.map), force=args.force, inputs=inputs)
     progress = _Progress(args.quiet)
     occupancy = _read(args)
-    run = run_cover(occupancy, {k: settings[k] for k in DEFAULTS}, progress=progress)
+    result = run(occupancy, {k: settings[k] for k in DEFAULTS}, progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
-        write_cover_files(tmp, run, figures=settings["figures"])
-    print(cover_summary(run, Path(args.map).name))
+        write(tmp, result, figures=settings["figures"])
+    print(summary(result, Path(args.map).name))
     return 0
 
 
+def _cmd_cover(args):
+    from gvgraster.simulate import cover_summary, run_cover, write_cover_files
+
+    return _run_job(args, suffix="", run=lambda occ, settings, progress: run_cover(occ, settings, progress=progress),
+                    write=write_cover_files, summary=cover_summary)
+
+
 def _cmd_compare(args):
-    from gvgraster._output import atomic_output_dir, check_output_dir
     from gvgraster.compare import compare, compare_summary, parse_methods, write_compare_files
-    from gvgraster.simulate import DEFAULTS
 
     try:
         methods = parse_methods(args.methods)
     except ValueError as exc:
         raise UsageError(f"--methods: {exc}") from None
-    settings = _cover_settings(args)
-    args.unknown, args.max_pixels = settings["unknown"], settings["max_pixels"]
-    args.resolution, args.origin = settings["resolution"], settings["origin"]
-    out = settings["out"] if settings["out"] is not None else Path("gvgraster-out") / f"{Path(args.map).stem}-compare"
-    inputs = [args.map, args.config, settings["start"], settings["density_image"]]
-    out = check_output_dir(_out_path(out, args.map), force=args.force, inputs=inputs)
-    progress = _Progress(args.quiet)
-    occupancy = _read(args)
-    result = compare(occupancy, {k: settings[k] for k in DEFAULTS}, methods, progress=progress)
-    progress(f"writing {out}")
-    with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
-        write_compare_files(tmp, result, Path(args.map).name, figures=settings["figures"])
-    print(compare_summary(result, Path(args.map).name))
-    return 0
+    name = Path(args.map).name
+    return _run_job(args, suffix="-compare",
+                    run=lambda occ, settings, progress: compare(occ, settings, methods, progress=progress),
+                    write=lambda folder, result, figures: write_compare_files(folder, result, name,
+                                                                              figures=figures),
+                    summary=compare_summary)
 
 
 _SHOW_WARNING = warnings.showwarning

@@ -157,9 +157,9 @@ def table_row(row):
         msg = row["error"].replace("|", "\\|")
         return (f"| `{row['map']}` | | | {row['seconds']:.1f} | | | | | | | "
                 f"{code}: {msg} |")
-    h0, h1 = field(run, "coverage", "H_initial"), field(run, "coverage", "H_final")
-    ok = all(isinstance(h, (int, float)) for h in (h0, h1)) and h0 > 0
-    drop = f"{100 * (1 - h1 / h0):.1f} %" if ok else "-"
+    j0, j1 = field(run, "J", "start"), field(run, "J", "final")
+    ok = all(isinstance(j, (int, float)) for j in (j0, j1)) and j0 > 0
+    drop = f"{100 * (1 - j1 / j0):.1f} %" if ok else "-"
     res = field(run, "map", "resolution")
     res = fmt_res(res) if isinstance(res, (int, float)) else res
     return (f"| `{row['map']}` | {field(run, 'map', 'width')} x {field(run, 'map', 'height')} | "
@@ -194,12 +194,13 @@ def write_doc(doc, rows, maps_dir, robots, jobs, date):
     )
     columns = (
         "Columns: obstacles = obstacle components kept; removed = obstacles smaller than "
-        "`--min-obstacle-area` dropped; cells = GVG cells before and after merging cells "
-        "down to the number of robots; H drop = 1 - H_final / H_initial of the coverage cost."
+        "`--min-obstacle-area` dropped; cells = GVG cells before and after merging the cells "
+        "whose share of the robots is below one; J drop = 1 - J_final / J_start of the geodesic "
+        "coverage cost (README)."
     )
     header = (
         "| map | size (W x H) | resolution | seconds | obstacles | obstacles removed "
-        "| GVG cells before merging | cells after merging | robots | H drop | status |"
+        "| GVG cells before merging | cells after merging | robots | J drop | status |"
     )
     lines = [
         "# gvgraster on public maps",
