@@ -109,7 +109,7 @@ def compare(occupancy, settings, methods, *, progress=None):
     settings = {**DEFAULTS, **settings}
     scene = prepare(occupancy, settings, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
-    start, _ = coverage_cost(grid, phi, scene.xy0)
+    start, _ = scene.J_start
     walls = dict(free=occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin)
     runs = {}  # (method, law) -> (CoverRun without polish, seconds): gvg-polish reuses gvg-voronoi's
     rows = []

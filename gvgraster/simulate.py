@@ -299,6 +299,11 @@ class Scene:
         """(N,) the density on the grid's nodes."""
         return self.phi.ravel()[self.grid.pixels]
 
+    @cached_property
+    def J_start(self):
+        """(J, unreached pixels) of the initial positions."""
+        return coverage_cost(self.grid, self.phi_nodes, self.xy0)
+
 
 def prepare(occupancy, settings, *, progress=None):
     """The map's GVG and cells, the density, and the robots' initial
@@ -470,8 +475,8 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
         seconds["polish"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    J = {name: coverage_cost(grid, phi_nodes, xy) for name, xy in
-         (("start", xy0), ("balanced", balance_xy[-1]), ("final", final))}
+    J = {"start": scene.J_start, "balanced": coverage_cost(grid, phi_nodes, balance_xy[-1]),
+         "final": coverage_cost(grid, phi_nodes, final)}
     seconds["J"] = time.perf_counter() - t
     return CoverRun(settings, map_gvg, phi, masses, alloc, routes, balance_xy, balance_cells,
                     coverage, order, seconds, group, cells, uncovered,
