@@ -66,15 +66,19 @@ def test_through_walls_counts_moves_that_cross_a_blocked_pixel():
 
 
 def test_lloyd_jumps_through_walls_where_geodesic_lloyd_goes_round():
-    covered = np.zeros((30, 30), bool)
-    covered[2:28, 2:6] = covered[2:28, 24:28] = covered[24:28, 2:28] = True  # a U
+    covered = np.zeros((22, 44), bool)
+    covered[1:21, 1:21] = covered[1:21, 23:43] = True  # two rooms, a wall at columns 21-22
+    covered[1:4, 21:23] = True  # and a door at the top
     grid = Grid.from_mask(covered)
-    start = [[4.0, 26.5], [26.0, 26.5]]  # the tops of the arms
-    walls = through_walls(lloyd(grid, np.ones(grid.n), start).positions, covered, resolution=1.0,
-                          origin=(0.0, 0.0))
-    assert walls >= 0  # counted, whatever the jumps
-    res = geodesic_lloyd(grid, np.ones(grid.n), start)
-    assert res.cost[-1] == res.cost.min() < res.cost[0]
+    start = [[5.5, 10.5], [15.5, 10.5]]  # both in the left room, at mid height
+    res = lloyd(grid, np.ones(grid.n), start, steps=1)
+    # the right robot's Euclidean region holds the right room: its mass centre is there
+    assert res.positions[-1, 1, 0] > 23
+    assert through_walls(res.positions, covered, resolution=1.0, origin=(0.0, 0.0)) == 1
+    geo = geodesic_lloyd(grid, np.ones(grid.n), start)
+    # geodesic regions: one robot goes through the door into the right room
+    assert (geo.positions[-1, :, 0] > 23).sum() == 1 and (geo.positions[-1, :, 0] < 21).sum() == 1
+    assert geo.cost[-1] == geo.cost.min() < geo.cost[0]
 
 
 def hole_maps():

@@ -1,6 +1,7 @@
 """Run `gvgraster compare` on every public map and write docs/compare.md.
 
     python tools/compare_maps.py [--maps DIR] [--out DOC] [--robots 20] [--jobs 1] [--methods LIST]
+    python tools/compare_maps.py --render-only     # the document again from its results.json
 
 The maps are found as tools/realmaps.py finds them (read in place, never
 copied). For each map, `gvgraster compare MAP --out TMP/<name> --quiet` runs
@@ -80,7 +81,7 @@ def summary_table(rows, methods):
 
 
 def map_table(rows, methods):
-    head = "| map | " + " | ".join(f"`{m}`" for m in methods) + " | J start | walls (lloyd) | seconds |"
+    head = "| map | " + " | ".join(f"`{m}`" for m in methods) + " | J start | through-wall moves | seconds |"
     lines = [head, "|---|" + "---|" * (len(methods) + 3)]
     ok = [r for r in rows if "methods" in r]
     key = DEFAULT if all(DEFAULT in r["methods"] for r in ok) else methods[0]
@@ -89,7 +90,8 @@ def map_table(rows, methods):
         base = r["methods"][BASE]["J_final"]
         cells = [f"{r['methods'][m]['J_final'] / base:.3f}" if m in r["methods"] else "-" for m in methods]
         start = r["methods"][BASE]["J_start"] / base
-        walls = r["methods"].get("lloyd", {}).get("through_walls", "-")
+        walls = ", ".join(f"{m} {r['methods'][m]['through_walls']}" for m in methods
+                          if r["methods"].get(m, {}).get("through_walls")) or "0"
         lines.append(f"| `{r['map']}` | " + " | ".join(cells) + f" | {start:.2f} | {walls} | "
                      f"{r['seconds']:.1f} |")
     for r in rows:
@@ -105,7 +107,8 @@ def write_doc(doc, rows, methods, robots, jobs, date):
     if ordered:
         picks = [("worst", ordered[0]), ("median", ordered[len(ordered) // 2]), ("best", ordered[-1])]
     for label, r in picks:
-        thumbnail(r["figure"], figs / f"{label}.png", width=FIGURE_WIDTH)
+        if "figure" in r:  # not when re-rendering from results.json: the figures are already there
+            thumbnail(r["figure"], figs / f"{label}.png", width=FIGURE_WIDTH)
     text = [
         "# Coverage by J: every method next to geodesic Lloyd",
         "",
@@ -125,8 +128,8 @@ def write_doc(doc, rows, methods, robots, jobs, date):
         "",
         "## Every map, worst first for `" + key + "`",
         "",
-        "J start is the start's J over the final J of geodesic Lloyd; walls counts the Euclidean Lloyd "
-        "jumps that cross a blocked pixel.",
+        "J start is the start's J over the final J of geodesic Lloyd; through-wall moves are the "
+        "straight moves of each method that cross a blocked pixel (methods with none left out).",
         "",
         *lines,
         "",
@@ -151,15 +154,22 @@ def main(argv=None):
     parser.add_argument("--methods", default="gvg-paper,gvg-ideal,gvg-voronoi,gvg-polish,lloyd,geodesic-lloyd")
     parser.add_argument("--only", help="run only the maps whose path contains this text")
     parser.add_argument("--timeout", type=float, default=1800)
+    parser.add_argument("--render-only", action="store_true",
+                        help="rewrite the document from <DOC stem>/results.json without running anything")
     args = parser.parse_args(argv)
+    doc = args.out.resolve()
+    methods = args.methods.split(",")
+    if args.render_only:
+        rows = json.loads((doc.parent / doc.stem / "results.json").read_text())
+        write_doc(doc, rows, methods, args.robots, args.jobs, time.strftime("%Y-%m-%d", time.gmtime()))
+        print(f"wrote {doc}", file=sys.stderr)
+        return 0
     maps_dir = args.maps.resolve()
     if not maps_dir.is_dir():
         sys.exit(f"compare_maps: no maps folder at {maps_dir} (pass --maps DIR)")
     maps = [(p, e) for p, e in find_maps(maps_dir) if args.only is None or args.only in str(p)]
-    methods = args.methods.split(",")
     if BASE not in methods:
         sys.exit(f"compare_maps: --methods must include {BASE}, the yardstick")
-    doc = args.out.resolve()
     (doc.parent / doc.stem).mkdir(parents=True, exist_ok=True)
     date = time.strftime("%Y-%m-%d", time.gmtime())
     with tempfile.TemporaryDirectory(prefix="compare-") as tmp:
