@@ -45,7 +45,7 @@ from scipy.spatial import cKDTree
 __all__ = ["PATIENCE", "RELAX", "LloydResult", "lloyd", "geodesic_lloyd", "through_walls"]
 
 #: Steps without a new lowest J after which :func:`geodesic_lloyd` stops.
-PATIENCE = 3
+PATIENCE = 5
 
 #: Over-relaxation of :func:`geodesic_lloyd`: the target lies this many
 #: times the way from the robot to its region's mass centre.
