@@ -31,7 +31,7 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     to 1.4x worse on room-like maps (MovingAI room-64-64-8).
 
 Run inside the cells of a GVG (the grid split by the cell labels), the
-geodesic iteration is ``--law voronoi``: each cell's robots split their own
+geodesic iteration is ``law="voronoi"``: each cell's robots split their own
 cell into geodesic Voronoi regions and never leave it.
 
 Shapes: N covered pixels; K robots; T steps taken.

@@ -8,15 +8,15 @@ cost J over the covered pixels (:mod:`gvgraster.geodesic`).
 Methods
 -------
 ``gvg-paper``
-    ``cover --method paper --law centroid``: the paper's Algorithms 1 and 2
+    ``method="paper", law="centroid", polish=False``: the paper's Algorithms 1 and 2
     and the controller of Theorem 3 along each cell's edge.
 ``gvg-ideal``
-    ``cover --method ideal --law centroid``.
+    ``method="ideal", law="centroid", polish=False``.
 ``gvg-voronoi``
-    ``cover --method ideal --law voronoi --no-polish``: geodesic Lloyd inside
+    ``method="ideal", law="voronoi", polish=False``: geodesic Lloyd inside
     each cell; robots never leave their cell.
 ``gvg-polish``
-    ``cover``'s default, ``--method ideal --law voronoi --polish``: then
+    the defaults of a cover run, ``method="ideal", law="voronoi", polish=True``: then
     geodesic Lloyd over all covered pixels, from the in-cell result.
 ``lloyd``, ``geodesic-lloyd``
     The baselines of :mod:`gvgraster.baselines`.
@@ -27,7 +27,7 @@ Other settings (merging, cleaning, steps) are the run's, as for ``cover``.
 that is blocked in the map as read (:func:`gvgraster.baselines.through_walls`),
 for the moves that are straight: the Lloyd jumps, the GVG drives and the
 Frenet controller's steps. A geodesic Lloyd step (``geodesic-lloyd``, the
-in-cell steps of ``--law voronoi`` and the polish) follows a shortest path through covered
+in-cell steps of ``law="voronoi"`` and the polish) follows a shortest path through covered
 pixels, which never crosses a wall, and counts 0.
 """
 

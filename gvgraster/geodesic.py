@@ -15,8 +15,8 @@ multi-source Dijkstra pass (``scipy.sparse.csgraph.dijkstra`` with
 ``min_only=True``): O(N log N) for N covered pixels, no Python loop over them.
 
 A grid may also be *split* by a label image: steps then join only pixels of
-the same label, so every label is a graph of its own (the cells of
-``--law voronoi``, or the regions of one Lloyd step).
+the same label, so every label is a graph of its own (the cells, for the
+``law="voronoi"`` of :func:`gvgraster.simulate.run_cover`).
 
 Shapes: (H, W) the image; N covered pixels; K robots.
 """
