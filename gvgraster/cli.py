@@ -69,7 +69,8 @@ _nonnegative_float = _number(float, "a finite number >= 0", lambda v: v >= 0)
 
 def _map_options(p):
     p.add_argument("map", help="PNG/PGM/JPEG image, ROS map_server YAML, or MovingAI .map")
-    p.add_argument("--out", help="output folder (default gvgraster-out/<map stem>/)")
+    p.add_argument("--out", help="output folder (default gvgraster-out/<map stem>/; for compare "
+                                 "gvgraster-out/<map stem>-compare/)")
     p.add_argument("--force", action="store_true", help="replace an output folder that holds a result")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
     p.add_argument("--unknown", choices=("blocked", "free"),

@@ -153,3 +153,11 @@ def test_cover_with_defaults_never_makes_coverage_worse(seed, tmp_path):
     last = max(int(r["step"]) for r in rows)
     final = [[float(r["x"]), float(r["y"])] for r in rows if int(r["step"]) == last]
     assert run["J"]["final"] == pytest.approx(geodesic_cost(mask, 1 + x / 50, final)[0], rel=1e-9)
+
+
+def test_compare_writes_beside_cover_by_default(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", str(T_JUNCTION), "--robots", "3", "--steps", "5", "--methods", "lloyd",
+                 "--no-figures", "--quiet"]) == 0
+    folder = tmp_path / "gvgraster-out" / "t_junction-compare"
+    assert sorted(p.name for p in folder.iterdir()) == ["compare.csv", "compare.json"]
