@@ -97,15 +97,19 @@ def _nearest_member(grid, owner, centres, centre):
 
     The pixel that contains a point holds the pixel centre nearest it, so
     where that pixel is in the region it is the answer; only the other
-    regions are searched, one by one.
+    regions are searched (together, in one pass and a sort of their nodes).
     """
     k = len(centre)
     at = grid.nodes_of(centre)
     out = np.where((at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k)), at, -1)
-    for j in np.flatnonzero(out < 0):
-        mine = np.flatnonzero(owner == j)
-        if mine.size:
-            out[j] = mine[np.argmin(((centres[mine] - centre[j]) ** 2).sum(axis=1))]
+    fail = np.flatnonzero(out < 0)
+    if fail.size:  # one pass over the nodes, then only the regions of these robots
+        mine = np.flatnonzero(np.isin(owner, fail))
+        o = owner[mine]
+        d2 = ((centres[mine] - centre[o]) ** 2).sum(axis=1)
+        order = np.lexsort((mine, d2, o))  # by robot, then distance, then node
+        first = order[np.r_[0, np.flatnonzero(np.diff(o[order])) + 1]] if order.size else order
+        out[o[first]] = mine[first]
     return out
 
 

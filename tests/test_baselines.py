@@ -140,3 +140,23 @@ def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
             got = _euclidean_owner(_blocks(grid, tile), centres, robots)
             assert (d2[np.arange(grid.n), got] == d2.min(axis=1)).all()
         assert (cKDTree(robots).query(centres)[1] == _euclidean_owner(_blocks(grid, 8), centres, robots)).mean() > 0.999
+
+
+def test_nearest_member_of_each_region_by_brute_force():
+    from gvgraster.baselines import _nearest_member
+
+    rng = np.random.default_rng(8)
+    covered = rng.random((40, 60)) > 0.2
+    grid = Grid.from_mask(covered)
+    centres = grid.centres()
+    owner = rng.integers(-1, 6, grid.n)  # 6 regions (-1: unreached), scattered
+    owner[owner == 4] = -1  # region 4 is empty
+    points = rng.uniform(-5, 65, (6, 2))  # mostly not on their region's pixels
+    got = _nearest_member(grid, owner, centres, points)
+    for j in range(6):
+        mine = np.flatnonzero(owner == j)
+        if not mine.size:
+            assert got[j] == -1
+            continue
+        d2 = ((centres[mine] - points[j]) ** 2).sum(axis=1)
+        assert got[j] == mine[np.flatnonzero(d2 == d2.min())[0]]
