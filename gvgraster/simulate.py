@@ -370,66 +370,19 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
     seconds = dict(scene.seconds)
     balance_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[1])
     map_gvg, phi, edge_masses, xy0 = scene.map_gvg, scene.phi, scene.edge_masses, scene.xy0
-    region_of, regions = scene.region_of, list(scene.regions)
     gvg, edge_cells = map_gvg.gvg, map_gvg.cells
-    n_edges = gvg.n_edges
 
     t = time.perf_counter()
     adjacency = cell_adjacency(gvg.graph)
-    robots = len(xy0)
     rows, cols = _pixels_of(gvg, xy0)
-    region_robots = np.bincount(np.searchsorted(regions, region_of[edge_cells[rows, cols]]),
-                                minlength=len(regions))
-    uncovered = []
-    if not region_robots.all():  # the lightest components, or those where no --start robot is
-        left = [r for r, k in zip(regions, region_robots) if k == 0]
-        sizes = np.bincount(map_gvg.components.ravel())  # after the specks were removed
-        uncovered = [int(sizes[r]) for r in left]
-        warnings.warn(GvgrasterWarning(
-            f"{robots} robots for {len(regions)} free components: {len(left)} get no robot and are "
-            "not covered (listed in run.json); add robots to cover them"),
-            stacklevel=2)
-        regions = [r for r, k in zip(regions, region_robots) if k]
-        region_robots = region_robots[region_robots > 0]
-    group = np.zeros(n_edges + 1, np.int32)
-    moments = cell_moments(edge_cells, n_edges) if settings["merge"] else None
-    parts = []
-    for k, r in enumerate(regions):  # each free component is balanced on its own
-        ids = np.flatnonzero(region_of == r)
-        ids = ids[ids > 0]
-        sub = adjacency.subgraph(ids.tolist())
-        if settings["merge"]:
-            local = merge_cells(nx.relabel_nodes(sub, {c: i + 1 for i, c in enumerate(ids)}),
-                                edge_masses[ids - 1], region_robots[k], moments=moments[ids - 1])[1:]
-            if local.max() < ids.size:
-                say(f"merged {ids.size} cells into {local.max()} (every cell's share >= 1 robot)")
-        elif region_robots[k] < ids.size:
-            raise BalanceError(f"{region_robots[k]} robots for {ids.size} cells: every cell needs a "
-                               f"robot; use --robots {n_edges} or more, or let cells merge "
-                               "(drop --no-merge)")
-        else:
-            local = np.arange(1, ids.size + 1)
-        group[ids] = group.max() + local
-        parts.append(ids)
+    regions, region_robots, uncovered = _robot_components(scene, edge_cells[rows, cols])
+    group, parts = _merge(scene, settings, regions, region_robots, adjacency, say)
     n_cells = int(group.max())
     cells = group[edge_cells]
     masses = np.bincount(group[1:], weights=edge_masses, minlength=n_cells + 1)[1:]
     cell0 = cells[rows, cols]
-    initial = np.bincount(cell0 - 1, minlength=n_cells)
-    graph = nx.Graph()
-    graph.add_nodes_from(range(n_cells))
-    graph.add_edges_from((group[a] - 1, group[b] - 1) for a, b in adjacency.edges
-                         if group[a] != group[b])
-    say(f"balancing {robots} robots over {n_cells} cells ({settings['method']})")
-    allocations = []
-    for ids in parts:
-        members = sorted({int(group[i]) - 1 for i in ids})
-        alloc = balance(masses[members], nx.convert_node_labels_to_integers(graph.subgraph(members),
-                                                                            ordering="sorted"),
-                        initial[members], method=settings["method"], rounds2=settings["rounds"],
-                        rng=balance_rng)
-        allocations.append((members, alloc))
-    alloc = _combine(allocations, n_cells)
+    say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
+    alloc = _balance_parts(group, parts, masses, cell0, adjacency, settings, balance_rng)
     seconds["balance"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -446,19 +399,8 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
             say(f"coverage step {step}/{steps}, H = {cost:.6g}")
 
     grid, phi_nodes = scene.grid, scene.phi_nodes
-    if settings["law"] == "voronoi":
-        t = time.perf_counter()
-        say("coverage: geodesic Lloyd inside each cell")
-        in_cells = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin, labels=cells)
-        inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy1, steps=steps, progress=report)
-        coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost,
-                                  cell_cost=None, cell=cell1 - 1, steps=inner.steps,
-                                  converged=inner.converged)
-        order = np.arange(len(xy1))
-        seconds["coverage"] = time.perf_counter() - t
-    else:
-        coverage, order = _frenet_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say,
-                                           seconds)
+    cover_cells = _voronoi_coverage if settings["law"] == "voronoi" else _frenet_coverage
+    coverage, order = cover_cells(gvg, cells, group, phi, xy1, cell1, settings, report, say, seconds)
 
     final = coverage.positions[-1][np.argsort(order)]
     polish = None
@@ -482,6 +424,86 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
                     coverage, order, seconds, group, cells, uncovered,
                     J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
                     polish=polish)
+
+
+def _robot_components(scene, cell_of_robot):
+    """The free components that hold a robot, their robot counts, and the
+    sizes of those left without one (with a warning)."""
+    regions = list(scene.regions)
+    region_robots = np.bincount(np.searchsorted(regions, scene.region_of[cell_of_robot]),
+                                minlength=len(regions))
+    uncovered = []
+    if not region_robots.all():  # the lightest components, or those where no --start robot is
+        left = [r for r, k in zip(regions, region_robots) if k == 0]
+        sizes = np.bincount(scene.map_gvg.components.ravel())  # after the specks were removed
+        uncovered = [int(sizes[r]) for r in left]
+        warnings.warn(GvgrasterWarning(
+            f"{len(cell_of_robot)} robots for {len(regions)} free components: {len(left)} get no robot "
+            "and are not covered (listed in run.json); add robots to cover them"),
+            stacklevel=3)
+        regions = [r for r, k in zip(regions, region_robots) if k]
+        region_robots = region_robots[region_robots > 0]
+    return regions, region_robots, uncovered
+
+
+def _merge(scene, settings, regions, region_robots, adjacency, say):
+    """The merged cell of every GVG edge ((E + 1,) int32, 0 for edges of
+    uncovered components) and the edge ids of every covered component;
+    each component is merged on its own (:func:`gvgraster.cells.merge_cells`)."""
+    n_edges = scene.map_gvg.gvg.n_edges
+    group = np.zeros(n_edges + 1, np.int32)
+    moments = cell_moments(scene.map_gvg.cells, n_edges) if settings["merge"] else None
+    parts = []
+    for k, r in enumerate(regions):
+        ids = np.flatnonzero(scene.region_of == r)
+        ids = ids[ids > 0]
+        if settings["merge"]:
+            sub = nx.relabel_nodes(adjacency.subgraph(ids.tolist()), {c: i + 1 for i, c in enumerate(ids)})
+            local = merge_cells(sub, scene.edge_masses[ids - 1], region_robots[k], moments=moments[ids - 1])[1:]
+            if local.max() < ids.size:
+                say(f"merged {ids.size} cells into {local.max()} (every cell's share >= 1 robot)")
+        elif region_robots[k] < ids.size:
+            raise BalanceError(f"{region_robots[k]} robots for {ids.size} cells: every cell needs a "
+                               f"robot; use --robots {n_edges} or more, or let cells merge "
+                               "(drop --no-merge)")
+        else:
+            local = np.arange(1, ids.size + 1)
+        group[ids] = group.max() + local
+        parts.append(ids)
+    return group, parts
+
+
+def _balance_parts(group, parts, masses, cell0, adjacency, settings, rng):
+    """Algorithms 1 and 2 on the merged cells of every component, combined
+    into one Allocation (cells by index)."""
+    n_cells = int(group.max())
+    initial = np.bincount(cell0 - 1, minlength=n_cells)
+    graph = nx.Graph()
+    graph.add_nodes_from(range(n_cells))
+    graph.add_edges_from((group[a] - 1, group[b] - 1) for a, b in adjacency.edges
+                         if group[a] != group[b])
+    allocations = []
+    for ids in parts:
+        members = sorted({int(group[i]) - 1 for i in ids})
+        alloc = balance(masses[members], nx.convert_node_labels_to_integers(graph.subgraph(members),
+                                                                            ordering="sorted"),
+                        initial[members], method=settings["method"], rounds2=settings["rounds"], rng=rng)
+        allocations.append((members, alloc))
+    return _combine(allocations, n_cells)
+
+
+def _voronoi_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say, seconds):
+    """Geodesic Lloyd inside each cell (law voronoi). Returns the
+    CoverageResult (no Frenet state) and the robot id of every column."""
+    t = time.perf_counter()
+    say("coverage: geodesic Lloyd inside each cell")
+    in_cells = Grid.from_mask(cells > 0, resolution=gvg.resolution, origin=gvg.origin, labels=cells)
+    inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy1, steps=settings["steps"],
+                           progress=report)
+    coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
+                              cell=cell1 - 1, steps=inner.steps, converged=inner.converged)
+    seconds["coverage"] = time.perf_counter() - t
+    return coverage, np.arange(len(xy1))
 
 
 def _frenet_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say, seconds):
