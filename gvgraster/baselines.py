@@ -42,6 +42,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from gvgraster.geodesic import containing_pixel, reached_cost
+from gvgraster.occupancy import pixel_to_world
+
 __all__ = ["PATIENCE", "RELAX", "LloydResult", "lloyd", "geodesic_lloyd", "through_walls"]
 
 #: Steps without a new lowest J after which :func:`geodesic_lloyd` stops.
@@ -151,10 +154,8 @@ def geodesic_lloyd(grid, phi, xy, *, steps=400, patience=PATIENCE, relax=RELAX, 
     if (nodes < 0).any():
         raise ValueError(f"robot {int(np.flatnonzero(nodes < 0)[0])} does not stand on a covered pixel")
     centres = grid.centres()
-    area = grid.resolution ** 2
-
     dist, owner = grid.nearest(nodes)
-    history, costs = [xy], [area * _reached_sum(phi, dist)]
+    history, costs = [xy], [reached_cost(grid, phi, dist)[0]]
     best = 0
     if progress is not None:
         progress(0, costs[0])
@@ -170,7 +171,7 @@ def geodesic_lloyd(grid, phi, xy, *, steps=400, patience=PATIENCE, relax=RELAX, 
         nodes = np.where(move, target, nodes)
         dist, owner = grid.nearest(nodes)
         history.append(centres[nodes])
-        costs.append(area * _reached_sum(phi, dist))
+        costs.append(reached_cost(grid, phi, dist)[0])
         if progress is not None:
             progress(t, costs[-1])
         if costs[-1] < costs[best]:
@@ -181,12 +182,6 @@ def geodesic_lloyd(grid, phi, xy, *, steps=400, patience=PATIENCE, relax=RELAX, 
     return LloydResult(np.array(history[:best + 1]), np.array(costs[:best + 1]), best, converged)
 
 
-def _reached_sum(phi, dist):
-    """sum phi d^2 over the nodes some robot reaches."""
-    ok = np.isfinite(dist)
-    return float(np.dot(phi[ok], dist[ok] ** 2))
-
-
 def _blocks(grid, tile):
     """The ``tile`` x ``tile`` block of every node, and the world positions
     of every block's four corner pixel centres (n_blocks, 4, 2)."""
@@ -194,11 +189,10 @@ def _blocks(grid, tile):
     block = (rows // tile) * (-(-grid.shape[1] // tile)) + cols // tile
     _, first, which = np.unique(block, return_index=True, return_inverse=True)
     r0, c0 = rows[first] - rows[first] % tile, cols[first] - cols[first] % tile
-    x0, y0 = grid.origin
-    res = grid.resolution
-    corners = np.stack([np.stack([x0 + (c0 + dc + 0.5) * res, y0 + (grid.shape[0] - r0 - dr - 0.5) * res], axis=1)
-                        for dr in (0, tile - 1) for dc in (0, tile - 1)], axis=1)
-    return which, corners
+    dr, dc = np.array([0, 0, tile - 1, tile - 1]), np.array([0, tile - 1, 0, tile - 1])
+    x, y = pixel_to_world(r0[:, None] + dr, c0[:, None] + dc, height=grid.shape[0], resolution=grid.resolution,
+                          origin=grid.origin)
+    return which, np.stack([x, y], axis=-1)
 
 
 def _euclidean_owner(blocks, centres, robots):
@@ -302,11 +296,7 @@ def through_walls(positions, free, *, resolution, origin, spacing=0.1):
     move = np.repeat(np.arange(len(a)), n)
     f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(np.maximum(n - 1, 1), n)
     pts = a[move] + f[:, None] * (b - a)[move]
-    x0, y0 = origin
-    height, width = free.shape
-    cols = np.floor((pts[:, 0] - x0) / resolution).astype(np.int64)
-    rows = height - 1 - np.floor((pts[:, 1] - y0) / resolution).astype(np.int64)
-    inside = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
+    rows, cols, inside = containing_pixel(pts, free.shape, resolution, origin)
     blocked = ~inside
     blocked[inside] = ~free[rows[inside], cols[inside]]
     return int(np.unique(move[blocked]).size)

@@ -27,7 +27,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-__all__ = ["Grid", "coverage_cost"]
+from gvgraster.occupancy import pixel_to_world, world_to_pixel
+
+__all__ = ["Grid", "coverage_cost", "containing_pixel", "reached_cost"]
 
 # The 8 steps (row, col), each with its length in pixels; the first four
 # are orthogonal.
@@ -105,19 +107,14 @@ class Grid:
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre."""
         rows, cols = np.divmod(self.pixels, self.shape[1])
-        x0, y0 = self.origin
-        r = self.resolution
-        return np.stack([x0 + (cols + 0.5) * r, y0 + (self.shape[0] - rows - 0.5) * r], axis=1)
+        x, y = pixel_to_world(rows, cols, height=self.shape[0], resolution=self.resolution, origin=self.origin)
+        return np.stack([x, y], axis=-1).reshape(-1, 2)
 
     def nodes_of(self, xy):
         """(K,) node of the pixel whose square contains each world point
         (K, 2); -1 for a point off the covered pixels."""
-        xy = np.asarray(xy, float).reshape(-1, 2)
-        x0, y0 = self.origin
-        cols = np.floor((xy[:, 0] - x0) / self.resolution).astype(np.int64)
-        rows = self.shape[0] - 1 - np.floor((xy[:, 1] - y0) / self.resolution).astype(np.int64)
-        inside = (rows >= 0) & (rows < self.shape[0]) & (cols >= 0) & (cols < self.shape[1])
-        out = np.full(len(xy), -1, np.int64)
+        rows, cols, inside = containing_pixel(xy, self.shape, self.resolution, self.origin)
+        out = np.full(len(rows), -1, np.int64)
         out[inside] = self.node[rows[inside] * self.shape[1] + cols[inside]]
         return out
 
@@ -143,6 +140,24 @@ class Grid:
         hit = src >= 0
         owner[hit] = where[np.searchsorted(first, src[hit])]
         return dist, owner
+
+
+def containing_pixel(xy, shape, resolution, origin):
+    """Row, column (K,) int64 of the pixel that contains each world point
+    (K, 2), by the frame's one rounding rule (:func:`gvgraster.occupancy.world_to_pixel`),
+    and whether it lies in the image of ``shape``."""
+    xy = np.asarray(xy, float).reshape(-1, 2)
+    rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=shape[0], resolution=resolution, origin=origin)
+    rows = np.floor(np.asarray(rows) + 0.5).astype(np.int64)
+    cols = np.floor(np.asarray(cols) + 0.5).astype(np.int64)
+    return rows, cols, (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
+
+
+def reached_cost(grid, phi, dist):
+    """``(r^2 sum phi d^2`` over the nodes of finite distance ``dist``, and how
+    many nodes are unreached)."""
+    reached = np.isfinite(dist)
+    return float(grid.resolution ** 2 * np.dot(phi[reached], dist[reached] ** 2)), int((~reached).sum())
 
 
 def coverage_cost(grid, phi, xy):
@@ -176,6 +191,4 @@ def coverage_cost(grid, phi, xy):
         k = int(np.flatnonzero(nodes < 0)[0])
         raise ValueError(f"robot {k} at {tuple(np.asarray(xy, float).reshape(-1, 2)[k])} is not on a "
                          "covered pixel")
-    dist, _ = grid.nearest(nodes)
-    reached = np.isfinite(dist)
-    return float(grid.resolution ** 2 * np.dot(phi[reached], dist[reached] ** 2)), int((~reached).sum())
+    return reached_cost(grid, phi, grid.nearest(nodes)[0])

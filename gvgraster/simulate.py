@@ -35,8 +35,8 @@ from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
 from gvgraster.frenet import build_cell_frame
-from gvgraster.geodesic import Grid, coverage_cost
-from gvgraster.occupancy import pixel_to_world, world_to_pixel
+from gvgraster.geodesic import Grid, containing_pixel, coverage_cost
+from gvgraster.occupancy import pixel_to_world
 from gvgraster.pipeline import build_map_gvg, write_gvg_files
 from gvgraster.transfers import net_transfers, plan_transfers
 
@@ -172,21 +172,17 @@ def _is_number(text):
 
 
 def _pixels_of(gvg, xy):
-    rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=gvg.free.shape[0],
-                                resolution=gvg.resolution, origin=gvg.origin)
-    return np.floor(np.asarray(rows) + 0.5).astype(int), np.floor(np.asarray(cols) + 0.5).astype(int)
+    return containing_pixel(xy, gvg.free.shape, gvg.resolution, gvg.origin)[:2]
 
 
 def _inside(gvg, cells, cell_id):
     def inside(x, y):
-        rows, cols = world_to_pixel(np.asarray(x, float), np.asarray(y, float), height=cells.shape[0],
-                                    resolution=gvg.resolution, origin=gvg.origin)
-        rows = np.floor(np.asarray(rows) + 0.5).astype(int)
-        cols = np.floor(np.asarray(cols) + 0.5).astype(int)
-        ok = (rows >= 0) & (rows < cells.shape[0]) & (cols >= 0) & (cols < cells.shape[1])
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        rows, cols, ok = containing_pixel(np.stack([x.ravel(), y.ravel()], axis=1), cells.shape,
+                                          gvg.resolution, gvg.origin)
         out = np.zeros(ok.shape, bool)
         out[ok] = cells[rows[ok], cols[ok]] == cell_id
-        return out
+        return out.reshape(x.shape)
     return inside
 
 

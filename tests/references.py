@@ -228,8 +228,10 @@ def geodesic_distances(covered, sources, resolution=1.0):
 def pixel_of(xy, shape, resolution=1.0, origin=(0.0, 0.0)):
     """(row, col) of the pixel whose square contains the world point (x, y)
     (DESIGN.md's frame, y up)."""
-    col = int(np.floor((xy[0] - origin[0]) / resolution))
-    row = shape[0] - 1 - int(np.floor((xy[1] - origin[1]) / resolution))
+    # DESIGN.md: the centre of (row, col) is x0 + (col + 0.5) r, y0 + (H - row - 0.5) r, and a
+    # point belongs to the pixel whose centre is nearest on each axis, halves rounding up
+    col = int(np.floor((xy[0] - origin[0]) / resolution - 0.5 + 0.5))
+    row = int(np.floor(shape[0] - 0.5 - (xy[1] - origin[1]) / resolution + 0.5))
     return row, col
 
 

@@ -27,7 +27,7 @@ def test_a_robot_stands_on_the_pixel_whose_square_contains_it():
     grid = Grid.from_mask(covered)
     # x = 1.99 is still in pixel 1: d = 1, 0, 1, 2
     assert coverage_cost(grid, np.ones(4), [[1.99, 0.01]])[0] == pytest.approx(6.0)
-    assert grid.nodes_of([[4.0, 0.5], [-0.01, 0.5], [0.5, 1.0]]).tolist() == [-1, -1, -1]
+    assert grid.nodes_of([[4.0, 0.5], [-0.01, 0.5], [0.5, 1.01], [0.5, 0.0]]).tolist() == [-1, -1, -1, -1]
     with pytest.raises(ValueError, match="robot 0 .* not on a covered pixel"):
         coverage_cost(grid, np.ones(4), [[4.5, 0.5]])
 

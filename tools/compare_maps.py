@@ -142,7 +142,8 @@ def write_doc(doc, rows, methods, robots, jobs, date):
                  f"![{label}]({figs.name}/{label}.png)", ""]
     doc.write_text("\n".join(text))
     plain = [{k: v for k, v in r.items() if k != "figure"} for r in rows]  # no temporary paths
-    (figs / "results.json").write_text(json.dumps(plain, indent=1) + "\n")
+    run = {"date": date, "robots": robots, "jobs": jobs, "methods": methods, "rows": plain}
+    (figs / "results.json").write_text(json.dumps(run, indent=1) + "\n")
 
 
 def main(argv=None):
@@ -159,9 +160,9 @@ def main(argv=None):
     args = parser.parse_args(argv)
     doc = args.out.resolve()
     methods = args.methods.split(",")
-    if args.render_only:
-        rows = json.loads((doc.parent / doc.stem / "results.json").read_text())
-        write_doc(doc, rows, methods, args.robots, args.jobs, time.strftime("%Y-%m-%d", time.gmtime()))
+    if args.render_only:  # as the run that made results.json: its date, robots, jobs and methods
+        run = json.loads((doc.parent / doc.stem / "results.json").read_text())
+        write_doc(doc, run["rows"], run["methods"], run["robots"], run["jobs"], run["date"])
         print(f"wrote {doc}", file=sys.stderr)
         return 0
     maps_dir = args.maps.resolve()
