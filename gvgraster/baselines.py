@@ -42,8 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from gvgraster.geodesic import containing_pixel, reached_cost
-from gvgraster.occupancy import pixel_to_world
+from gvgraster.frame import Frame
+from gvgraster.geodesic import reached_cost
 
 __all__ = ["PATIENCE", "RELAX", "LloydResult", "lloyd", "geodesic_lloyd", "through_walls"]
 
@@ -190,9 +190,8 @@ def _blocks(grid, tile):
     _, first, which = np.unique(block, return_index=True, return_inverse=True)
     r0, c0 = rows[first] - rows[first] % tile, cols[first] - cols[first] % tile
     dr, dc = np.array([0, 0, tile - 1, tile - 1]), np.array([0, tile - 1, 0, tile - 1])
-    x, y = pixel_to_world(r0[:, None] + dr, c0[:, None] + dc, height=grid.shape[0], resolution=grid.resolution,
-                          origin=grid.origin)
-    return which, np.stack([x, y], axis=-1)
+    corners = grid.frame.centres(r0[:, None] + dr, c0[:, None] + dc)
+    return which, corners.reshape(-1, 4, 2)
 
 
 def _euclidean_owner(blocks, centres, robots):
@@ -296,7 +295,7 @@ def through_walls(positions, free, *, resolution, origin, spacing=0.1):
     move = np.repeat(np.arange(len(a)), n)
     f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(np.maximum(n - 1, 1), n)
     pts = a[move] + f[:, None] * (b - a)[move]
-    rows, cols, inside = containing_pixel(pts, free.shape, resolution, origin)
+    rows, cols, inside = Frame(free.shape, resolution, origin).pixel_of(pts)
     blocked = ~inside
     blocked[inside] = ~free[rows[inside], cols[inside]]
     return int(np.unique(move[blocked]).size)

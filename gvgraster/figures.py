@@ -30,24 +30,18 @@ def cell_colours(n_cells):
     return np.vstack([[0.0, 0.0, 0.0], colours[:n_cells]])
 
 
-def _extent(shape, resolution, origin):
-    height, width = shape
-    x0, y0 = origin
-    return (x0, x0 + width * resolution, y0, y0 + height * resolution)
-
-
-def _view(cells, origin, resolution, margin=0.05):
+def _view(cells, frame, margin=0.05):
     """The part of the map worth drawing: the cells' bounding box with a
     margin (a SLAM map's unknown border can be most of the image). Returns
-    the (rows, cols) slices and the world origin of that part."""
+    the (rows, cols) slices and the :class:`~gvgraster.frame.Frame` of that part."""
     rows, cols = np.flatnonzero(cells.any(axis=1)), np.flatnonzero(cells.any(axis=0))
     if not rows.size:
-        return (slice(None), slice(None)), origin
+        return (slice(None), slice(None)), frame
     pad = max(2, int(margin * max(rows[-1] - rows[0], cols[-1] - cols[0])))
     r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, cells.shape[0])
     c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, cells.shape[1])
-    x0, y0 = origin
-    return (slice(r0, r1), slice(c0, c1)), (x0 + c0 * resolution, y0 + (cells.shape[0] - r1) * resolution)
+    box = (slice(r0, r1), slice(c0, c1))
+    return box, frame.crop(*box)
 
 
 def _figure(shape):
@@ -58,13 +52,13 @@ def _figure(shape):
     return fig, ax
 
 
-def draw_map(ax, cells, *, resolution, origin, free=None):
+def draw_map(ax, cells, *, frame, free=None):
     """Cells in their colours, blocked pixels black (free pixels outside every
     cell light grey)."""
     rgb = cell_colours(int(cells.max()))[cells]
     if free is not None:
         rgb[free & (cells == 0)] = 0.85
-    ax.imshow(rgb, extent=_extent(cells.shape, resolution, origin), interpolation="nearest",
+    ax.imshow(rgb, extent=frame.extent, interpolation="nearest",
               origin="upper")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
@@ -93,12 +87,12 @@ def _save(fig, path):
 def fig_gvg(path, gvg, cells, *, title=None):
     """The paper's Fig. 2: obstacles black, each cell its own colour (free
     pixels in no cell light grey), the GVG red, nodes with their node circles."""
-    box, origin = _view(cells, gvg.origin, gvg.resolution)
+    box, frame = _view(cells, gvg.frame)
     cells = cells[box]
     fig, ax = _figure(cells.shape)
-    draw_map(ax, cells, resolution=gvg.resolution, origin=origin, free=gvg.free[box])
+    draw_map(ax, cells, frame=frame, free=gvg.free[box])
     draw_gvg(ax, gvg)
-    x0, x1, y0, y1 = _extent(cells.shape, gvg.resolution, origin)
+    x0, x1, y0, y1 = frame.extent
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_title(title or f"GVG: {gvg.n_edges} edges, {gvg.n_edges} cells")
@@ -148,16 +142,16 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
     """After the paper's Fig. 5: (a) the initial robots as green triangles,
     (b) after load balancing, (c) the trajectories, (d) the final
     configuration over contours of the density."""
-    box, origin = _view(cells, gvg.origin, gvg.resolution)
+    box, frame = _view(cells, gvg.frame)
     cells, phi = cells[box], phi[box]
     height, width = cells.shape
     aspect = height / width
     fig, axes = plt.subplots(2, 2, figsize=(10.0, max(3.0, 10.0 * aspect) + 0.8))
-    extent = _extent(cells.shape, gvg.resolution, origin)
+    extent = frame.extent
     panels = [("(a) initial configuration", initial), ("(b) after load balancing", balanced),
               ("(c) trajectories", None), ("(d) final configuration and density", final)]
     for ax, (title, xy) in zip(axes.ravel(), panels):
-        draw_map(ax, cells, resolution=gvg.resolution, origin=origin)
+        draw_map(ax, cells, frame=frame)
         draw_gvg(ax, gvg, circles=False)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
@@ -169,8 +163,8 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
     ax.add_collection(LineCollection(lines, colors="blue", linewidths=0.8, zorder=5))
     _robots(ax, np.asarray(trajectory)[-1], marker="o", color="blue", markersize=3)
     ax = axes[1, 1]
-    xs = extent[0] + (np.arange(width) + 0.5) * gvg.resolution
-    ys = extent[3] - (np.arange(height) + 0.5) * gvg.resolution
+    xs = frame.to_world(0, np.arange(width))[0]
+    ys = frame.to_world(np.arange(height), 0)[1]
     masked = np.ma.masked_where(cells == 0, phi)
     ax.contour(xs, ys, masked, levels=8, cmap="viridis", linewidths=0.8, zorder=4)
     _save(fig, path)
@@ -193,7 +187,7 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     """The final configuration of every method on the cells (the start as
     grey crosses), and J per method as bars (dashed: J at the start).
     ``methods`` is a list of (name, (K, 2) final positions, J)."""
-    box, origin = _view(cells, gvg.origin, gvg.resolution)
+    box, frame = _view(cells, gvg.frame)
     cells = cells[box]
     n = len(methods) + 1
     ncol = min(3, n)
@@ -202,10 +196,10 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     panel = 4.0
     fig, axes = plt.subplots(nrow, ncol, figsize=(panel * ncol, max(2.5, panel * aspect) * nrow + 0.6),
                              squeeze=False)
-    extent = _extent(cells.shape, gvg.resolution, origin)
+    extent = frame.extent
     best = min(j for _, _, j in methods)
     for ax, (name, xy, j) in zip(axes.ravel(), methods):
-        draw_map(ax, cells, resolution=gvg.resolution, origin=origin)
+        draw_map(ax, cells, frame=frame)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
         _robots(ax, np.asarray(start), marker="x", color="0.4", markersize=4)

@@ -27,9 +27,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from gvgraster.occupancy import pixel_to_world, world_to_pixel
+from gvgraster.frame import Frame
 
-__all__ = ["Grid", "coverage_cost", "containing_pixel", "reached_cost"]
+__all__ = ["Grid", "coverage_cost", "reached_cost"]
 
 # The 8 steps (row, col), each with its length in pixels; the first four
 # are orthogonal.
@@ -104,16 +104,19 @@ class Grid:
         """N, the number of covered pixels."""
         return self.pixels.size
 
+    @property
+    def frame(self):
+        """The image's :class:`~gvgraster.frame.Frame`."""
+        return Frame(self.shape, self.resolution, self.origin)
+
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre."""
-        rows, cols = np.divmod(self.pixels, self.shape[1])
-        x, y = pixel_to_world(rows, cols, height=self.shape[0], resolution=self.resolution, origin=self.origin)
-        return np.stack([x, y], axis=-1).reshape(-1, 2)
+        return self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
 
     def nodes_of(self, xy):
         """(K,) node of the pixel whose square contains each world point
         (K, 2); -1 for a point off the covered pixels."""
-        rows, cols, inside = containing_pixel(xy, self.shape, self.resolution, self.origin)
+        rows, cols, inside = self.frame.pixel_of(xy)
         out = np.full(len(rows), -1, np.int64)
         out[inside] = self.node[rows[inside] * self.shape[1] + cols[inside]]
         return out
@@ -140,17 +143,6 @@ class Grid:
         hit = src >= 0
         owner[hit] = where[np.searchsorted(first, src[hit])]
         return dist, owner
-
-
-def containing_pixel(xy, shape, resolution, origin):
-    """Row, column (K,) int64 of the pixel that contains each world point
-    (K, 2), by the frame's one rounding rule (:func:`gvgraster.occupancy.world_to_pixel`),
-    and whether it lies in the image of ``shape``."""
-    xy = np.asarray(xy, float).reshape(-1, 2)
-    rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=shape[0], resolution=resolution, origin=origin)
-    rows = np.floor(np.asarray(rows) + 0.5).astype(np.int64)
-    cols = np.floor(np.asarray(cols) + 0.5).astype(np.int64)
-    return rows, cols, (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
 
 
 def reached_cost(grid, phi, dist):

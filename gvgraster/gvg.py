@@ -14,7 +14,7 @@ Conventions
 -----------
 * Pixels are addressed by (row, col), row 0 at the top. World coordinates
   (x right, y up) appear only in node and edge attributes, through
-  :func:`gvgraster.occupancy.pixel_to_world`.
+  the map's :class:`gvgraster.frame.Frame`.
 * Everything outside the image is blocked. It forms obstacle 0, ``C0``,
   together with every blocked component touching the image border; the other
   8-connected blocked components are the holes ``1..M``.
@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import connected_components, depth_first_order
 from skimage.graph import route_through_array
 
 from gvgraster.exceptions import NoGVGError
-from gvgraster.occupancy import pixel_to_world
+from gvgraster.frame import Frame
 
 __all__ = ["CRITERIA", "GVG", "free_component_labels", "free_components", "free_path",
            "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
@@ -108,6 +108,11 @@ class GVG:
     def obstacles(self):
         """(H, W) int32 obstacle ids, -1 on free pixels."""
         return self.obstacles_p[1:-1, 1:-1]
+
+    @property
+    def frame(self):
+        """The map's :class:`~gvgraster.frame.Frame`."""
+        return Frame(self.free.shape, self.resolution, self.origin)
 
     @property
     def clearance(self):
@@ -540,7 +545,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         )
     skeleton = thin(_fill_pinholes(band_p, free_p))
 
-    frame = _Frame(height_p - 2, resolution, origin)
+    frame = _Padded(Frame(free.shape, resolution, origin))
     edge_labels_p = np.zeros_like(sqdist)  # lazily zeroed: only edge pixels are ever written
     min_leaf = (spur_length / resolution, robot_radius / resolution) if criterion == "auto" else None
     components_p = None if components is None else np.pad(components, 1)
@@ -573,18 +578,18 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
 
 
 @dataclass(frozen=True)
-class _Frame:
-    height: int
-    resolution: float
-    origin: tuple
+class _Padded:
+    """The map's frame, addressed by the pixels of the padded image."""
+
+    frame: Frame
+
+    @property
+    def resolution(self):
+        return self.frame.resolution
 
     def world(self, pixels_p):
-        """World (x, y) of padded (row, col) pixel centres, shape (N, 2)."""
-        rows = pixels_p[..., 0] - 1
-        cols = pixels_p[..., 1] - 1
-        x, y = pixel_to_world(rows, cols, height=self.height,
-                              resolution=self.resolution, origin=self.origin)
-        return np.stack([x, y], axis=-1)
+        """World (x, y) of padded (row, col) pixel centres (N, 2), shape (N, 2)."""
+        return self.frame.centres(pixels_p[:, 0] - 1, pixels_p[:, 1] - 1)
 
 
 def _lookup(sorted_keys, queries):

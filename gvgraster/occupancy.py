@@ -9,14 +9,10 @@ image as stored in the file.
 
 Frame
 -----
-World x points right and y up. Pixel (row, col) has its centre at::
-
-    x = x0 + (col + 0.5) * r
-    y = y0 + (H - row - 0.5) * r
-
-with r the resolution (world units per pixel) and (x0, y0) the origin, the
-world position of the image's *lower-left corner*, as in ROS map_server.
-:func:`pixel_to_world` and :func:`world_to_pixel` implement this frame.
+World x points right and y up; the origin is the world position of the
+image's *lower-left corner*, as in ROS map_server. :mod:`gvgraster.frame`
+holds the frame (:class:`~gvgraster.frame.Frame`, :func:`pixel_to_world`,
+:func:`world_to_pixel`); ``OccupancyMap.frame`` is a map's.
 
 Formats
 -------
@@ -122,7 +118,6 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import operator
 import os
 import re
 import struct
@@ -135,6 +130,7 @@ import yaml
 from PIL import BmpImagePlugin, JpegImagePlugin, PngImagePlugin, PpmImagePlugin
 
 from gvgraster.exceptions import GvgrasterWarning, MapError
+from gvgraster.frame import Frame, check_origin, check_resolution, pixel_to_world, world_to_pixel
 
 __all__ = ["OccupancyMap", "read_map", "pixel_to_world", "world_to_pixel"]
 
@@ -213,89 +209,14 @@ class OccupancyMap:
                 f"unknown must be a numpy array of bool with the shape of free "
                 f"{free.shape}; got {_describe_array(unknown)}"
             )
-        object.__setattr__(self, "resolution", _check_resolution(self.resolution))
-        object.__setattr__(self, "origin", _check_origin(self.origin))
+        object.__setattr__(self, "resolution", check_resolution(self.resolution))
+        object.__setattr__(self, "origin", check_origin(self.origin))
         object.__setattr__(self, "source", str(self.source))
 
-
-# --------------------------------------------------------------------------
-# Frame
-
-
-def pixel_to_world(rows, cols, *, height, resolution, origin):
-    """World coordinates of pixel centres.
-
-    Parameters
-    ----------
-    rows, cols : array_like
-        Pixel rows and columns; integers or floats (a float row or column is a
-        position in pixel units, with pixel centres at integers). Broadcast
-        against each other.
-    height : int
-        H, the number of rows of the image.
-    resolution : float
-        World units per pixel, > 0.
-    origin : (float, float)
-        World (x0, y0) of the image's lower-left corner.
-
-    Returns
-    -------
-    x, y : ndarray of float64 (or float64 scalars for scalar input)
-        ``x = x0 + (col + 0.5) r`` and ``y = y0 + (H - row - 0.5) r``.
-
-    See Also
-    --------
-    world_to_pixel : the inverse.
-
-    Examples
-    --------
-    >>> pixel_to_world([9, 0], [0, 3], height=10, resolution=0.05, origin=(-1, -2))
-    (array([-0.975, -0.825]), array([-1.975, -1.525]))
-    """
-    height, resolution, (x0, y0) = _check_frame(height, resolution, origin)
-    rows, cols = np.broadcast_arrays(_as_float(rows, "rows"), _as_float(cols, "cols"))
-    x = x0 + (cols + 0.5) * resolution
-    y = y0 + (height - rows - 0.5) * resolution
-    return _unwrap(x), _unwrap(y)
-
-
-def world_to_pixel(x, y, *, height, resolution, origin):
-    """Fractional pixel coordinates of world points; the inverse of
-    :func:`pixel_to_world`.
-
-    Parameters
-    ----------
-    x, y : array_like
-        World coordinates. Broadcast against each other.
-    height : int
-        H, the number of rows of the image.
-    resolution : float
-        World units per pixel, > 0.
-    origin : (float, float)
-        World (x0, y0) of the image's lower-left corner.
-
-    Returns
-    -------
-    rows, cols : ndarray of float64 (or float64 scalars for scalar input)
-        ``col = (x - x0) / r - 0.5`` and ``row = H - 0.5 - (y - y0) / r``:
-        pixel centres map to whole numbers.
-
-    Notes
-    -----
-    The pixel that contains a point is ``np.floor(rows + 0.5)``,
-    ``np.floor(cols + 0.5)``; points outside ``[0, H) x [0, W)`` lie outside
-    the image.
-
-    Examples
-    --------
-    >>> world_to_pixel(-0.75, -1.75, height=10, resolution=0.5, origin=(-1, -2))
-    (np.float64(9.0), np.float64(0.0))
-    """
-    height, resolution, (x0, y0) = _check_frame(height, resolution, origin)
-    x, y = np.broadcast_arrays(_as_float(x, "x"), _as_float(y, "y"))
-    cols = (x - x0) / resolution - 0.5
-    rows = height - 0.5 - (y - y0) / resolution
-    return _unwrap(rows), _unwrap(cols)
+    @property
+    def frame(self) -> Frame:
+        """The map's :class:`~gvgraster.frame.Frame`."""
+        return Frame(self.free.shape, self.resolution, self.origin)
 
 
 # --------------------------------------------------------------------------
@@ -368,9 +289,9 @@ def read_map(
     ):
         raise ValueError(f"max_pixels must be a positive integer; got {max_pixels!r}")
     if resolution is not None:
-        resolution = _check_resolution(resolution)
+        resolution = check_resolution(resolution)
     if origin is not None:
-        origin = _check_origin(origin)
+        origin = check_origin(origin)
 
     source = os.fspath(path)
     if isinstance(source, bytes):
@@ -1047,51 +968,3 @@ def _describe_array(value):
     if isinstance(value, np.ndarray):
         return f"{value.ndim}-D array of {value.dtype} with shape {value.shape}"
     return type(value).__name__
-
-
-def _check_resolution(resolution):
-    if isinstance(resolution, bool) or not isinstance(
-        resolution, (int, float, np.integer, np.floating)
-    ):
-        raise ValueError(f"resolution must be a number; got {resolution!r}")
-    resolution = float(resolution)
-    if not math.isfinite(resolution) or resolution <= 0:
-        raise ValueError(
-            f"resolution must be finite and > 0 (world units per pixel); got "
-            f"{resolution!r}"
-        )
-    return resolution
-
-
-def _check_origin(origin):
-    try:
-        x0, y0 = origin
-        x0, y0 = float(x0), float(y0)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"origin must be a pair (x0, y0) of numbers; got {origin!r}"
-        ) from None
-    if not (math.isfinite(x0) and math.isfinite(y0)):
-        raise ValueError(f"origin must be finite; got {origin!r}")
-    return (x0, y0)
-
-
-def _check_frame(height, resolution, origin):
-    try:
-        height = operator.index(height)
-    except TypeError:
-        raise TypeError(f"height must be an integer; got {height!r}") from None
-    if height < 1:
-        raise ValueError(f"height must be >= 1; got {height}")
-    return height, _check_resolution(resolution), _check_origin(origin)
-
-
-def _as_float(value, name):
-    array = np.asarray(value)
-    if array.dtype.kind not in "biuf":
-        raise TypeError(f"{name} must be numbers; got an array of {array.dtype}")
-    return array.astype(np.float64, copy=False)
-
-
-def _unwrap(array):
-    return array[()] if array.ndim == 0 else array

@@ -16,7 +16,6 @@ from gvgraster._output import write_json, write_png
 from gvgraster.cells import gvg_cells
 from gvgraster.exceptions import MapError
 from gvgraster.gvg import extract_gvg, free_component_labels, free_components, gvg_to_dict
-from gvgraster.occupancy import pixel_to_world
 
 __all__ = ["MapGVG", "build_map_gvg", "write_gvg_files", "gvg_summary"]
 
@@ -136,8 +135,7 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     if sizes.size == 0:
         raise MapError(f"{occupancy.source}: no free pixel; check negate and the thresholds")
     free, freed = remove_small_obstacles(free, min_px)
-    x, y = pixel_to_world(freed[:, 0], freed[:, 1], height=free.shape[0],
-                          resolution=occupancy.resolution, origin=occupancy.origin)
+    x, y = occupancy.frame.to_world(freed[:, 0], freed[:, 1])
     removed = [{"x": round(float(a), 6), "y": round(float(b), 6),
                 "area": round(float(n) * occupancy.resolution ** 2, 6)}
                for a, b, n in zip(x, y, freed[:, 2])]

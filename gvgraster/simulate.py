@@ -35,8 +35,7 @@ from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import PAPER_DENSITY, cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
 from gvgraster.frenet import build_cell_frame
-from gvgraster.geodesic import Grid, containing_pixel, coverage_cost
-from gvgraster.occupancy import pixel_to_world
+from gvgraster.geodesic import Grid, coverage_cost
 from gvgraster.pipeline import build_map_gvg, write_gvg_files
 from gvgraster.transfers import net_transfers, plan_transfers
 
@@ -103,12 +102,6 @@ class CoverRun:
         return self.coverage.positions[-1][np.argsort(self.robot_order)]
 
 
-def _pixel_centres(gvg, rows, cols):
-    x, y = pixel_to_world(rows, cols, height=gvg.free.shape[0], resolution=gvg.resolution,
-                          origin=gvg.origin)
-    return np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=-1)
-
-
 def density_map(gvg, cells, settings):
     """phi on every pixel of the map (0 off the free space)."""
     phi = np.zeros(cells.shape)
@@ -117,7 +110,7 @@ def density_map(gvg, cells, settings):
         phi = density_from_image(settings["density_image"], cells.shape) * free
     else:
         rows, cols = np.nonzero(free)
-        xy = _pixel_centres(gvg, rows, cols)
+        xy = gvg.frame.centres(rows, cols)
         expr = settings["density"] if settings["density"] is not None else "1"
         phi[rows, cols] = evaluate_density(expr, xy[:, 0], xy[:, 1])
     return phi
@@ -129,7 +122,7 @@ def initial_positions(gvg, cells, robots, rng, start=None, pixels=None):
     of x, y (each on a free pixel)."""
     if start is not None:
         xy = _read_start(start)
-        rows, cols = _pixels_of(gvg, xy)
+        rows, cols, _ = gvg.frame.pixel_of(xy)
         inside = (rows >= 0) & (rows < cells.shape[0]) & (cols >= 0) & (cols < cells.shape[1])
         ok = inside.copy()
         ok[inside] = cells[rows[inside], cols[inside]] > 0
@@ -143,7 +136,7 @@ def initial_positions(gvg, cells, robots, rng, start=None, pixels=None):
         raise BalanceError(f"{robots} robots do not fit on {free.size} free pixels")
     pick = np.sort(rng.choice(free.size, size=robots, replace=False))
     rows, cols = np.divmod(free[pick], cells.shape[1])
-    return _pixel_centres(gvg, rows, cols)
+    return gvg.frame.centres(rows, cols)
 
 
 def _read_start(path):
@@ -171,15 +164,10 @@ def _is_number(text):
     return True
 
 
-def _pixels_of(gvg, xy):
-    return containing_pixel(xy, gvg.free.shape, gvg.resolution, gvg.origin)[:2]
-
-
 def _inside(gvg, cells, cell_id):
     def inside(x, y):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        rows, cols, ok = containing_pixel(np.stack([x.ravel(), y.ravel()], axis=1), cells.shape,
-                                          gvg.resolution, gvg.origin)
+        rows, cols, ok = gvg.frame.pixel_of(np.stack([x.ravel(), y.ravel()], axis=1))
         out = np.zeros(ok.shape, bool)
         out[ok] = cells[rows[ok], cols[ok]] == cell_id
         return out.reshape(x.shape)
@@ -370,7 +358,7 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
 
     t = time.perf_counter()
     adjacency = cell_adjacency(gvg.graph)
-    rows, cols = _pixels_of(gvg, xy0)
+    rows, cols, _ = gvg.frame.pixel_of(xy0)
     regions, region_robots, uncovered = _robot_components(scene, edge_cells[rows, cols])
     group, parts = _merge(scene, settings, regions, region_robots, adjacency, say)
     n_cells = int(group.max())
@@ -516,7 +504,7 @@ def _frenet_coverage(gvg, cells, group, phi, xy1, cell1, settings, report, say, 
         members = pixel_order[bounds[cid]:bounds[cid + 1]]
         rr, cc = np.divmod(members, cells.shape[1])
         curve, closed = group_curve(gvg.graph, set(np.flatnonzero(group == cid).tolist()))
-        frames.append(build_cell_frame(curve, _pixel_centres(gvg, rr, cc), phi[rr, cc],
+        frames.append(build_cell_frame(curve, gvg.frame.centres(rr, cc), phi[rr, cc],
                                        closed=closed, resolution=gvg.resolution,
                                        pixel_area=gvg.resolution ** 2))
         mine = np.flatnonzero(cell1 == cid)
@@ -557,7 +545,7 @@ def _write_trajectory(path, run):
                np.broadcast_to(np.asarray(cov.cell, int)[order] + 1, cov.positions.shape[:2]))]
     if run.polish is not None:
         xy = run.polish.positions[1:]
-        rows, cols = _pixels_of(run.map_gvg.gvg, xy.reshape(-1, 2))
+        rows, cols, _ = run.map_gvg.gvg.frame.pixel_of(xy)
         phases.append(("polish", n_bal + cov.positions.shape[0], xy, run.cells[rows, cols].reshape(xy.shape[:2])))
     with open(path, "w") as handle:
         handle.write("step,phase,robot,x,y,cell\n")

@@ -13,7 +13,6 @@ import networkx as nx
 import numpy as np
 
 from gvgraster.gvg import free_path
-from gvgraster.occupancy import pixel_to_world, world_to_pixel
 
 __all__ = ["Route", "net_transfers", "plan_transfers", "route_to_neighbour"]
 
@@ -37,23 +36,9 @@ class Route:
         self.round, self.robot, self.src, self.dst, self.points = round, robot, src, dst, points
 
 
-def _frame(gvg):
-    return dict(height=gvg.free.shape[0], resolution=gvg.resolution, origin=gvg.origin)
-
-
-def _pixel(gvg, xy):
-    rows, cols = world_to_pixel(xy[..., 0], xy[..., 1], **_frame(gvg))
-    return np.rint(rows).astype(int), np.rint(cols).astype(int)
-
-
-def _world(gvg, rc):
-    x, y = pixel_to_world(rc[:, 0], rc[:, 1], **_frame(gvg))
-    return np.stack([np.atleast_1d(x), np.atleast_1d(y)], axis=1)
-
-
 def _onto_edge(gvg, cells, cell, xy, path):
     """Pixels from the robot at ``xy`` to the nearest pixel of its edge, through its cell."""
-    r0, c0 = _pixel(gvg, np.asarray(xy, float))
+    (r0,), (c0,), _ = gvg.frame.pixel_of(xy)
     k = int(np.argmin((path[:, 0] - r0) ** 2 + (path[:, 1] - c0) ** 2))
     target = path[k]
     n = int(max(abs(target[0] - r0), abs(target[1] - c0))) + 1
@@ -146,7 +131,7 @@ def route_to_neighbour(gvg, cells, src, dst, xy, *, group=None):
     into = path2[: max(1, int(np.searchsorted(steps, reach)) + 1)]
     pixels = np.concatenate([lead, along, node_rc, into])
     keep = np.r_[True, (np.diff(pixels, axis=0) != 0).any(axis=1)]
-    points = _world(gvg, _connect(cells, pixels[keep]))
+    points = gvg.frame.centres(*_connect(cells, pixels[keep]).T)
     points[0] = xy
     return points
 

@@ -265,14 +265,16 @@ def test_fewer_robots_than_cells_merges_cells_until_each_holds_a_robot(tmp_path)
 
 def test_figures_show_the_cells_bounding_box_with_a_margin():
     from gvgraster.figures import _view
+    from gvgraster.frame import Frame
 
     cells = np.zeros((100, 200), np.int32)
     cells[40:60, 50:90] = 1  # 20 x 40 px; margin 5 % of 39 -> at least 2 px
-    box, origin = _view(cells, (10.0, 20.0), 0.5)
+    box, frame = _view(cells, Frame(cells.shape, 0.5, (10.0, 20.0)))
     assert box == (slice(38, 62), slice(48, 92))
     # lower-left corner of that part: column 48, the 38 rows below row 62
-    assert origin == (10.0 + 48 * 0.5, 20.0 + 38 * 0.5)
-    assert _view(np.ones((5, 5), np.int32), (0.0, 0.0), 1.0) == ((slice(0, 5), slice(0, 5)), (0.0, 0.0))
+    assert frame.origin == (10.0 + 48 * 0.5, 20.0 + 38 * 0.5) and frame.shape == (24, 44)
+    box, frame = _view(np.ones((5, 5), np.int32), Frame((5, 5), 1.0, (0.0, 0.0)))
+    assert (box, frame.origin) == ((slice(0, 5), slice(0, 5)), (0.0, 0.0))
 
 
 def test_no_robot_drives_over_a_removed_speck(tmp_path):
