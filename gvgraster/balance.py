@@ -18,7 +18,7 @@ The pipeline is
    correction that moves the extra robots to the cells that Definition 2
    names (the largest fractional parts), so that S_f = S_p.
 
-:func:`balance` runs them all and returns an :class:`Allocation`.
+:func:`allocate` runs them all and returns an :class:`Allocation`.
 
 Where the implementation deviates from the paper's text, and why, is in
 docs/balance.md (in short: Algorithm 1 conserves robots and runs on a
@@ -63,7 +63,9 @@ __all__ = [
     "clamp_ideal",
     "algorithm2",
     "ideal_phase",
-    "balance",
+    "allocate",
+    "allocate_parts",
+    "split_robots",
     "imbalance",
     "ideal_counts",
     "ideal_imbalance",
@@ -74,7 +76,7 @@ __all__ = [
     "allocation_to_dict",
 ]
 
-#: The allocation methods of :func:`balance`.
+#: The allocation methods of :func:`allocate`.
 METHODS = ("paper", "ideal")
 
 #: Ideal shares this close to an integer are taken as that integer (see
@@ -146,7 +148,7 @@ class PassingResult(NamedTuple):
 
 @dataclass(frozen=True)
 class Allocation:
-    """The allocation of K robots to E cells computed by :func:`balance`.
+    """The allocation of K robots to E cells computed by :func:`allocate`.
 
     Attributes
     ----------
@@ -873,8 +875,8 @@ def ideal_phase(ideal, graph, counts, *, start_round=0):
 # The whole allocation
 
 
-def balance(masses, graph, initial, *, method="paper", rounds1=100_000, tol=1e-12, rounds2=80,
-            max_rounds2=100_000, rng=None):
+def allocate(masses, graph, initial, *, method="paper", rounds1=100_000, tol=1e-12, rounds2=80,
+             max_rounds2=100_000, rng=None):
     """Allocate the robots to the cells: Algorithm 1, the clamp, Algorithm 2.
 
     Parameters
@@ -964,6 +966,93 @@ def balance(masses, graph, initial, *, method="paper", rounds1=100_000, tol=1e-1
 
 # --------------------------------------------------------------------------
 # JSON
+
+
+def split_robots(robots, masses):
+    """Robots per free component, in proportion to their masses (largest
+    remainder): at least one each if there are enough robots, else the
+    lightest may get none.
+
+    Parameters
+    ----------
+    robots : int
+    masses : (C,) array_like of float
+        The components' density masses.
+
+    Returns
+    -------
+    (C,) ndarray of int
+        Counts summing to ``robots``.
+    """
+    masses = np.asarray(masses, float)
+    n = masses.size
+    spare = robots - n if robots >= n else robots
+    share = (robots >= n) + spare * masses / masses.sum()
+    counts = np.floor(share).astype(int)
+    counts[np.argsort(-(share - counts), kind="stable")[:robots - counts.sum()]] += 1
+    return counts
+
+
+def allocate_parts(masses, graph, initial, parts, *, method="paper", rounds2=80, rng=None):
+    """:func:`allocate` on each part of a cell graph that robots never
+    cross (the free components), as one :class:`Allocation`.
+
+    Parameters
+    ----------
+    masses : (E,) array_like of float
+    graph : networkx.Graph
+        Cell adjacency on the nodes 0..E-1; no edge joins two parts.
+    initial : (E,) array_like of int
+    parts : list of sequences of int
+        The cells of every part (together, every cell once).
+    method, rounds2, rng
+        As for :func:`allocate`; ``rng`` is shared by the parts, in order.
+
+    Returns
+    -------
+    Allocation
+        Cells by index; rounds are the longest part's, messages their sum.
+    """
+    masses, initial = np.asarray(masses, float), np.asarray(initial)
+    rng = np.random.default_rng(rng)
+    allocations = []
+    for members in parts:
+        members = sorted(int(c) for c in members)
+        sub = nx.convert_node_labels_to_integers(graph.subgraph(members), ordering="sorted")
+        allocations.append((members, allocate(masses[members], sub, initial[members], method=method,
+                                              rounds2=rounds2, rng=rng)))
+    return allocations[0][1] if len(allocations) == 1 else _combine(allocations, masses.size)
+
+
+def _combine(allocations, n_cells):
+    """One Allocation from those of several parts (cells by index)."""
+    def gather(name):
+        out = np.zeros(n_cells)
+        for members, a in allocations:
+            out[members] = getattr(a, name)
+        return out
+
+    def rows(name):
+        longest = max(getattr(a, name).shape[0] for _, a in allocations)
+        out = np.zeros((longest, n_cells))
+        for members, a in allocations:
+            h = getattr(a, name)
+            out[:, members] = np.r_[h, np.repeat(h[-1:], longest - h.shape[0], axis=0)]
+        return out
+
+    first = allocations[0][1]
+    return Allocation(
+        robots=sum(a.robots for _, a in allocations), method=first.method,
+        masses=gather("masses"), consensus=gather("consensus"),
+        converged=all(a.converged for _, a in allocations), ideal=gather("ideal"),
+        initial=gather("initial").astype(int), final=gather("final").astype(int),
+        S_final=sum(a.S_final for _, a in allocations), S_ideal=sum(a.S_ideal for _, a in allocations),
+        S2=sum(a.S2 for _, a in allocations), bound=sum(a.bound for _, a in allocations),
+        rounds={k: max(a.rounds[k] for _, a in allocations) for k in first.rounds},
+        messages={k: sum(a.messages[k] for _, a in allocations) for k in first.messages},
+        history=rows("history"), consensus_history=rows("consensus_history"),
+        transfers=tuple(sorted((r, members[i], members[j]) for members, a in allocations
+                               for r, i, j in a.transfers)))
 
 
 def _is_int(value):

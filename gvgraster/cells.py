@@ -28,9 +28,11 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
+from gvgraster.exceptions import BalanceError
 from gvgraster.gvg import _CHUNK, RING, _lookup
 
-__all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "cell_moments", "merge_cells", "group_curve"]
+__all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "cell_moments", "merge_cells", "merge_components",
+           "merged_graph", "group_curve"]
 
 _TAN_22_5 = np.tan(np.pi / 8)
 _NO_BAND, _FAN = -1, -2  # provisional labels (-2, -3, ...: the fans of split features)
@@ -421,6 +423,76 @@ def merge_cells(adjacency, masses, robots, *, moments=None):
     for k, r in enumerate(roots, start=1):
         first.setdefault(r, len(first) + 1)
     return np.array([0] + [first[r] for r in roots], np.int32)
+
+
+def merge_components(adjacency, masses, component_of, robots, *, moments=None, merge=True):
+    """Merge the cells of every free component on its own
+    (:func:`merge_cells`), numbering the merged cells one component after
+    the other.
+
+    Parameters
+    ----------
+    adjacency : networkx.Graph
+        Cell adjacency on the ids 1..E.
+    masses : (E,) float
+    component_of : (E + 1,) int
+        The free component of every cell id (index 0 unused).
+    robots : dict of int to int
+        The robots of every component that is covered, in order; the cells
+        of the others get group 0.
+    moments : (E, 3) float, optional
+        See :func:`merge_cells`.
+    merge : bool
+        Without merging, every cell is kept and needs a robot.
+
+    Returns
+    -------
+    group : (E + 1,) int32
+        The merged cell (1..G) of every cell id, 0 for the uncovered.
+    parts : list of (n,) int
+        The cell ids of every covered component.
+
+    Raises
+    ------
+    BalanceError
+        Without ``merge``, if a component has fewer robots than cells.
+    """
+    n_edges = len(masses)
+    group = np.zeros(n_edges + 1, np.int32)
+    parts = []
+    for component, k in robots.items():
+        ids = np.flatnonzero(np.asarray(component_of) == component)
+        ids = ids[ids > 0]
+        if merge:
+            sub = nx.relabel_nodes(adjacency.subgraph(ids.tolist()), {c: i + 1 for i, c in enumerate(ids)})
+            local = merge_cells(sub, np.asarray(masses)[ids - 1], k,
+                                moments=None if moments is None else moments[ids - 1])[1:]
+        elif k < ids.size:
+            raise BalanceError(f"{k} robots for {ids.size} cells: every cell needs a robot; use "
+                               f"`robots={n_edges}` or more, or `merge=True`")
+        else:
+            local = np.arange(1, ids.size + 1)
+        group[ids] = group.max() + local
+        parts.append(ids)
+    return group, parts
+
+
+def merged_graph(adjacency, group):
+    """The adjacency of the merged cells, on the nodes 0..G-1 (merged cell
+    g is node g - 1).
+
+    Parameters
+    ----------
+    adjacency : networkx.Graph
+        Cell adjacency on the ids 1..E.
+    group : (E + 1,) int
+        The merged cell of every cell id (:func:`merge_components`).
+    """
+    graph = nx.Graph()
+    graph.add_nodes_from(range(int(np.max(group))))
+    graph.add_edges_from((group[a] - 1, group[b] - 1) for a, b in adjacency.edges
+                         if group[a] != group[b] and group[a] and group[b])
+    return graph
 
 
 def group_curve(graph, edge_ids):

@@ -1,7 +1,7 @@
 """``gvgraster compare``: every method from the same start, judged by J.
 
 The map's GVG, cells, density and the robots' initial positions are made
-once (:func:`gvgraster.simulate.prepare`); each method then runs from those
+once (:func:`gvgraster.pipeline.prepare`); each method then runs from those
 positions, and its final positions are scored with the geodesic coverage
 cost J over the covered pixels (:mod:`gvgraster.geodesic`).
 
@@ -31,7 +31,6 @@ in-cell steps of ``law="voronoi"`` and the polish) follows a shortest path throu
 pixels, which never crosses a wall, and counts 0.
 """
 
-import csv
 import time
 from dataclasses import dataclass
 
@@ -39,9 +38,9 @@ import numpy as np
 
 from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
 from gvgraster.geodesic import coverage_cost
-from gvgraster.simulate import DEFAULTS, prepare, run_cover
+from gvgraster.pipeline import run_settings, prepare, run_cover
 
-__all__ = ["METHODS", "parse_methods", "compare", "compare_to_dict", "write_compare_files", "compare_summary"]
+__all__ = ["METHODS", "parse_methods", "compare", "Comparison", "MethodResult"]
 
 #: Every method and the cover settings behind it (None: a baseline).
 METHODS = {
@@ -96,8 +95,8 @@ def compare(occupancy, settings, methods, *, progress=None):
     ----------
     occupancy : gvgraster.occupancy.OccupancyMap
     settings : dict
-        Keys of :data:`gvgraster.simulate.DEFAULTS`; ``method`` and ``law``
-        are set by each GVG method.
+        Settings of a cover run (:mod:`gvgraster.settings`); ``method``,
+        ``law`` and ``polish`` are set by each GVG method.
     methods : sequence of str
     progress : callable(str), optional
 
@@ -106,7 +105,7 @@ def compare(occupancy, settings, methods, *, progress=None):
     Comparison
     """
     say = progress or (lambda message: None)
-    settings = {**DEFAULTS, **settings}
+    settings = run_settings(settings)
     scene = prepare(occupancy, settings, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
@@ -143,43 +142,3 @@ def compare(occupancy, settings, methods, *, progress=None):
         j, unreached = coverage_cost(grid, phi, final)
         rows.append(MethodResult(name, start, j, int(steps), seconds, int(crossed), final, unreached))
     return Comparison(settings, scene, rows)
-
-
-def compare_to_dict(result, map_name):
-    """compare.json's content."""
-    return {
-        "map": map_name,
-        "robots": int(len(result.scene.xy0)),
-        "seed": result.settings["seed"],
-        "methods": [{"name": m.name, "J_start": m.J_start, "J_final": m.J_final, "steps": m.steps,
-                     "seconds": round(m.seconds, 4), "through_walls": m.through_walls,
-                     "unreached_pixels": m.unreached_pixels,
-                     "final_positions": np.round(m.final_positions, 6).tolist()}
-                    for m in result.methods],
-    }
-
-
-def write_compare_files(folder, result, map_name, *, figures=True):
-    """compare.json, compare.csv and fig_compare.png in ``folder``."""
-    from gvgraster._output import write_json
-
-    write_json(folder / "compare.json", compare_to_dict(result, map_name))
-    with open(folder / "compare.csv", "w", newline="") as handle:
-        out = csv.writer(handle, lineterminator="\n")
-        out.writerow(["method", "J_start", "J_final", "J_final_over_start", "steps", "seconds",
-                      "through_walls"])
-        for m in result.methods:
-            out.writerow([m.name, repr(m.J_start), repr(m.J_final), f"{m.J_final / m.J_start:.6f}",
-                          m.steps, f"{m.seconds:.4f}", m.through_walls])
-    if figures:
-        from gvgraster.figures import fig_compare
-
-        fig_compare(folder / "fig_compare.png", result.scene.map_gvg.gvg, result.scene.map_gvg.cells,
-                    start=result.scene.xy0, start_cost=result.methods[0].J_start,
-                    methods=[(m.name, m.final_positions, m.J_final) for m in result.methods])
-
-
-def compare_summary(result, map_name):
-    """One line for stdout: J of every method, relative to the start."""
-    parts = ", ".join(f"{m.name} {m.J_final:.4g} ({m.J_final / m.J_start:.3f})" for m in result.methods)
-    return f"{map_name}: {len(result.scene.xy0)} robots, J start {result.methods[0].J_start:.4g} -> {parts}"

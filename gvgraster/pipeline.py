@@ -1,23 +1,44 @@
-"""The jobs behind the command line: map in, files out.
+"""The pipeline: the stages of a run, in order, and what they return.
 
-Each job is a chain of the pure stage functions (occupancy -> gvg -> cells
--> ...) plus the writing of its files; the command line only parses flags
-and reports errors.
+``read -> GVG and cells -> density and start -> merging -> allocation ->
+transfers -> coverage in the cells -> polish -> J``. Each stage is a
+function of arrays and plain parameters in the module that owns its idea
+(:mod:`gvgraster.gvg`, :mod:`gvgraster.cells`, :mod:`gvgraster.balance`,
+:mod:`gvgraster.transfers`, :mod:`gvgraster.simulate`, ...); this module
+chains them, and :mod:`gvgraster.files` writes what they return.
+
+Settings come from :mod:`gvgraster.settings`. Every random choice flows from
+one seed: ``numpy.random.SeedSequence(seed)`` spawns one generator for the
+initial positions and one for the balancing's tie-breaks, so the same
+settings give the same result.
+
+Shapes: (H, W) the image; K robots; E GVG edges (cells before merging); T steps.
 """
 
 import time
-from concurrent.futures import ThreadPoolExecutor
+import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from gvgraster._output import write_json, write_png
-from gvgraster.cells import gvg_cells
-from gvgraster.exceptions import MapError
-from gvgraster.gvg import extract_gvg, free_component_labels, free_components, gvg_to_dict
+from gvgraster import settings as _settings
+from gvgraster.balance import allocate_parts, split_robots
+from gvgraster.baselines import geodesic_lloyd
+from gvgraster.cells import cell_adjacency, cell_moments, gvg_cells, merge_components, merged_graph
+from gvgraster.control import run_coverage
+from gvgraster.density import cell_masses, density_from_image, evaluate_density
+from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
+from gvgraster.geodesic import Grid, coverage_cost
+from gvgraster.gvg import extract_gvg, free_component_labels, free_components
+from gvgraster.occupancy import OccupancyMap, read_map
+from gvgraster.simulate import cell_frames, cover_voronoi, drive
+from gvgraster.transfers import net_transfers, plan_transfers
 
-__all__ = ["MapGVG", "build_map_gvg", "write_gvg_files", "gvg_summary"]
+__all__ = ["MapGVG", "build_map_gvg", "remove_small_obstacles", "Scene", "prepare", "CoverRun", "run_cover",
+           "cover", "run_settings", "read_occupancy", "density_map", "initial_positions"]
 
 
 @dataclass
@@ -156,35 +177,353 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels, specks)
 
 
-def write_gvg_files(folder, result, *, figures=True):
-    """Write gvg.json, cells.png, free.png (and fig_gvg.png) into ``folder``."""
-    if result.gvg.n_edges > np.iinfo(np.uint16).max:
-        raise MapError(f"{result.gvg.n_edges} cells do not fit a 16-bit cells.png")
-    # OpenCV encodes the PNGs without the GIL: on a second core, while the
-    # JSON is written here
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        pngs = [pool.submit(write_png, folder / "cells.png", result.cells.astype(np.uint16)),
-                pool.submit(write_png, folder / "free.png",
-                            result.occupancy.free.view(np.uint8) * np.uint8(255))]
-        write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
-        for done in pngs:
-            done.result()
-    if figures:
-        from gvgraster.figures import fig_gvg
-
-        fig_gvg(folder / "fig_gvg.png", result.gvg, result.cells)
+def read_occupancy(path, settings):
+    """The map at ``path``, read with the ``read`` settings (unknown,
+    max_pixels, resolution, origin) of ``settings``."""
+    frame = {k: settings[k] for k in ("resolution", "origin") if settings.get(k) is not None}
+    return read_map(path, unknown=settings["unknown"], max_pixels=settings["max_pixels"], **frame)
 
 
-def gvg_summary(result, name):
-    """One line: obstacles, nodes, edges, cells, seconds, and the free
-    components left out."""
-    gvg = result.gvg
-    nodes = sum(1 for _ in gvg.junctions())
-    line = (f"{name}: {gvg.n_obstacles} obstacles, {nodes} nodes, {gvg.n_edges} edges, "
-            f"{gvg.n_edges} cells, {sum(result.seconds.values()):.2f} s")
-    others = result.component_sizes[1:]
-    if others.size:
-        shown = ", ".join(str(int(s)) for s in others[:5]) + (", ..." if others.size > 5 else "")
-        line += (f"; processed the largest of {others.size + 1} free components "
-                 f"({int(result.component_sizes[0])} px), left out {others.size} ({shown} px)")
-    return line
+def density_map(frame, covered, *, density=None, density_image=None):
+    """(H, W) phi on every covered pixel, 0 elsewhere.
+
+    Parameters
+    ----------
+    frame : gvgraster.frame.Frame
+    covered : (H, W) bool
+    density : str, optional
+        An expression in world x, y (:func:`gvgraster.density.evaluate_density`).
+    density_image : path, optional
+        A grey image of the map's size (:func:`gvgraster.density.density_from_image`).
+        Without either, phi = 1.
+    """
+    if density_image is not None:
+        return density_from_image(density_image, covered.shape) * covered
+    phi = np.zeros(covered.shape)
+    rows, cols = np.nonzero(covered)
+    xy = frame.centres(rows, cols)
+    phi[rows, cols] = evaluate_density(density if density is not None else "1", xy[:, 0], xy[:, 1])
+    return phi
+
+
+def initial_positions(frame, cells, robots, rng, *, pixels=None):
+    """(K, 2) world positions: distinct pixel centres of ``cells > 0`` (or
+    of the flat indices ``pixels``) drawn uniformly by ``rng``."""
+    free = np.flatnonzero(cells.ravel() > 0) if pixels is None else pixels
+    if robots > free.size:
+        raise BalanceError(f"{robots} robots do not fit on {free.size} free pixels")
+    pick = np.sort(rng.choice(free.size, size=robots, replace=False))
+    return frame.centres(*np.divmod(free[pick], cells.shape[1]))
+
+
+def _check_start(frame, cells, xy, name):
+    """``xy`` (K, 2), each on a processed free pixel, or a MapError."""
+    rows, cols, inside = frame.pixel_of(xy)
+    ok = inside.copy()
+    ok[inside] = cells[rows[inside], cols[inside]] > 0
+    if not ok.all():
+        k = int(np.flatnonzero(~ok)[0])
+        raise MapError(f"`start={name}`: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is not on a processed free "
+                       "pixel; move it into the free space")
+    return xy
+
+
+def _place(map_gvg, component_of, components, counts, start, rng):
+    """Initial robot positions: ``start``, or uniform over the free pixels;
+    with several free components, ``counts[i]`` robots drawn within
+    ``components[i]``."""
+    frame, cells = map_gvg.gvg.frame, map_gvg.cells
+    if start is not None:
+        from gvgraster.files import read_start
+
+        xy = read_start(start) if isinstance(start, (str, Path)) else np.asarray(start, float).reshape(-1, 2)
+        return _check_start(frame, cells, xy, start if isinstance(start, (str, Path)) else "array")
+    robots = int(counts.sum())
+    if len(components) == 1:
+        return initial_positions(frame, cells, robots, rng)
+    free = np.flatnonzero(cells.ravel() > 0)
+    component = component_of[cells.ravel()[free]]  # one pass over the free pixels
+    order = np.argsort(component, kind="stable")
+    bounds = np.searchsorted(component[order], components + [np.inf])
+    return np.concatenate([initial_positions(frame, cells, int(k), rng, pixels=free[order[bounds[i]:bounds[i + 1]]])
+                           for i, k in enumerate(counts) if k])
+
+
+@dataclass
+class Scene:
+    """What every method run on a map starts from (see :func:`prepare`)."""
+
+    map_gvg: MapGVG
+    phi: np.ndarray           # (H, W) density, 0 off the covered pixels
+    edge_masses: np.ndarray   # (E,) mass of every GVG edge's cell
+    component_of: np.ndarray  # (E + 1,) free component of every edge (all 0 unless component="all")
+    components: list          # the components with an edge
+    xy0: np.ndarray           # (K, 2) initial world positions
+    seconds: dict = field(default_factory=dict)
+
+    @cached_property
+    def grid(self):
+        """The covered pixels as a :class:`gvgraster.geodesic.Grid`, the
+        domain of J: every processed free pixel (``gvg_cells.png > 0``),
+        also those of free components left without a robot, which count as
+        unreached."""
+        gvg = self.map_gvg.gvg
+        return Grid.from_mask(self.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin)
+
+    @cached_property
+    def phi_nodes(self):
+        """(N,) the density on the grid's nodes."""
+        return self.phi.ravel()[self.grid.pixels]
+
+    @cached_property
+    def J_start(self):
+        """(J, unreached pixels) of the initial positions."""
+        return coverage_cost(self.grid, self.phi_nodes, self.xy0)
+
+
+def run_settings(settings):
+    """The settings of a run: the defaults overlaid by ``settings``, checked
+    (those of the output, which do not change the result, left out)."""
+    merged = _settings.merge("cover", _settings.check_all(dict(settings)))
+    output = _settings.names("cover", groups=("output",))
+    return {name: value for name, value in merged.items() if name not in output}
+
+
+def prepare(occupancy, settings, *, progress=None):
+    """The map's GVG and cells, the density, and the robots' initial
+    positions: the part of a run that does not depend on the method.
+
+    Parameters
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    settings : dict
+        Settings of :mod:`gvgraster.settings` (missing ones take their defaults).
+    progress : callable(str), optional
+
+    Returns
+    -------
+    Scene
+    """
+    say = progress or (lambda message: None)
+    settings = run_settings(settings)
+    place_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[0])
+    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"], component=settings["component"],
+                            min_obstacle_area=settings["min_obstacle_area"], spur_length=settings["spur_length"],
+                            robot_radius=settings["robot_radius"], progress=say)
+    seconds = dict(map_gvg.seconds)
+    gvg, edge_cells = map_gvg.gvg, map_gvg.cells
+    t = time.perf_counter()
+    say("density and cell masses")
+    phi = density_map(gvg.frame, edge_cells > 0, density=settings["density"],
+                      density_image=settings["density_image"])
+    edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
+    seconds["density"] = time.perf_counter() - t
+    if settings["component"] == "all":
+        component_of = np.array([0] + [int(map_gvg.components[tuple(d["pixels"][0])]) for d in gvg.edges()])
+    else:
+        component_of = np.zeros(gvg.n_edges + 1, int)
+    components = sorted(set(component_of[1:].tolist()))
+    counts = split_robots(settings["robots"], [edge_masses[component_of[1:] == c].sum() for c in components])
+    xy0 = _place(map_gvg, component_of, components, counts, settings["start"], place_rng)
+    return Scene(map_gvg, phi, edge_masses, component_of, components, xy0, seconds)
+
+
+@dataclass
+class CoverRun:
+    """Everything a cover run computed (see :func:`run_cover`).
+
+    The cost H of the cells' coverage is ``coverage.cost`` (per step), J
+    the geodesic cost at the start, after balancing and at the end.
+    """
+
+    settings: dict
+    map_gvg: MapGVG
+    phi: np.ndarray
+    masses: np.ndarray
+    allocation: object
+    routes: list
+    balance_positions: np.ndarray  # (T_b + 1, K, 2)
+    balance_cells: np.ndarray      # (T_b + 1, K)
+    coverage: object
+    robot_order: np.ndarray        # robot id of every coverage column
+    seconds: dict = field(default_factory=dict)
+    group: np.ndarray = None       # (E + 1,) merged cell of every GVG edge id
+    cells: np.ndarray = None       # (H, W) merged cell labels
+    uncovered: list = field(default_factory=list)  # px of the free components left without a robot
+    J: dict = field(default_factory=dict)  # the geodesic cost at start, balanced and final; unreached_pixels
+    polish: object = None          # the LloydResult of the polish (robots in id order), if any
+
+    @property
+    def gvg(self):
+        """The :class:`gvgraster.gvg.GVG`."""
+        return self.map_gvg.gvg
+
+    @property
+    def H(self):
+        """(T + 1,) the cost H of the cells' coverage at every step."""
+        return self.coverage.cost
+
+    def trajectory(self):
+        """(T + 1, K, 2) positions of every robot (by id) at every step of
+        every phase: balancing drives, coverage, polish."""
+        parts = [self.balance_positions, self.coverage.positions[:, np.argsort(self.robot_order)]]
+        if self.polish is not None:
+            parts.append(self.polish.positions[1:])
+        return np.concatenate(parts)
+
+    @property
+    def final(self):
+        """(K, 2) final positions, by robot id."""
+        if self.polish is not None:
+            return self.polish.positions[-1]
+        return self.coverage.positions[-1][np.argsort(self.robot_order)]
+
+
+def run_cover(occupancy, settings, *, progress=None, scene=None):
+    """Run ``cover`` on a map: the paper's method, or our variants of it.
+
+    Parameters
+    ----------
+    occupancy : gvgraster.occupancy.OccupancyMap
+    settings : dict
+        Settings of :mod:`gvgraster.settings`; missing ones take their
+        defaults, an unknown name is a TypeError.
+    progress : callable(str), optional
+    scene : Scene, optional
+        What :func:`prepare` made of the same map and settings (so that
+        several methods share it); made here if not given.
+
+    Returns
+    -------
+    CoverRun
+    """
+    say = progress or (lambda message: None)
+    settings = run_settings(settings)
+    if scene is None:
+        scene = prepare(occupancy, settings, progress=say)
+    seconds = dict(scene.seconds)
+    balance_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[1])
+    gvg, edge_cells, xy0 = scene.map_gvg.gvg, scene.map_gvg.cells, scene.xy0
+
+    t = time.perf_counter()
+    adjacency = cell_adjacency(gvg.graph)
+    rows, cols, _ = gvg.frame.pixel_of(xy0)
+    robots, uncovered = _robot_components(scene, edge_cells[rows, cols])
+    moments = cell_moments(edge_cells, gvg.n_edges) if settings["merge"] else None
+    group, parts = merge_components(adjacency, scene.edge_masses, scene.component_of, robots, moments=moments,
+                                    merge=settings["merge"])
+    n_cells = int(group.max())
+    if n_cells < sum(ids.size for ids in parts):
+        say(f"merged {sum(ids.size for ids in parts)} cells into {n_cells} (every cell's share >= 1 robot)")
+    cells = group[edge_cells]
+    masses = np.bincount(group[1:], weights=scene.edge_masses, minlength=n_cells + 1)[1:]
+    cell0 = cells[rows, cols]
+    say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
+    alloc = allocate_parts(masses, merged_graph(adjacency, group), np.bincount(cell0 - 1, minlength=n_cells),
+                           [np.unique(group[ids]) - 1 for ids in parts], method=settings["method"],
+                           rounds2=settings["rounds"], rng=balance_rng)
+    seconds["balance"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
+    say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
+    routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers, group=group)
+    balance_xy, balance_cells = drive(routes, xy0, cell0)
+    seconds["transfers"] = time.perf_counter() - t
+
+    def report(step, cost):
+        if step % 50 == 0:
+            say(f"coverage step {step}/{settings['steps']}, H = {cost:.6g}")
+
+    t = time.perf_counter()
+    if settings["law"] == "voronoi":
+        say("coverage: geodesic Lloyd inside each cell")
+        coverage, order = cover_voronoi(gvg.frame, cells, scene.phi, xy1, cell1, steps=settings["steps"],
+                                        progress=report)
+    else:
+        say("Frenet frames of the cells")
+        frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
+        seconds["frames"] = time.perf_counter() - t
+        t = time.perf_counter()
+        coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"], steps=settings["steps"],
+                                inside=insides, progress=report, law=settings["law"])
+    seconds["coverage"] = time.perf_counter() - t
+
+    polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
+    t = time.perf_counter()
+    J = {"start": scene.J_start, "balanced": coverage_cost(scene.grid, scene.phi_nodes, balance_xy[-1]),
+         "final": coverage_cost(scene.grid, scene.phi_nodes, final)}
+    seconds["J"] = time.perf_counter() - t
+    return CoverRun(settings, scene.map_gvg, scene.phi, masses, alloc, routes, balance_xy, balance_cells,
+                    coverage, order, seconds, group, cells, uncovered,
+                    J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
+                    polish=polish)
+
+
+def _polish(scene, positions, settings, say, seconds):
+    """With ``polish``, geodesic Lloyd over all covered pixels from
+    ``positions``: (its LloydResult, the final positions); else (None, positions)."""
+    if not settings["polish"]:
+        return None, positions
+    t = time.perf_counter()
+    say("polish: geodesic Lloyd over all covered pixels")
+
+    def report(step, j):
+        if step % 50 == 0:
+            say(f"polish step {step}, J = {j:.6g}")
+
+    polish = geodesic_lloyd(scene.grid, scene.phi_nodes, positions, steps=settings["steps"], progress=report)
+    seconds["polish"] = time.perf_counter() - t
+    return polish, polish.positions[-1]
+
+
+def _robot_components(scene, cell_of_robot):
+    """The robots of every free component that holds one ({component:
+    count}, in order), and the sizes of those left without one (with a
+    warning)."""
+    counts = np.bincount(np.searchsorted(scene.components, scene.component_of[cell_of_robot]),
+                         minlength=len(scene.components))
+    uncovered = []
+    if not counts.all():  # the lightest components, or those where no start robot is
+        sizes = np.bincount(scene.map_gvg.components.ravel())  # after the specks were removed
+        uncovered = [int(sizes[c]) for c, k in zip(scene.components, counts) if k == 0]
+        warnings.warn(GvgrasterWarning(
+            f"{len(cell_of_robot)} robots for {len(scene.components)} free components: {len(uncovered)} get no "
+            "robot and are not covered (listed in run.json); add robots to cover them"), stacklevel=3)
+    return {c: int(k) for c, k in zip(scene.components, counts) if k}, uncovered
+
+
+def cover(map, /, *, progress=None, **settings):
+    """The whole run on a map (the settings are listed below).
+
+    Parameters
+    ----------
+    map : str, os.PathLike or gvgraster.occupancy.OccupancyMap
+        A map file (read with the settings unknown, max_pixels, resolution
+        and origin), or a map already read.
+    progress : callable(str), optional
+        Called with a short message before each stage.
+    **settings
+        Keyword-only; see the list below. An unknown name is a TypeError
+        that names it, a bad value a ValueError.
+
+    Returns
+    -------
+    CoverRun
+        The GVG (``.gvg``), the cells (``.cells``), the allocation, the
+        trajectories (``.trajectory()``), H (``.H``) and J (``.J``).
+    """
+    given = {}
+    for name, value in settings.items():
+        if name in _settings.names("cover", groups=("output",)):
+            raise TypeError(f"cover() takes no {name!r}: it writes nothing; pass the result to write_results")
+        given[name] = value
+    values = run_settings(given)
+    if isinstance(map, OccupancyMap):
+        for name in _settings.names("cover", groups=("read",)):
+            if name in given and given[name] != _settings.defaults()[name]:
+                raise ValueError(f"{name} applies when map is a file, not an OccupancyMap")
+        occupancy = map
+    else:
+        occupancy = read_occupancy(map, values)
+    return run_cover(occupancy, values, progress=progress)

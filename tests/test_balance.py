@@ -134,14 +134,14 @@ def check_transfers(alloc_or_result, initial, graph, history, transfers, final):
 def test_paper_table(name, seed):
     graph = PAPER_GRAPHS[name]
     initial = np.random.default_rng(100 + seed).multinomial(20, np.ones(9) / 9)
-    paper = bal.balance(PAPER_K_STAR, graph, initial, method="paper", rng=seed)
+    paper = bal.allocate(PAPER_K_STAR, graph, initial, method="paper", rng=seed)
     assert paper.final.sum() == 20
     assert (paper.final >= 1).all()
     assert theorem1_holds(paper.final, paper.ideal)
     c = paper.final - np.floor(paper.ideal)
     assert set(c.tolist()) <= {0, 1}
     assert ref_S(paper.final, paper.ideal) <= ref_bound(paper.ideal, 20) + 1e-9
-    ideal = bal.balance(PAPER_K_STAR, graph, initial, method="ideal", rng=seed)
+    ideal = bal.allocate(PAPER_K_STAR, graph, initial, method="ideal", rng=seed)
     np.testing.assert_array_equal(ideal.final, PAPER_IDEAL)
 
 
@@ -342,8 +342,8 @@ def test_random_instances_both_methods():
         masses, graph, initial = random_instance(seed)
         before = (masses.copy(), initial.copy())
         robots = int(initial.sum())
-        paper = bal.balance(masses, graph, initial, method="paper", rng=seed)
-        ideal = bal.balance(masses, graph, initial, method="ideal", rng=seed)
+        paper = bal.allocate(masses, graph, initial, method="paper", rng=seed)
+        ideal = bal.allocate(masses, graph, initial, method="ideal", rng=seed)
         np.testing.assert_array_equal(masses, before[0])
         np.testing.assert_array_equal(initial, before[1])
         # Shares: water-filled K e_i / e.
@@ -373,26 +373,26 @@ def test_random_instances_both_methods():
 
 def test_same_seed_same_result():
     masses, graph, initial = random_instance(7)
-    a = bal.balance(masses, graph, initial, method="ideal", rng=42)
-    b = bal.balance(masses, graph, initial, method="ideal", rng=np.random.default_rng(42))
+    a = bal.allocate(masses, graph, initial, method="ideal", rng=42)
+    b = bal.allocate(masses, graph, initial, method="ideal", rng=np.random.default_rng(42))
     for field in dataclasses.fields(a):
         x, y = getattr(a, field.name), getattr(b, field.name)
         if isinstance(x, np.ndarray):
             np.testing.assert_array_equal(x, y)
         else:
             assert x == y, field.name
-    others = [bal.balance(masses, graph, initial, rng=s).transfers for s in range(5)]
+    others = [bal.allocate(masses, graph, initial, rng=s).transfers for s in range(5)]
     assert len(set(others)) > 1  # the seed matters
 
 
 def test_allocation_is_frozen():
-    alloc = bal.balance([1.0, 2.0], nx.path_graph(2), [3, 0], rng=0)
+    alloc = bal.allocate([1.0, 2.0], nx.path_graph(2), [3, 0], rng=0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         alloc.final = None
 
 
 def test_single_cell():
-    alloc = bal.balance([2.0], nx.empty_graph(1), [5], method="ideal", rng=0)
+    alloc = bal.allocate([2.0], nx.empty_graph(1), [5], method="ideal", rng=0)
     assert alloc.final.tolist() == [5] and alloc.S_final == 0.0 and alloc.transfers == ()
 
 
@@ -463,18 +463,18 @@ def test_ideal_phase_from_any_configuration():
 
 def test_too_few_robots():
     with pytest.raises(BalanceError, match="3 robots for 5 cells: need at least one robot per cell"):
-        bal.balance(np.ones(5), nx.path_graph(5), [1, 1, 1, 0, 0])
+        bal.allocate(np.ones(5), nx.path_graph(5), [1, 1, 1, 0, 0])
 
 
 def test_disconnected_graph():
     graph = nx.Graph([(0, 1), (2, 3)])
     with pytest.raises(BalanceError, match="disconnected"):
-        bal.balance(np.ones(4), graph, [1, 1, 1, 1])
+        bal.allocate(np.ones(4), graph, [1, 1, 1, 1])
 
 
 def test_zero_mass():
     with pytest.raises(BalanceError, match=r"cells \[1\] have mass 0"):
-        bal.balance([1.0, 0.0, 2.0], nx.path_graph(3), [1, 1, 1])
+        bal.allocate([1.0, 0.0, 2.0], nx.path_graph(3), [1, 1, 1])
 
 
 @pytest.mark.parametrize(
@@ -491,12 +491,12 @@ def test_zero_mass():
 def test_bad_arguments(graph, initial, error, match):
     masses = np.ones(3)
     with pytest.raises(error, match=match):
-        bal.balance(masses, graph, initial)
+        bal.allocate(masses, graph, initial)
 
 
 def test_unknown_method():
     with pytest.raises(ValueError, match="method must be one of"):
-        bal.balance([1.0, 1.0], nx.path_graph(2), [1, 1], method="best")
+        bal.allocate([1.0, 1.0], nx.path_graph(2), [1, 1], method="best")
 
 
 # --------------------------------------------------------------------------
@@ -519,7 +519,7 @@ def test_json_round_trip(tmp_path):
     assert ids.tolist() == [10, -3, 7]
     assert masses.tolist() == [1.0, 3.0, 2.0] and initial.tolist() == [4, 0, 2]
     assert sorted(map(sorted, graph.edges())) == [[0, 1], [1, 2]]
-    alloc = bal.balance(masses, graph, initial, method="ideal", rng=0)
+    alloc = bal.allocate(masses, graph, initial, method="ideal", rng=0)
     out = bal.allocation_to_dict(alloc, ids)
     json.dumps(out)  # plain Python types only
     assert {"robots", "method", "cells", "S_final", "S_ideal", "S2", "rounds"} <= set(out)

@@ -19,7 +19,7 @@ from gvgraster.exceptions import GvgrasterError
 from gvgraster.gvg import extract_gvg, free_components
 from gvgraster.occupancy import OccupancyMap, world_to_pixel
 from gvgraster.pipeline import build_map_gvg
-from gvgraster.simulate import run_cover
+from gvgraster.pipeline import run_cover
 
 FUZZ = settings(max_examples=40, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

@@ -46,7 +46,7 @@ def main(argv=None):
 
     from gvgraster.geodesic import coverage_cost
     from gvgraster.occupancy import read_map
-    from gvgraster.simulate import prepare
+    from gvgraster.pipeline import prepare
 
     with tempfile.TemporaryDirectory(prefix="bench-compare-") as tmp:
         tmp = Path(tmp)

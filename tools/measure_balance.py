@@ -57,8 +57,8 @@ def random_instances(count, seed):
         masses = rng.lognormal(sigma=1.0, size=n)
         robots = int(rng.integers(n, 3 * n + 1))
         initial = rng.multinomial(robots, rng.dirichlet(np.ones(n)))
-        paper = bal.balance(masses, graph, initial, method="paper", rng=k)
-        ideal = bal.balance(masses, graph, initial, method="ideal", rng=k)
+        paper = bal.allocate(masses, graph, initial, method="paper", rng=k)
+        ideal = bal.allocate(masses, graph, initial, method="ideal", rng=k)
         assert abs(ideal.S_final - ideal.S_ideal) < 1e-9
         sizes.append(n)
         converged += paper.converged
@@ -108,8 +108,8 @@ def paper_table(seeds):
         rounds1, messages_paper, messages_ideal, rounds_ideal = [], [], [], []
         for seed in range(seeds):
             initial = np.random.default_rng(1000 + seed).multinomial(20, np.ones(9) / 9)
-            paper = bal.balance(PAPER_K_STAR, graph, initial, method="paper", rng=seed)
-            ideal = bal.balance(PAPER_K_STAR, graph, initial, method="ideal", rng=seed)
+            paper = bal.allocate(PAPER_K_STAR, graph, initial, method="paper", rng=seed)
+            ideal = bal.allocate(PAPER_K_STAR, graph, initial, method="ideal", rng=seed)
             assert ideal.final.tolist() == [2, 3, 1, 1, 1, 2, 1, 5, 4]
             reached += abs(paper.S_final - paper.S_ideal) < 1e-9
             rounds1.append(paper.rounds["algorithm1"])

@@ -174,7 +174,9 @@ def write_doc(doc, rows, maps_dir, robots, jobs, date):
         cmd += f" --robots {robots}"
     special = ", ".join(f"`{k}` {v:g} m/px" for k, v in PLAIN_RESOLUTION.items())
     ok = sum(1 for r in rows if "run" in r)
-    from gvgraster.simulate import DEFAULTS as d
+    from gvgraster.settings import defaults
+
+    d = defaults("cover")
 
     intro = (
         "Every map in `maps-public/` (the shared folder of public robotics and path-finding maps, "

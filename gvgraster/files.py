@@ -1,0 +1,282 @@
+"""The files of a run: the start positions read, and every result written.
+
+``gvg`` writes gvg.json, cells.png, free.png (and fig_gvg.png); ``cover``
+adds allocation.json, trajectory.csv, cost.csv, run.json and its figures;
+``compare`` writes compare.json, compare.csv and fig_compare.png. Each job
+also has its one summary line. A result goes into a folder that appears
+whole or not at all (:mod:`gvgraster._output`).
+"""
+
+import csv
+import platform
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from gvgraster._output import atomic_output_dir, write_json, write_png
+from gvgraster.balance import allocation_to_dict
+from gvgraster.exceptions import MapError
+from gvgraster.gvg import gvg_to_dict
+
+__all__ = ["read_start", "write_gvg_files", "gvg_summary", "write_cover_files", "run_json", "cover_summary",
+           "write_results", "compare_to_dict", "write_compare_files", "compare_summary"]
+
+
+def read_start(path):
+    """(K, 2) world positions x, y from a CSV file (a header row and
+    ``#`` comments allowed)."""
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = [r for r in csv.reader(handle) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise MapError(f"cannot read `start={path}`: {exc.strerror}") from None
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]  # a header
+    try:
+        xy = np.array([[float(r[0]), float(r[1])] for r in rows])
+    except (ValueError, IndexError):
+        raise MapError(f"`start={path}`: every row must be two numbers x,y") from None
+    if xy.size == 0 or not np.isfinite(xy).all():
+        raise MapError(f"`start={path}`: needs at least one row of finite x,y")
+    return xy
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def write_gvg_files(folder, result, *, cells=None, figures=True):
+    """Write gvg.json, cells.png, free.png (and fig_gvg.png) of a
+    :class:`gvgraster.pipeline.MapGVG` into ``folder``; cells.png holds
+    ``cells`` if given, else one cell per GVG edge."""
+    cells = result.cells if cells is None else cells
+    if int(cells.max(initial=0)) > np.iinfo(np.uint16).max:
+        raise MapError(f"{int(cells.max())} cells do not fit a 16-bit cells.png")
+    # OpenCV encodes the PNGs without the GIL: on a second core, while the
+    # JSON is written here
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pngs = [pool.submit(write_png, folder / "cells.png", cells.astype(np.uint16)),
+                pool.submit(write_png, folder / "free.png", result.occupancy.free.view(np.uint8) * np.uint8(255))]
+        write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
+        for done in pngs:
+            done.result()
+    if figures:
+        from gvgraster.figures import fig_gvg
+
+        fig_gvg(folder / "fig_gvg.png", result.gvg, result.cells)
+
+
+def gvg_summary(result, name):
+    """One line: obstacles, nodes, edges, cells, seconds, and the free
+    components left out."""
+    gvg = result.gvg
+    nodes = sum(1 for _ in gvg.junctions())
+    line = (f"{name}: {gvg.n_obstacles} obstacles, {nodes} nodes, {gvg.n_edges} edges, "
+            f"{gvg.n_edges} cells, {sum(result.seconds.values()):.2f} s")
+    others = result.component_sizes[1:]
+    if others.size:
+        shown = ", ".join(str(int(s)) for s in others[:5]) + (", ..." if others.size > 5 else "")
+        line += (f"; processed the largest of {others.size + 1} free components "
+                 f"({int(result.component_sizes[0])} px), left out {others.size} ({shown} px)")
+    return line
+
+
+def _versions():
+    import cv2
+    import matplotlib
+    import networkx
+    import scipy
+    import skimage
+
+    from gvgraster import __version__
+
+    return {"gvgraster": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "scikit-image": skimage.__version__,
+            "opencv": cv2.__version__, "networkx": networkx.__version__,
+            "matplotlib": matplotlib.__version__}
+
+
+def _write_trajectory(path, run):
+    """trajectory.csv: (step, phase, robot, x, y, cell) for every robot at
+    every step of every phase, steps increasing; whole arrays, no row loop."""
+    cov = run.coverage
+    n_bal, k = run.balance_positions.shape[:2]
+    order = np.argsort(run.robot_order)  # coverage column of every robot
+    phases = [("balance", 0, run.balance_positions, run.balance_cells),
+              ("coverage", n_bal, cov.positions[:, order],
+               np.broadcast_to(np.asarray(cov.cell, int)[order] + 1, cov.positions.shape[:2]))]
+    if run.polish is not None:
+        xy = run.polish.positions[1:]
+        rows, cols, _ = run.gvg.frame.pixel_of(xy)
+        phases.append(("polish", n_bal + cov.positions.shape[0], xy, run.cells[rows, cols].reshape(xy.shape[:2])))
+    with open(path, "w") as handle:
+        handle.write("step,phase,robot,x,y,cell\n")
+        for phase, first, xy, cell in phases:
+            steps = xy.shape[0]
+            table = np.column_stack([np.repeat(np.arange(first, first + steps), k), np.tile(np.arange(k), steps),
+                                     xy.reshape(-1, 2), np.asarray(cell).reshape(-1)])
+            np.savetxt(handle, table, fmt=f"%d,{phase},%d,%.6f,%.6f,%d")
+
+
+def _allocation(run):
+    """allocation.json's content: the cells (with their GVG edges), the
+    balancing and the drives."""
+    n_cells = int(run.group.max())
+    allocation = allocation_to_dict(run.allocation, list(range(1, n_cells + 1)))
+    for c in allocation["cells"]:
+        c["edges"] = np.flatnonzero(run.group == c["id"]).tolist()
+    allocation["drives"] = [{"round": r.round, "robot": r.robot, "from": r.src, "to": r.dst,
+                             "length": round(float(np.hypot(*np.diff(r.points, axis=0).T).sum()), 9)}
+                            for r in run.routes]
+    return allocation
+
+
+def run_json(run, allocation):
+    """run.json's content: the map, every setting, what was built, and the
+    costs, versions and seconds."""
+    gvg, cov, occupancy, map_gvg = run.gvg, run.coverage, run.map_gvg.occupancy, run.map_gvg
+    return {
+        "command": "cover",
+        "map": {"source": occupancy.source, "width": run.cells.shape[1], "height": run.cells.shape[0],
+                "resolution": occupancy.resolution, "origin": list(occupancy.origin)},
+        "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in sorted(run.settings.items())},
+        "seed": run.settings["seed"],
+        "free_components": [int(s) for s in map_gvg.component_sizes],
+        "uncovered_components": run.uncovered,
+        "obstacles": gvg.n_obstacles, "nodes": sum(1 for _ in gvg.junctions()), "edges": gvg.n_edges,
+        "cells": int(run.group.max()), "cells_before_merge": gvg.n_edges,
+        "removed": {"obstacles": map_gvg.removed_obstacles, "free_specks": map_gvg.free_specks,
+                    **gvg.graph.graph.get("removed", {})},
+        "robots": int(run.balance_positions.shape[1]),
+        "balance": {"rounds": allocation["rounds"], "passes": len(run.allocation.transfers),
+                    "drives": len(run.routes), "S_final": allocation["S_final"],
+                    "S_ideal": allocation["S_ideal"], "S2": allocation["S2"], "bound": allocation["bound"]},
+        "J": run.J,
+        "polish": None if run.polish is None else {"steps": int(run.polish.steps),
+                                                   "converged": bool(run.polish.converged),
+                                                   "J_before": float(run.polish.cost[0])},
+        "coverage": {"steps": int(cov.steps), "converged": bool(cov.converged),
+                     "H_initial": float(cov.cost[0]), "H_final": float(cov.cost[-1]),
+                     "H_rise": float(np.clip(np.diff(cov.cost), 0, None).sum())},
+        "versions": _versions(),
+        "seconds": {k: round(v, 4) for k, v in run.seconds.items()},
+    }
+
+
+def write_cover_files(folder, run, *, figures=True):
+    """Write every file of a :class:`gvgraster.pipeline.CoverRun` into ``folder``."""
+    gvg, cells = run.gvg, run.cells
+    merged = (run.group != np.arange(run.group.size)).any()
+    # cells.png holds the (merged, renumbered) cells the robots cover;
+    # gvg_cells.png, where they differ, one cell per GVG edge
+    write_gvg_files(folder, run.map_gvg, cells=cells if merged else None, figures=False)
+    if merged:
+        write_png(folder / "gvg_cells.png", run.map_gvg.cells.astype(np.uint16))
+    allocation = _allocation(run)
+    write_json(folder / "allocation.json", allocation)
+    _write_trajectory(folder / "trajectory.csv", run)
+    n_bal = run.balance_positions.shape[0]
+    with open(folder / "cost.csv", "w", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["step", "coverage_step", "H"])
+        for t, h in enumerate(run.coverage.cost):
+            out.writerow([n_bal + t, t, repr(float(h))])
+    write_json(folder / "run.json", run_json(run, allocation))
+    if figures:
+        from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage, fig_gvg
+
+        n_cells = int(run.group.max())
+        fig_gvg(folder / "fig_gvg.png", gvg, cells, title=f"GVG: {gvg.n_edges} edges, {n_cells} cells"
+                + (" (merged)" if n_cells < gvg.n_edges else ""))
+        alloc = run.allocation
+        fig_balance(folder / "fig_balance.png", alloc.history, alloc.ideal)
+        fig_allocation(folder / "fig_allocation.png", alloc.ideal, alloc.final)
+        fig_coverage(folder / "fig_coverage.png", gvg, cells, phi=run.phi,
+                     initial=run.balance_positions[0], balanced=run.balance_positions[-1],
+                     trajectory=run.trajectory(), final=run.final)
+        fig_cost(folder / "fig_cost.png", run.coverage.cost)
+
+
+def write_results(result, folder, *, figures=True, force=False):
+    """Write a :func:`gvgraster.cover` result into ``folder``, which
+    appears whole or not at all.
+
+    Parameters
+    ----------
+    result : gvgraster.pipeline.CoverRun
+    folder : str or os.PathLike
+    figures : bool
+        Also draw the figures.
+    force : bool
+        Replace a folder that already holds a result (never one that holds
+        the map or another input of the run).
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+    """
+    inputs = [result.map_gvg.occupancy.source] + [result.settings.get(k) for k in ("start", "density_image")]
+    inputs = [p for p in inputs if isinstance(p, (str, Path))]
+    with atomic_output_dir(folder, force=force, inputs=inputs) as tmp:
+        write_cover_files(tmp, result, figures=figures)
+    return Path(folder)
+
+
+def cover_summary(run, name):
+    """One line for stdout."""
+    a, cov = run.allocation, run.coverage
+    merged = int(run.group.max())
+    edges = run.gvg.n_edges
+    cells = f"{merged} cells" + (f" (merged from {edges})" if merged < edges else "")
+    return (f"{name}: {cells}, {a.robots} robots ({a.method}: S_final "
+            f"{a.S_final:.3f}, S_ideal {a.S_ideal:.3f}), {len(run.routes)} drives, J {run.J['start']:.6g} -> "
+            f"{run.J['final']:.6g}, H {cov.cost[0]:.6g} -> "
+            f"{cov.cost[-1]:.6g} in {cov.steps} steps{'' if cov.converged else ' (not converged)'}, "
+            f"{sum(run.seconds.values()):.2f} s"
+            + (f"; {len(run.uncovered)} free components without a robot ({sum(run.uncovered)} px)"
+               if run.uncovered else ""))
+
+
+def compare_to_dict(result, map_name):
+    """compare.json's content."""
+    return {
+        "map": map_name,
+        "robots": int(len(result.scene.xy0)),
+        "seed": result.settings["seed"],
+        "methods": [{"name": m.name, "J_start": m.J_start, "J_final": m.J_final, "steps": m.steps,
+                     "seconds": round(m.seconds, 4), "through_walls": m.through_walls,
+                     "unreached_pixels": m.unreached_pixels,
+                     "final_positions": np.round(m.final_positions, 6).tolist()}
+                    for m in result.methods],
+    }
+
+
+def write_compare_files(folder, result, map_name, *, figures=True):
+    """compare.json, compare.csv and fig_compare.png of a
+    :class:`gvgraster.compare.Comparison` in ``folder``."""
+    write_json(folder / "compare.json", compare_to_dict(result, map_name))
+    with open(folder / "compare.csv", "w", newline="") as handle:
+        out = csv.writer(handle, lineterminator="\n")
+        out.writerow(["method", "J_start", "J_final", "J_final_over_start", "steps", "seconds",
+                      "through_walls"])
+        for m in result.methods:
+            out.writerow([m.name, repr(m.J_start), repr(m.J_final), f"{m.J_final / m.J_start:.6f}",
+                          m.steps, f"{m.seconds:.4f}", m.through_walls])
+    if figures:
+        from gvgraster.figures import fig_compare
+
+        fig_compare(folder / "fig_compare.png", result.scene.map_gvg.gvg, result.scene.map_gvg.cells,
+                    start=result.scene.xy0, start_cost=result.methods[0].J_start,
+                    methods=[(m.name, m.final_positions, m.J_final) for m in result.methods])
+
+
+def compare_summary(result, map_name):
+    """One line for stdout: J of every method, relative to the start."""
+    parts = ", ".join(f"{m.name} {m.J_final:.4g} ({m.J_final / m.J_start:.3f})" for m in result.methods)
+    return f"{map_name}: {len(result.scene.xy0)} robots, J start {result.methods[0].J_start:.4g} -> {parts}"
