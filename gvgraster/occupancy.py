@@ -280,19 +280,7 @@ def read_map(
     >>> m.free.shape, m.resolution, m.origin  # doctest: +SKIP
     ((60, 80), 0.05, (0.0, 0.0))
     """
-    if not isinstance(unknown, str) or unknown not in _UNKNOWN_OPTIONS:
-        raise ValueError(f"unknown must be 'blocked' or 'free'; got {unknown!r}")
-    if (
-        isinstance(max_pixels, bool)
-        or not isinstance(max_pixels, (int, np.integer))
-        or max_pixels < 1
-    ):
-        raise ValueError(f"max_pixels must be a positive integer; got {max_pixels!r}")
-    if resolution is not None:
-        resolution = check_resolution(resolution)
-    if origin is not None:
-        origin = check_origin(origin)
-
+    resolution, origin = _check_read_arguments(unknown, resolution, origin, max_pixels)
     source = os.fspath(path)
     if isinstance(source, bytes):
         source = os.fsdecode(source)
@@ -301,40 +289,9 @@ def read_map(
     kind = _sniff(path, head)
 
     if kind == "yaml":
-        if resolution is not None or origin is not None:
-            raise ValueError(
-                f"resolution and origin apply to plain images and MovingAI maps, "
-                f"but {source} is a ROS map YAML, which gives its own; edit the YAML "
-                f"instead of passing them"
-            )
-        meta = _read_yaml(path)
-        image_path = _yaml_image_path(path, meta["image"])
-        own = [path.with_suffix(ext) for ext in (".pgm", ".png")]
-        own = [p for p in own if p.is_file()]
-        if not image_path.exists() and own:
-            # a YAML copied or renamed with its image (nav2's empty_room.yaml
-            # names empty.pgm): its own name is the image meant
-            warnings.warn(GvgrasterWarning(
-                f"{path}: its image: key names {image_path.name!r}, which does not exist; "
-                f"reading {own[0].name}, the image of the YAML's own name (fix the image: key "
-                "to silence this)"), stacklevel=2)
-            image_path = own[0]
-        image_head = _read_head(image_path, named_by=path)
-        if _image_format(image_head) is None:
-            raise MapError(
-                f"{path}: its image {image_path} is not a PNG, PGM/PPM/PBM, JPEG or "
-                f"BMP image{_other_format(image_head)}; point image: at one"
-            )
-        pixels = _decode_image(image_path, image_head, max_pixels=max_pixels)
-        state = _classify(
-            pixels,
-            mode=meta["mode"],
-            negate=meta["negate"],
-            occupied_thresh=meta["occupied_thresh"],
-            free_thresh=meta["free_thresh"],
-        )
+        _refuse_frame_arguments(source, resolution, origin)
+        state, meta, where = _read_ros_map(path, max_pixels=max_pixels)
         resolution, origin = meta["resolution"], meta["origin"]
-        where = f"{path} (image {image_path})"
         mode = meta["mode"]
     elif kind == "movingai":
         state = _read_movingai(path, max_pixels=max_pixels)
@@ -355,7 +312,72 @@ def read_map(
         resolution = 1.0
     if origin is None:
         origin = (0.0, 0.0)
+    return _occupancy_map(
+        state,
+        unknown=unknown,
+        resolution=resolution,
+        origin=origin,
+        source=source,
+        where=where,
+        mode=mode,
+    )
 
+
+def _check_read_arguments(unknown, resolution, origin, max_pixels):
+    """:func:`read_map`'s keyword arguments checked; (resolution, origin), coerced."""
+    if not isinstance(unknown, str) or unknown not in _UNKNOWN_OPTIONS:
+        raise ValueError(f"unknown must be 'blocked' or 'free'; got {unknown!r}")
+    if (
+        isinstance(max_pixels, bool)
+        or not isinstance(max_pixels, (int, np.integer))
+        or max_pixels < 1
+    ):
+        raise ValueError(f"max_pixels must be a positive integer; got {max_pixels!r}")
+    if resolution is not None:
+        resolution = check_resolution(resolution)
+    if origin is not None:
+        origin = check_origin(origin)
+    return resolution, origin
+
+
+def _refuse_frame_arguments(source, resolution, origin):
+    """A ValueError for a frame given as arguments to a YAML, which owns its own."""
+    if resolution is not None or origin is not None:
+        raise ValueError(
+            f"resolution and origin apply to plain images and MovingAI maps, "
+            f"but {source} is a ROS map YAML, which gives its own; edit the YAML "
+            f"instead of passing them"
+        )
+
+
+def _read_ros_map(path, *, max_pixels):
+    """(state, meta, where) of a ROS map YAML: its image's pixel states, its keys
+    (see :func:`_read_yaml`) and the place named in messages."""
+    meta = _read_yaml(path)
+    image_path = _yaml_image_path(path, meta["image"])
+    image_head = _read_head(image_path, named_by=path)
+    if _image_format(image_head) is None:
+        raise MapError(
+            f"{path}: its image {image_path} is not a PNG, PGM/PPM/PBM, JPEG or "
+            f"BMP image{_other_format(image_head)}; point image: at one"
+        )
+    pixels = _decode_image(image_path, image_head, max_pixels=max_pixels)
+    state = _classify(
+        pixels,
+        mode=meta["mode"],
+        negate=meta["negate"],
+        occupied_thresh=meta["occupied_thresh"],
+        free_thresh=meta["free_thresh"],
+    )
+    return state, meta, f"{path} (image {image_path})"
+
+
+def _occupancy_map(state, *, unknown, resolution, origin, source, where, mode):
+    """The :class:`OccupancyMap` of pixel states, with a MapError if none is free.
+
+    `where` names the file in the message; `mode` (None for MovingAI) picks
+    its hint.
+    """
     free = state == _FREE
     unknown_mask = state == _UNKNOWN
     if unknown == "free":
@@ -603,9 +625,24 @@ def _read_yaml(path):
 
 
 def _yaml_image_path(yaml_path, image):
+    """The image a YAML names; relative to the YAML's folder, as map_server has it.
+
+    When that image does not exist but one of the YAML's own name does, that
+    one is read, with a warning.
+    """
     image_path = Path(image)
     if not image_path.is_absolute():
         image_path = yaml_path.parent / image_path
+    own = [yaml_path.with_suffix(ext) for ext in (".pgm", ".png")]
+    own = [p for p in own if p.is_file()]
+    if not image_path.exists() and own:
+        # a YAML copied or renamed with its image (nav2's empty_room.yaml
+        # names empty.pgm): its own name is the image meant
+        warnings.warn(GvgrasterWarning(
+            f"{yaml_path}: its image: key names {image_path.name!r}, which does not exist; "
+            f"reading {own[0].name}, the image of the YAML's own name (fix the image: key "
+            "to silence this)"), stacklevel=4)  # the caller of read_map
+        image_path = own[0]
     return image_path
 
 
