@@ -525,6 +525,39 @@ def _sniff(path, head):
 
 def _read_yaml(path):
     """The map_server keys of a YAML file, checked, with defaults filled in."""
+    doc = _load_yaml(path)
+    image = doc["image"]
+    if not isinstance(image, str) or not image.strip():
+        raise MapError(
+            f"{path}: image: must be a file name; got {image!r}; name the map image"
+        )
+    resolution = _yaml_number(doc, "resolution", path)
+    if not math.isfinite(resolution) or resolution <= 0:
+        raise MapError(
+            f"{path}: resolution must be a finite number > 0 (world units per "
+            f"pixel); got {doc['resolution']!r}; fix resolution:"
+        )
+    origin = _yaml_origin(doc, path)
+    negate = _yaml_negate(doc, path)
+    occupied_thresh, free_thresh = _yaml_thresholds(doc, path)
+    mode = doc.get("mode", _DEFAULT_MODE)
+    if mode not in _MAP_MODES:
+        raise MapError(
+            f"{path}: unknown mode {mode!r}; use one of trinary, scale or raw"
+        )
+    return {
+        "image": image,
+        "resolution": resolution,
+        "origin": origin,
+        "negate": negate,
+        "occupied_thresh": occupied_thresh,
+        "free_thresh": free_thresh,
+        "mode": mode,
+    }
+
+
+def _load_yaml(path):
+    """The YAML document of `path`: a mapping with image: and resolution: keys."""
     try:
         doc = yaml.safe_load(path.read_bytes())
     except yaml.YAMLError as exc:
@@ -546,49 +579,46 @@ def _read_yaml(path):
                 f"{path}: the map YAML has no {key}: key; add it (ROS map_server "
                 f"requires image: and resolution:)"
             )
+    return doc
 
-    image = doc["image"]
-    if not isinstance(image, str) or not image.strip():
-        raise MapError(
-            f"{path}: image: must be a file name; got {image!r}; name the map image"
-        )
 
-    resolution = _yaml_number(doc, "resolution", path)
-    if not math.isfinite(resolution) or resolution <= 0:
-        raise MapError(
-            f"{path}: resolution must be a finite number > 0 (world units per "
-            f"pixel); got {doc['resolution']!r}; fix resolution:"
-        )
-
-    origin_value = doc.get("origin", [0.0, 0.0, 0.0])
+def _yaml_origin(doc, path):
+    """The origin: key as floats (x, y); the yaw, if given, must be 0."""
+    origin = doc.get("origin", [0.0, 0.0, 0.0])
     if (
-        not isinstance(origin_value, (list, tuple))
-        or len(origin_value) not in (2, 3)
-        or not all(_is_number(v) for v in origin_value)
+        not isinstance(origin, (list, tuple))
+        or len(origin) not in (2, 3)
+        or not all(_is_number(v) for v in origin)
     ):
         raise MapError(
             f"{path}: origin must be a list [x, y, yaw] of numbers; got "
-            f"{origin_value!r}; fix origin:"
+            f"{origin!r}; fix origin:"
         )
-    origin_value = [float(v) for v in origin_value]
-    if not all(math.isfinite(v) for v in origin_value):
+    origin = [float(v) for v in origin]
+    if not all(math.isfinite(v) for v in origin):
         raise MapError(
-            f"{path}: origin must be finite; got {origin_value!r}; fix origin:"
+            f"{path}: origin must be finite; got {origin!r}; fix origin:"
         )
-    if len(origin_value) == 3 and abs(origin_value[2]) > _YAW_TOLERANCE:
+    if len(origin) == 3 and abs(origin[2]) > _YAW_TOLERANCE:
         raise MapError(
-            f"{path}: origin has yaw {origin_value[2]!r}, but rotated maps are not "
+            f"{path}: origin has yaw {origin[2]!r}, but rotated maps are not "
             f"supported; rotate the image instead and set yaw to 0"
         )
+    return (origin[0], origin[1])
 
+
+def _yaml_negate(doc, path):
+    """The negate: key as a bool (0, 1, true or false)."""
     negate = doc.get("negate", int(_DEFAULT_NEGATE))
     if isinstance(negate, bool):
-        pass
-    elif isinstance(negate, int) and negate in (0, 1):
-        negate = bool(negate)
-    else:
-        raise MapError(f"{path}: negate must be 0 or 1; got {negate!r}; fix negate:")
+        return negate
+    if isinstance(negate, int) and negate in (0, 1):
+        return bool(negate)
+    raise MapError(f"{path}: negate must be 0 or 1; got {negate!r}; fix negate:")
 
+
+def _yaml_thresholds(doc, path):
+    """(occupied_thresh, free_thresh), each in [0, 1], free below occupied."""
     occupied_thresh = _yaml_number(
         doc, "occupied_thresh", path, default=_DEFAULT_OCCUPIED_THRESH
     )
@@ -606,22 +636,7 @@ def _read_yaml(path):
             f"{path}: free_thresh ({free_thresh!r}) must be < occupied_thresh "
             f"({occupied_thresh!r}); swap or fix them"
         )
-
-    mode = doc.get("mode", _DEFAULT_MODE)
-    if mode not in _MAP_MODES:
-        raise MapError(
-            f"{path}: unknown mode {mode!r}; use one of trinary, scale or raw"
-        )
-
-    return {
-        "image": image,
-        "resolution": resolution,
-        "origin": (origin_value[0], origin_value[1]),
-        "negate": negate,
-        "occupied_thresh": occupied_thresh,
-        "free_thresh": free_thresh,
-        "mode": mode,
-    }
+    return occupied_thresh, free_thresh
 
 
 def _yaml_image_path(yaml_path, image):
