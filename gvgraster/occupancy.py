@@ -679,6 +679,19 @@ def _yaml_number(doc, key, path, *, default=None):
 def _read_movingai(path, *, max_pixels):
     """The pixel states of a MovingAI .map file, (H, W) uint8."""
     lines = path.read_bytes().split(b"\n")
+    height, width, map_line = _movingai_header(path, lines)
+    if height * width > max_pixels:
+        raise MapError(
+            f"{path} is {width} x {height} = {height * width} pixels, more than "
+            f"max_pixels={max_pixels}; raise max_pixels or use a smaller map"
+        )
+    first = map_line + 2  # 1-based line number of the first map row
+    rows = _movingai_rows(path, lines[map_line + 1:], first, height, width)
+    return _movingai_states(path, rows, first, height, width)
+
+
+def _movingai_header(path, lines):
+    """(height, width, index of the 'map' line) of a MovingAI file's lines."""
     header = {}
     map_line = None
     for index, raw in enumerate(lines):
@@ -701,16 +714,7 @@ def _read_movingai(path, *, max_pixels):
                 f"{path}: line {index + 1}: {key} is given twice; keep one {key} line"
             )
         if key != "type":
-            try:
-                number = int(words[1])
-            except ValueError:
-                number = 0
-            if number <= 0:
-                raise MapError(
-                    f"{path}: line {index + 1}: {key} must be a positive integer; got "
-                    f"{words[1][:20]!r}; fix the header"
-                )
-            header[key] = number
+            header[key] = _movingai_size(path, index, key, words[1])
         else:
             header[key] = words[1]
     if map_line is None:
@@ -724,17 +728,32 @@ def _read_movingai(path, *, max_pixels):
                 f"{path}: the MovingAI header (before line {map_line + 1}) has no "
                 f"{key} line; add '{key} <n>'"
             )
-    height, width = header["height"], header["width"]
-    if height * width > max_pixels:
-        raise MapError(
-            f"{path} is {width} x {height} = {height * width} pixels, more than "
-            f"max_pixels={max_pixels}; raise max_pixels or use a smaller map"
-        )
+    return header["height"], header["width"], map_line
 
-    rows = [row.rstrip(b"\r") for row in lines[map_line + 1 :]]
+
+def _movingai_size(path, index, key, word):
+    """The positive integer of a height or width header line (line `index` + 1)."""
+    try:
+        number = int(word)
+    except ValueError:
+        number = 0
+    if number <= 0:
+        raise MapError(
+            f"{path}: line {index + 1}: {key} must be a positive integer; got "
+            f"{word[:20]!r}; fix the header"
+        )
+    return number
+
+
+def _movingai_rows(path, lines, first, height, width):
+    """The `height` map rows of `width` characters that follow the 'map' line.
+
+    `lines` are the file's lines after it, the first on line `first`; trailing
+    blank lines are dropped.
+    """
+    rows = [row.rstrip(b"\r") for row in lines]
     while rows and not rows[-1].strip():
         rows.pop()
-    first = map_line + 2  # 1-based line number of the first map row
     if len(rows) < height:
         raise MapError(
             f"{path}: line {first + len(rows)}: the file ends after {len(rows)} map "
@@ -754,6 +773,11 @@ def _read_movingai(path, *, max_pixels):
             f"{path}: line {first + row}: map row has {lengths[row]} characters, but "
             f"the header says width {width}; fix the row or the width line"
         )
+    return rows
+
+
+def _movingai_states(path, rows, first, height, width):
+    """The pixel states of the map rows, through the terrain character table."""
     chars = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(height, width)
     state = _MOVINGAI_LUT[chars]
     invalid = np.flatnonzero(state.ravel() == 255)
@@ -820,7 +844,7 @@ def _pnm_header(path, head):
         if match.group(3):
             tokens.append(match.group(3))
         pos = match.end()
-    if pos >= len(head) or not head[pos : pos + 1].isspace():
+    if pos >= len(head) or not head[pos:pos + 1].isspace():
         raise _corrupt(path, "bad PGM/PPM header")
     try:
         width, height, maxval = (int(t) for t in tokens)
