@@ -665,6 +665,37 @@ def _per_cell(value, n, name):
     return seq
 
 
+def _place_all(frames, starts, insides):
+    """(state, cell_of): each cell's robots placed, and the cell of each robot."""
+    state = []
+    cell_of = []
+    for i, (f, xy) in enumerate(zip(frames, starts)):
+        xy = np.asarray(xy, dtype=float)
+        if xy.size == 0:
+            xy = np.zeros((0, 2))
+        st = place_robots(f, xy, inside=insides[i])
+        state.append(st)
+        cell_of.append(np.full(len(xy), i, dtype=np.intp))
+    cell_of = np.concatenate(cell_of) if cell_of else np.zeros(0, dtype=np.intp)
+    return state, cell_of
+
+
+def _snapshot(frames, state, cell_of):
+    """(positions (K, 2), s (K,), delta (K,), cost of each cell (C,)) of a state."""
+    k = len(cell_of)
+    pos = np.zeros((k, 2))
+    s_all = np.zeros(k)
+    d_all = np.zeros(k)
+    costs = np.zeros(len(frames))
+    for i, (f, (s, d)) in enumerate(zip(frames, state)):
+        sel = cell_of == i
+        pos[sel] = positions(f, s, d)
+        s_all[sel] = s
+        d_all[sel] = d
+        costs[i] = cell_cost(f, s, d)
+    return pos, s_all, d_all, costs
+
+
 def run_coverage(frames, starts, *, gain=0.1, dt=1.0, steps=400, tol=None,
                  inside=None, progress=None, law="centroid"):
     """Run the coverage controller in every cell.
@@ -738,32 +769,9 @@ def run_coverage(frames, starts, *, gain=0.1, dt=1.0, steps=400, tol=None,
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable; got {type(progress).__name__}")
 
-    state = []
-    cell_of = []
-    for i, (f, xy) in enumerate(zip(frames, starts)):
-        xy = np.asarray(xy, dtype=float)
-        if xy.size == 0:
-            xy = np.zeros((0, 2))
-        st = place_robots(f, xy, inside=insides[i])
-        state.append(st)
-        cell_of.append(np.full(len(xy), i, dtype=np.intp))
-    cell_of = np.concatenate(cell_of) if cell_of else np.zeros(0, dtype=np.intp)
+    state, cell_of = _place_all(frames, starts, insides)
     k = len(cell_of)
-
-    def snapshot():
-        pos = np.zeros((k, 2))
-        s_all = np.zeros(k)
-        d_all = np.zeros(k)
-        costs = np.zeros(c)
-        for i, (f, (s, d)) in enumerate(zip(frames, state)):
-            sel = cell_of == i
-            pos[sel] = positions(f, s, d)
-            s_all[sel] = s
-            d_all[sel] = d
-            costs[i] = cell_cost(f, s, d)
-        return pos, s_all, d_all, costs
-
-    pos, s_all, d_all, costs = snapshot()
+    pos, s_all, d_all, costs = _snapshot(frames, state, cell_of)
     hist_p, hist_s, hist_d, hist_c = [pos], [s_all], [d_all], [costs]
     if progress is not None:
         progress(0, float(costs.sum()))
@@ -772,7 +780,7 @@ def run_coverage(frames, starts, *, gain=0.1, dt=1.0, steps=400, tol=None,
     for t in range(1, steps + 1):
         state = [coverage_step(f, s, d, gain=gain, dt=dt, inside=insides[i], law=law)
                  for i, (f, (s, d)) in enumerate(zip(frames, state))]
-        pos, s_all, d_all, costs = snapshot()
+        pos, s_all, d_all, costs = _snapshot(frames, state, cell_of)
         moved = np.hypot(*(pos - hist_p[-1]).T).max() if k else 0.0
         hist_p.append(pos)
         hist_s.append(s_all)
