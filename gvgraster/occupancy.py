@@ -312,15 +312,8 @@ def read_map(
         resolution = 1.0
     if origin is None:
         origin = (0.0, 0.0)
-    return _occupancy_map(
-        state,
-        unknown=unknown,
-        resolution=resolution,
-        origin=origin,
-        source=source,
-        where=where,
-        mode=mode,
-    )
+    return _occupancy_map(state, unknown=unknown, resolution=resolution, origin=origin,
+                          source=source, where=where, mode=mode)
 
 
 def _check_read_arguments(unknown, resolution, origin, max_pixels):
