@@ -280,19 +280,7 @@ def read_map(
     >>> m.free.shape, m.resolution, m.origin  # doctest: +SKIP
     ((60, 80), 0.05, (0.0, 0.0))
     """
-    if not isinstance(unknown, str) or unknown not in _UNKNOWN_OPTIONS:
-        raise ValueError(f"unknown must be 'blocked' or 'free'; got {unknown!r}")
-    if (
-        isinstance(max_pixels, bool)
-        or not isinstance(max_pixels, (int, np.integer))
-        or max_pixels < 1
-    ):
-        raise ValueError(f"max_pixels must be a positive integer; got {max_pixels!r}")
-    if resolution is not None:
-        resolution = check_resolution(resolution)
-    if origin is not None:
-        origin = check_origin(origin)
-
+    resolution, origin = _check_read_arguments(unknown, resolution, origin, max_pixels)
     source = os.fspath(path)
     if isinstance(source, bytes):
         source = os.fsdecode(source)
@@ -301,40 +289,9 @@ def read_map(
     kind = _sniff(path, head)
 
     if kind == "yaml":
-        if resolution is not None or origin is not None:
-            raise ValueError(
-                f"resolution and origin apply to plain images and MovingAI maps, "
-                f"but {source} is a ROS map YAML, which gives its own; edit the YAML "
-                f"instead of passing them"
-            )
-        meta = _read_yaml(path)
-        image_path = _yaml_image_path(path, meta["image"])
-        own = [path.with_suffix(ext) for ext in (".pgm", ".png")]
-        own = [p for p in own if p.is_file()]
-        if not image_path.exists() and own:
-            # a YAML copied or renamed with its image (nav2's empty_room.yaml
-            # names empty.pgm): its own name is the image meant
-            warnings.warn(GvgrasterWarning(
-                f"{path}: its image: key names {image_path.name!r}, which does not exist; "
-                f"reading {own[0].name}, the image of the YAML's own name (fix the image: key "
-                "to silence this)"), stacklevel=2)
-            image_path = own[0]
-        image_head = _read_head(image_path, named_by=path)
-        if _image_format(image_head) is None:
-            raise MapError(
-                f"{path}: its image {image_path} is not a PNG, PGM/PPM/PBM, JPEG or "
-                f"BMP image{_other_format(image_head)}; point image: at one"
-            )
-        pixels = _decode_image(image_path, image_head, max_pixels=max_pixels)
-        state = _classify(
-            pixels,
-            mode=meta["mode"],
-            negate=meta["negate"],
-            occupied_thresh=meta["occupied_thresh"],
-            free_thresh=meta["free_thresh"],
-        )
+        _refuse_frame_arguments(source, resolution, origin)
+        state, meta, where = _read_ros_map(path, max_pixels=max_pixels)
         resolution, origin = meta["resolution"], meta["origin"]
-        where = f"{path} (image {image_path})"
         mode = meta["mode"]
     elif kind == "movingai":
         state = _read_movingai(path, max_pixels=max_pixels)
@@ -355,7 +312,65 @@ def read_map(
         resolution = 1.0
     if origin is None:
         origin = (0.0, 0.0)
+    return _occupancy_map(state, unknown=unknown, resolution=resolution, origin=origin,
+                          source=source, where=where, mode=mode)
 
+
+def _check_read_arguments(unknown, resolution, origin, max_pixels):
+    """:func:`read_map`'s keyword arguments checked; (resolution, origin), coerced."""
+    if not isinstance(unknown, str) or unknown not in _UNKNOWN_OPTIONS:
+        raise ValueError(f"unknown must be 'blocked' or 'free'; got {unknown!r}")
+    if (
+        isinstance(max_pixels, bool)
+        or not isinstance(max_pixels, (int, np.integer))
+        or max_pixels < 1
+    ):
+        raise ValueError(f"max_pixels must be a positive integer; got {max_pixels!r}")
+    if resolution is not None:
+        resolution = check_resolution(resolution)
+    if origin is not None:
+        origin = check_origin(origin)
+    return resolution, origin
+
+
+def _refuse_frame_arguments(source, resolution, origin):
+    """A ValueError for a frame given as arguments to a YAML, which owns its own."""
+    if resolution is not None or origin is not None:
+        raise ValueError(
+            f"resolution and origin apply to plain images and MovingAI maps, "
+            f"but {source} is a ROS map YAML, which gives its own; edit the YAML "
+            f"instead of passing them"
+        )
+
+
+def _read_ros_map(path, *, max_pixels):
+    """(state, meta, where) of a ROS map YAML: its image's pixel states, its keys
+    (see :func:`_read_yaml`) and the place named in messages."""
+    meta = _read_yaml(path)
+    image_path = _yaml_image_path(path, meta["image"])
+    image_head = _read_head(image_path, named_by=path)
+    if _image_format(image_head) is None:
+        raise MapError(
+            f"{path}: its image {image_path} is not a PNG, PGM/PPM/PBM, JPEG or "
+            f"BMP image{_other_format(image_head)}; point image: at one"
+        )
+    pixels = _decode_image(image_path, image_head, max_pixels=max_pixels)
+    state = _classify(
+        pixels,
+        mode=meta["mode"],
+        negate=meta["negate"],
+        occupied_thresh=meta["occupied_thresh"],
+        free_thresh=meta["free_thresh"],
+    )
+    return state, meta, f"{path} (image {image_path})"
+
+
+def _occupancy_map(state, *, unknown, resolution, origin, source, where, mode):
+    """The :class:`OccupancyMap` of pixel states, with a MapError if none is free.
+
+    `where` names the file in the message; `mode` (None for MovingAI) picks
+    its hint.
+    """
     free = state == _FREE
     unknown_mask = state == _UNKNOWN
     if unknown == "free":
@@ -503,6 +518,39 @@ def _sniff(path, head):
 
 def _read_yaml(path):
     """The map_server keys of a YAML file, checked, with defaults filled in."""
+    doc = _load_yaml(path)
+    image = doc["image"]
+    if not isinstance(image, str) or not image.strip():
+        raise MapError(
+            f"{path}: image: must be a file name; got {image!r}; name the map image"
+        )
+    resolution = _yaml_number(doc, "resolution", path)
+    if not math.isfinite(resolution) or resolution <= 0:
+        raise MapError(
+            f"{path}: resolution must be a finite number > 0 (world units per "
+            f"pixel); got {doc['resolution']!r}; fix resolution:"
+        )
+    origin = _yaml_origin(doc, path)
+    negate = _yaml_negate(doc, path)
+    occupied_thresh, free_thresh = _yaml_thresholds(doc, path)
+    mode = doc.get("mode", _DEFAULT_MODE)
+    if mode not in _MAP_MODES:
+        raise MapError(
+            f"{path}: unknown mode {mode!r}; use one of trinary, scale or raw"
+        )
+    return {
+        "image": image,
+        "resolution": resolution,
+        "origin": origin,
+        "negate": negate,
+        "occupied_thresh": occupied_thresh,
+        "free_thresh": free_thresh,
+        "mode": mode,
+    }
+
+
+def _load_yaml(path):
+    """The YAML document of `path`: a mapping with image: and resolution: keys."""
     try:
         doc = yaml.safe_load(path.read_bytes())
     except yaml.YAMLError as exc:
@@ -524,49 +572,46 @@ def _read_yaml(path):
                 f"{path}: the map YAML has no {key}: key; add it (ROS map_server "
                 f"requires image: and resolution:)"
             )
+    return doc
 
-    image = doc["image"]
-    if not isinstance(image, str) or not image.strip():
-        raise MapError(
-            f"{path}: image: must be a file name; got {image!r}; name the map image"
-        )
 
-    resolution = _yaml_number(doc, "resolution", path)
-    if not math.isfinite(resolution) or resolution <= 0:
-        raise MapError(
-            f"{path}: resolution must be a finite number > 0 (world units per "
-            f"pixel); got {doc['resolution']!r}; fix resolution:"
-        )
-
-    origin_value = doc.get("origin", [0.0, 0.0, 0.0])
+def _yaml_origin(doc, path):
+    """The origin: key as floats (x, y); the yaw, if given, must be 0."""
+    origin = doc.get("origin", [0.0, 0.0, 0.0])
     if (
-        not isinstance(origin_value, (list, tuple))
-        or len(origin_value) not in (2, 3)
-        or not all(_is_number(v) for v in origin_value)
+        not isinstance(origin, (list, tuple))
+        or len(origin) not in (2, 3)
+        or not all(_is_number(v) for v in origin)
     ):
         raise MapError(
             f"{path}: origin must be a list [x, y, yaw] of numbers; got "
-            f"{origin_value!r}; fix origin:"
+            f"{origin!r}; fix origin:"
         )
-    origin_value = [float(v) for v in origin_value]
-    if not all(math.isfinite(v) for v in origin_value):
+    origin = [float(v) for v in origin]
+    if not all(math.isfinite(v) for v in origin):
         raise MapError(
-            f"{path}: origin must be finite; got {origin_value!r}; fix origin:"
+            f"{path}: origin must be finite; got {origin!r}; fix origin:"
         )
-    if len(origin_value) == 3 and abs(origin_value[2]) > _YAW_TOLERANCE:
+    if len(origin) == 3 and abs(origin[2]) > _YAW_TOLERANCE:
         raise MapError(
-            f"{path}: origin has yaw {origin_value[2]!r}, but rotated maps are not "
+            f"{path}: origin has yaw {origin[2]!r}, but rotated maps are not "
             f"supported; rotate the image instead and set yaw to 0"
         )
+    return (origin[0], origin[1])
 
+
+def _yaml_negate(doc, path):
+    """The negate: key as a bool (0, 1, true or false)."""
     negate = doc.get("negate", int(_DEFAULT_NEGATE))
     if isinstance(negate, bool):
-        pass
-    elif isinstance(negate, int) and negate in (0, 1):
-        negate = bool(negate)
-    else:
-        raise MapError(f"{path}: negate must be 0 or 1; got {negate!r}; fix negate:")
+        return negate
+    if isinstance(negate, int) and negate in (0, 1):
+        return bool(negate)
+    raise MapError(f"{path}: negate must be 0 or 1; got {negate!r}; fix negate:")
 
+
+def _yaml_thresholds(doc, path):
+    """(occupied_thresh, free_thresh), each in [0, 1], free below occupied."""
     occupied_thresh = _yaml_number(
         doc, "occupied_thresh", path, default=_DEFAULT_OCCUPIED_THRESH
     )
@@ -584,28 +629,28 @@ def _read_yaml(path):
             f"{path}: free_thresh ({free_thresh!r}) must be < occupied_thresh "
             f"({occupied_thresh!r}); swap or fix them"
         )
-
-    mode = doc.get("mode", _DEFAULT_MODE)
-    if mode not in _MAP_MODES:
-        raise MapError(
-            f"{path}: unknown mode {mode!r}; use one of trinary, scale or raw"
-        )
-
-    return {
-        "image": image,
-        "resolution": resolution,
-        "origin": (origin_value[0], origin_value[1]),
-        "negate": negate,
-        "occupied_thresh": occupied_thresh,
-        "free_thresh": free_thresh,
-        "mode": mode,
-    }
+    return occupied_thresh, free_thresh
 
 
 def _yaml_image_path(yaml_path, image):
+    """The image a YAML names; relative to the YAML's folder, as map_server has it.
+
+    When that image does not exist but one of the YAML's own name does, that
+    one is read, with a warning.
+    """
     image_path = Path(image)
     if not image_path.is_absolute():
         image_path = yaml_path.parent / image_path
+    own = [yaml_path.with_suffix(ext) for ext in (".pgm", ".png")]
+    own = [p for p in own if p.is_file()]
+    if not image_path.exists() and own:
+        # a YAML copied or renamed with its image (nav2's empty_room.yaml
+        # names empty.pgm): its own name is the image meant
+        warnings.warn(GvgrasterWarning(
+            f"{yaml_path}: its image: key names {image_path.name!r}, which does not exist; "
+            f"reading {own[0].name}, the image of the YAML's own name (fix the image: key "
+            "to silence this)"), stacklevel=4)  # the caller of read_map
+        image_path = own[0]
     return image_path
 
 
@@ -627,6 +672,19 @@ def _yaml_number(doc, key, path, *, default=None):
 def _read_movingai(path, *, max_pixels):
     """The pixel states of a MovingAI .map file, (H, W) uint8."""
     lines = path.read_bytes().split(b"\n")
+    height, width, map_line = _movingai_header(path, lines)
+    if height * width > max_pixels:
+        raise MapError(
+            f"{path} is {width} x {height} = {height * width} pixels, more than "
+            f"max_pixels={max_pixels}; raise max_pixels or use a smaller map"
+        )
+    first = map_line + 2  # 1-based line number of the first map row
+    rows = _movingai_rows(path, lines[map_line + 1:], first, height, width)
+    return _movingai_states(path, rows, first, height, width)
+
+
+def _movingai_header(path, lines):
+    """(height, width, index of the 'map' line) of a MovingAI file's lines."""
     header = {}
     map_line = None
     for index, raw in enumerate(lines):
@@ -649,16 +707,7 @@ def _read_movingai(path, *, max_pixels):
                 f"{path}: line {index + 1}: {key} is given twice; keep one {key} line"
             )
         if key != "type":
-            try:
-                number = int(words[1])
-            except ValueError:
-                number = 0
-            if number <= 0:
-                raise MapError(
-                    f"{path}: line {index + 1}: {key} must be a positive integer; got "
-                    f"{words[1][:20]!r}; fix the header"
-                )
-            header[key] = number
+            header[key] = _movingai_size(path, index, key, words[1])
         else:
             header[key] = words[1]
     if map_line is None:
@@ -672,17 +721,32 @@ def _read_movingai(path, *, max_pixels):
                 f"{path}: the MovingAI header (before line {map_line + 1}) has no "
                 f"{key} line; add '{key} <n>'"
             )
-    height, width = header["height"], header["width"]
-    if height * width > max_pixels:
-        raise MapError(
-            f"{path} is {width} x {height} = {height * width} pixels, more than "
-            f"max_pixels={max_pixels}; raise max_pixels or use a smaller map"
-        )
+    return header["height"], header["width"], map_line
 
-    rows = [row.rstrip(b"\r") for row in lines[map_line + 1 :]]
+
+def _movingai_size(path, index, key, word):
+    """The positive integer of a height or width header line (line `index` + 1)."""
+    try:
+        number = int(word)
+    except ValueError:
+        number = 0
+    if number <= 0:
+        raise MapError(
+            f"{path}: line {index + 1}: {key} must be a positive integer; got "
+            f"{word[:20]!r}; fix the header"
+        )
+    return number
+
+
+def _movingai_rows(path, lines, first, height, width):
+    """The `height` map rows of `width` characters that follow the 'map' line.
+
+    `lines` are the file's lines after it, the first on line `first`; trailing
+    blank lines are dropped.
+    """
+    rows = [row.rstrip(b"\r") for row in lines]
     while rows and not rows[-1].strip():
         rows.pop()
-    first = map_line + 2  # 1-based line number of the first map row
     if len(rows) < height:
         raise MapError(
             f"{path}: line {first + len(rows)}: the file ends after {len(rows)} map "
@@ -702,6 +766,11 @@ def _read_movingai(path, *, max_pixels):
             f"{path}: line {first + row}: map row has {lengths[row]} characters, but "
             f"the header says width {width}; fix the row or the width line"
         )
+    return rows
+
+
+def _movingai_states(path, rows, first, height, width):
+    """The pixel states of the map rows, through the terrain character table."""
     chars = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(height, width)
     state = _MOVINGAI_LUT[chars]
     invalid = np.flatnonzero(state.ravel() == 255)
@@ -768,7 +837,7 @@ def _pnm_header(path, head):
         if match.group(3):
             tokens.append(match.group(3))
         pos = match.end()
-    if pos >= len(head) or not head[pos : pos + 1].isspace():
+    if pos >= len(head) or not head[pos:pos + 1].isspace():
         raise _corrupt(path, "bad PGM/PPM header")
     try:
         width, height, maxval = (int(t) for t in tokens)
