@@ -15,11 +15,12 @@ settings give the same result.
 Shapes: (H, W) the image; K robots; E GVG edges (cells before merging); T steps.
 """
 
+import inspect
+import textwrap
 import time
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -236,8 +237,7 @@ def _place(map_gvg, component_of, components, counts, start, rng):
     if start is not None:
         from gvgraster.files import read_start
 
-        xy = read_start(start) if isinstance(start, (str, Path)) else np.asarray(start, float).reshape(-1, 2)
-        return _check_start(frame, cells, xy, start if isinstance(start, (str, Path)) else "array")
+        return _check_start(frame, cells, read_start(start), start)
     robots = int(counts.sum())
     if len(components) == 1:
         return initial_positions(frame, cells, robots, rng)
@@ -527,3 +527,27 @@ def cover(map, /, *, progress=None, **settings):
     else:
         occupancy = read_occupancy(map, values)
     return run_cover(occupancy, values, progress=progress)
+
+
+def _signature_from_table(function):
+    """Give ``function`` (map, /, *, progress, **settings) the signature and
+    the parameter list of the cover settings, from the table, for help()."""
+    table = [s for s in _settings.SETTINGS if "cover" in s.commands and s.group != "output"]
+    keyword = inspect.Parameter.KEYWORD_ONLY
+    function.__signature__ = inspect.Signature(
+        [inspect.Parameter("map", inspect.Parameter.POSITIONAL_ONLY)]
+        + [inspect.Parameter(s.name, keyword, default=s.default) for s in table]
+        + [inspect.Parameter("progress", keyword, default=None)])
+    kinds = {"int": "int", "float": "float", "bool": "bool", "text": "str", "path": "str or os.PathLike",
+             "pair": "(float, float)"}
+    lines = []
+    for s in table:
+        kind = "{" + ", ".join(map(repr, s.choices)) + "}" if s.kind == "choice" else kinds[s.kind]
+        lines.append(f"{s.name} : {kind}, default {s.default!r}")
+        lines += textwrap.wrap(s.help[0].upper() + s.help[1:] + (f" ({s.unit})." if s.unit else "."), 72,
+                               initial_indent="    ", subsequent_indent="    ")
+    function.__doc__ += "\n    Settings\n    --------\n" + textwrap.indent("\n".join(lines), "    ") + "\n"
+    return function
+
+
+_signature_from_table(cover)

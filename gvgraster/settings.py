@@ -1,7 +1,7 @@
 """Every setting of a run, in one table.
 
 :data:`SETTINGS` holds each setting's name, type, choices, default, help and
-unit. The command line's flags, the keys of a ``--config`` TOML file, the
+unit. The command line's flags, the keys of a config TOML file, the
 keywords of :func:`gvgraster.cover` and the ``settings`` of run.json all come
 from it, so that no setting is known to one of them and missing from another.
 Values are layered: the defaults, then a config file, then what the caller
@@ -20,7 +20,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Setting", "SETTINGS", "COMMANDS", "defaults", "names", "check", "check_all", "merge", "read_config"]
+__all__ = ["Setting", "SETTINGS", "COMMANDS", "EXCLUSIVE", "defaults", "names", "check", "check_all", "merge",
+           "read_config", "markdown"]
 
 #: The commands that take settings.
 COMMANDS = ("gvg", "cover", "compare")
@@ -273,3 +274,18 @@ def read_config(path, *, command: str = "cover") -> dict:
                          base=path.parent)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"`config={path}`: {exc}") from None
+
+
+def markdown() -> str:
+    """The table as Markdown, for the README (which a test keeps equal)."""
+    rows = ["| setting (`--flag`) | type | default (`gvg`'s) | unit | commands | what it does |",
+            "|---|---|---|---|---|---|"]
+    for s in SETTINGS:
+        kind = " \\| ".join(s.choices) if s.kind == "choice" else s.kind
+        default = "—" if s.default is None else f"`{s.default}`"
+        if s.gvg_default is not ...:
+            default += f" (`{s.gvg_default}`)"
+        flag = f"--[no-]{s.flag[2:]}" if s.kind == "bool" else s.flag
+        rows.append(f"| `{s.name}` (`{flag}`) | {kind} | {default} | {s.unit} | {', '.join(s.commands)} | "
+                    f"{s.help} |")
+    return "\n".join(rows) + "\n"
