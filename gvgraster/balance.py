@@ -44,7 +44,7 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Sequence, Union
 
 import networkx as nx
 import numpy as np
@@ -52,7 +52,12 @@ from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
+from numpy.typing import ArrayLike
+
 from .exceptions import BalanceError
+
+#: A seed or a generator (:func:`numpy.random.default_rng`).
+RngLike = Union[None, int, np.random.Generator]
 
 __all__ = [
     "METHODS",
@@ -875,8 +880,9 @@ def ideal_phase(ideal, graph, counts, *, start_round=0):
 # The whole allocation
 
 
-def allocate(masses, graph, initial, *, method="paper", rounds1=100_000, tol=1e-12, rounds2=80,
-             max_rounds2=100_000, rng=None):
+def allocate(masses: ArrayLike, graph: nx.Graph, initial: ArrayLike, *, method: str = "paper",
+             rounds1: int = 100_000, tol: float = 1e-12, rounds2: int = 80, max_rounds2: int = 100_000,
+             rng: RngLike = None) -> Allocation:
     """Allocate the robots to the cells: Algorithm 1, the clamp, Algorithm 2.
 
     Parameters
@@ -968,7 +974,7 @@ def allocate(masses, graph, initial, *, method="paper", rounds1=100_000, tol=1e-
 # JSON
 
 
-def split_robots(robots, masses):
+def split_robots(robots: int, masses: ArrayLike) -> np.ndarray:
     """Robots per free component, in proportion to their masses (largest
     remainder): at least one each if there are enough robots, else the
     lightest may get none.
@@ -993,7 +999,8 @@ def split_robots(robots, masses):
     return counts
 
 
-def allocate_parts(masses, graph, initial, parts, *, method="paper", rounds2=80, rng=None):
+def allocate_parts(masses: ArrayLike, graph: nx.Graph, initial: ArrayLike, parts: Sequence[Sequence[int] | np.ndarray], *,
+                   method: str = "paper", rounds2: int = 80, rng: RngLike = None) -> Allocation:
     """:func:`allocate` on each part of a cell graph that robots never
     cross (the free components), as one :class:`Allocation`.
 

@@ -37,13 +37,17 @@ cell into geodesic Voronoi regions and never leave it.
 Shapes: N covered pixels; K robots; T steps taken.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from gvgraster.frame import Frame
-from gvgraster.geodesic import reached_cost
+from gvgraster.geodesic import Grid, reached_cost
 
 __all__ = ["PATIENCE", "RELAX", "LloydResult", "lloyd", "geodesic_lloyd", "through_walls"]
 
@@ -116,7 +120,8 @@ def _nearest_member(grid, owner, centres, centre):
     return out
 
 
-def geodesic_lloyd(grid, phi, xy, *, steps=400, patience=PATIENCE, relax=RELAX, progress=None):
+def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
+                   relax: float = RELAX, progress: Callable[[int, float], None] | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
     Parameters
@@ -213,7 +218,8 @@ def _euclidean_owner(blocks, centres, robots):
     return owner
 
 
-def lloyd(grid, phi, xy, *, steps=400, tol=None, progress=None):
+def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: float | None = None,
+          progress: Callable[[int, float], None] | None = None) -> LloydResult:
     """The Euclidean Lloyd iteration (see the module notes).
 
     Parameters
@@ -265,7 +271,8 @@ def lloyd(grid, phi, xy, *, steps=400, tol=None, progress=None):
     return LloydResult(np.array(history), np.full(len(history), np.nan), len(history) - 1, converged)
 
 
-def through_walls(positions, free, *, resolution, origin, spacing=0.1):
+def through_walls(positions: ArrayLike, free: np.ndarray, *, resolution: float, origin: tuple[float, float],
+                  spacing: float = 0.1) -> int:
     """How many moves of a trajectory cross a blocked pixel.
 
     A move is the straight segment between one step's position of a robot

@@ -31,14 +31,18 @@ in-cell steps of ``law="voronoi"`` and the polish) follows a shortest path throu
 pixels, which never crosses a wall, and counts 0.
 """
 
+from __future__ import annotations
+
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
 from gvgraster.geodesic import coverage_cost
-from gvgraster.pipeline import run_settings, prepare, run_cover
+from gvgraster.occupancy import OccupancyMap
+from gvgraster.pipeline import Scene, prepare, run_cover, run_settings
 
 __all__ = ["METHODS", "parse_methods", "compare", "Comparison", "MethodResult"]
 
@@ -53,7 +57,7 @@ METHODS = {
 }
 
 
-def parse_methods(text):
+def parse_methods(text: str) -> list[str]:
     """A comma-separated list of method names, checked; in the order given,
     without repeats."""
     names = [n.strip() for n in str(text).split(",") if n.strip()]
@@ -84,11 +88,12 @@ class Comparison:
     """What :func:`compare` returns."""
 
     settings: dict
-    scene: object
+    scene: Scene
     methods: list  # of MethodResult
 
 
-def compare(occupancy, settings, methods, *, progress=None):
+def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
+            progress: Callable[[str], None] | None = None) -> Comparison:
     """Run ``methods`` (names of :data:`METHODS`) from the same initial positions.
 
     Parameters
@@ -109,7 +114,6 @@ def compare(occupancy, settings, methods, *, progress=None):
     scene = prepare(occupancy, settings, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
-    walls = dict(free=occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin)
     runs = {}  # (method, law) -> (CoverRun without polish, seconds): gvg-polish reuses gvg-voronoi's
     rows = []
     for name in methods:
@@ -128,13 +132,13 @@ def compare(occupancy, settings, methods, *, progress=None):
             straight = [run.balance_positions]
             if spec["law"] != "voronoi":
                 straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])
-            crossed = sum(through_walls(p, **walls) for p in straight)
+            crossed = sum(_through_walls(p, occupancy) for p in straight)
             if spec["polish"]:  # as cover does it: geodesic Lloyd from the cells' final positions
                 polish = geodesic_lloyd(grid, phi, final, steps=settings["steps"])
                 final, steps = polish.positions[-1], steps + polish.steps
         elif name == "lloyd":
             res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
-            final, steps, crossed = res.positions[-1], res.steps, through_walls(res.positions, **walls)
+            final, steps, crossed = res.positions[-1], res.steps, _through_walls(res.positions, occupancy)
         else:
             res = geodesic_lloyd(grid, phi, scene.xy0, steps=settings["steps"])
             final, steps, crossed = res.positions[-1], res.steps, 0
@@ -142,3 +146,7 @@ def compare(occupancy, settings, methods, *, progress=None):
         j, unreached = coverage_cost(grid, phi, final)
         rows.append(MethodResult(name, start, j, int(steps), seconds, int(crossed), final, unreached))
     return Comparison(settings, scene, rows)
+
+
+def _through_walls(positions, occupancy):
+    return through_walls(positions, occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin)

@@ -120,9 +120,11 @@ N pixels, C cells, T steps taken.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gvgraster._validate import positive_number
 from gvgraster.frenet import CellFrame
@@ -642,10 +644,10 @@ class CoverageResult:
     """
 
     positions: np.ndarray
-    s: np.ndarray
-    delta: np.ndarray
+    s: np.ndarray | None
+    delta: np.ndarray | None
     cost: np.ndarray
-    cell_cost: np.ndarray
+    cell_cost: np.ndarray | None
     cell: np.ndarray
     steps: int
     converged: bool
@@ -696,8 +698,9 @@ def _snapshot(frames, state, cell_of):
     return pos, s_all, d_all, costs
 
 
-def run_coverage(frames, starts, *, gain=0.1, dt=1.0, steps=400, tol=None,
-                 inside=None, progress=None, law="centroid"):
+def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, gain: float = 0.1, dt: float = 1.0,
+                 steps: int = 400, tol: float | None = None, inside: Sequence[Callable] | None = None,
+                 progress: Callable[[int, float], None] | None = None, law: str = "centroid") -> CoverageResult:
     """Run the coverage controller in every cell.
 
     Parameters

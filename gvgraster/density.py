@@ -21,6 +21,7 @@ import os
 from functools import reduce
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .exceptions import DensityError
 
@@ -255,7 +256,7 @@ def _build_call(node, expr):
     _reject(expr, func, f"function {name!r}")
 
 
-def compile_density(expr):
+def compile_density(expr: str) -> CompiledDensity:
     """Compile a density expression into a function of world coordinates.
 
     Parameters
@@ -335,7 +336,7 @@ def _example(mask, x, y, values=None):
     return text
 
 
-def evaluate_density(expr, x, y):
+def evaluate_density(expr: str, x: ArrayLike, y: ArrayLike) -> np.ndarray:
     """Evaluate a density at points and check it.
 
     Parameters
@@ -387,7 +388,7 @@ def evaluate_density(expr, x, y):
 _IMAGE_SCALES = {"1": 1, "L": 255, "I;16": 65535, "I;16L": 65535, "I;16B": 65535, "I;16N": 65535}
 
 
-def density_from_image(path, shape):
+def density_from_image(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
     """Read a density from a grey image of the map's size.
 
     Parameters
@@ -452,7 +453,7 @@ def density_from_image(path, shape):
     return values.astype(np.float64) / scale
 
 
-def cell_masses(cells, phi, pixel_area, n_cells):
+def cell_masses(cells: np.ndarray, phi: np.ndarray, pixel_area: float, n_cells: int) -> np.ndarray:
     """Masses e_i of the cells: the integral of the density over each cell.
 
     Parameters

@@ -7,10 +7,14 @@ also has its one summary line. A result goes into a folder that appears
 whole or not at all (:mod:`gvgraster._output`).
 """
 
+from __future__ import annotations
+
 import csv
+import os
 import platform
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,11 +23,15 @@ from gvgraster.balance import allocation_to_dict
 from gvgraster.exceptions import MapError
 from gvgraster.gvg import gvg_to_dict
 
+if TYPE_CHECKING:
+    from gvgraster.compare import Comparison
+    from gvgraster.pipeline import CoverRun, MapGVG
+
 __all__ = ["read_start", "write_gvg_files", "gvg_summary", "write_cover_files", "run_json", "cover_summary",
            "write_results", "compare_to_dict", "write_compare_files", "compare_summary"]
 
 
-def read_start(path):
+def read_start(path: str | os.PathLike) -> np.ndarray:
     """(K, 2) world positions x, y from a CSV file (a header row and
     ``#`` comments allowed)."""
     try:
@@ -50,7 +58,7 @@ def _is_number(text):
     return True
 
 
-def write_gvg_files(folder, result, *, cells=None, figures=True):
+def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = None, figures: bool = True) -> None:
     """Write gvg.json, cells.png, free.png (and fig_gvg.png) of a
     :class:`gvgraster.pipeline.MapGVG` into ``folder``; cells.png holds
     ``cells`` if given, else one cell per GVG edge."""
@@ -71,7 +79,7 @@ def write_gvg_files(folder, result, *, cells=None, figures=True):
         fig_gvg(folder / "fig_gvg.png", result.gvg, result.cells)
 
 
-def gvg_summary(result, name):
+def gvg_summary(result: MapGVG, name: str) -> str:
     """One line: obstacles, nodes, edges, cells, seconds, and the free
     components left out."""
     gvg = result.gvg
@@ -136,7 +144,7 @@ def _allocation(run):
     return allocation
 
 
-def run_json(run, allocation):
+def run_json(run: CoverRun, allocation: dict) -> dict:
     """run.json's content: the map, every setting, what was built, and the
     costs, versions and seconds."""
     gvg, cov, occupancy, map_gvg = run.gvg, run.coverage, run.map_gvg.occupancy, run.map_gvg
@@ -168,7 +176,7 @@ def run_json(run, allocation):
     }
 
 
-def write_cover_files(folder, run, *, figures=True):
+def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True) -> None:
     """Write every file of a :class:`gvgraster.pipeline.CoverRun` into ``folder``."""
     gvg, cells = run.gvg, run.cells
     merged = (run.group != np.arange(run.group.size)).any()
@@ -202,7 +210,7 @@ def write_cover_files(folder, run, *, figures=True):
         fig_cost(folder / "fig_cost.png", run.coverage.cost)
 
 
-def write_results(result, folder, *, figures=True, force=False):
+def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool = True, force: bool = False) -> Path:
     """Write a :func:`gvgraster.cover` result into ``folder``, which
     appears whole or not at all.
 
@@ -228,7 +236,7 @@ def write_results(result, folder, *, figures=True, force=False):
     return Path(folder)
 
 
-def cover_summary(run, name):
+def cover_summary(run: CoverRun, name: str) -> str:
     """One line for stdout."""
     a, cov = run.allocation, run.coverage
     merged = int(run.group.max())
@@ -243,7 +251,7 @@ def cover_summary(run, name):
                if run.uncovered else ""))
 
 
-def compare_to_dict(result, map_name):
+def compare_to_dict(result: Comparison, map_name: str) -> dict:
     """compare.json's content."""
     return {
         "map": map_name,
@@ -257,7 +265,7 @@ def compare_to_dict(result, map_name):
     }
 
 
-def write_compare_files(folder, result, map_name, *, figures=True):
+def write_compare_files(folder: Path, result: Comparison, map_name: str, *, figures: bool = True) -> None:
     """compare.json, compare.csv and fig_compare.png of a
     :class:`gvgraster.compare.Comparison` in ``folder``."""
     write_json(folder / "compare.json", compare_to_dict(result, map_name))
@@ -276,7 +284,7 @@ def write_compare_files(folder, result, map_name, *, figures=True):
                     methods=[(m.name, m.final_positions, m.J_final) for m in result.methods])
 
 
-def compare_summary(result, map_name):
+def compare_summary(result: Comparison, map_name: str) -> str:
     """One line for stdout: J of every method, relative to the start."""
     parts = ", ".join(f"{m.name} {m.J_final:.4g} ({m.J_final / m.J_start:.3f})" for m in result.methods)
     return f"{map_name}: {len(result.scene.xy0)} robots, J start {result.methods[0].J_start:.4g} -> {parts}"

@@ -37,6 +37,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.interpolate import BSpline, splprep
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
@@ -608,8 +609,8 @@ def _prefix(values):
     return _readonly(out)
 
 
-def build_cell_frame(curve, points, phi, *, closed, resolution, pixel_area=None,
-                     sigma=DEFAULT_SIGMA):
+def build_cell_frame(curve: ArrayLike, points: ArrayLike, phi: ArrayLike, *, closed: bool, resolution: float,
+                     pixel_area: float | None = None, sigma: float = DEFAULT_SIGMA) -> CellFrame:
     """Project a cell's pixels onto its edge and precompute prefix sums.
 
     Parameters

@@ -21,9 +21,12 @@ the same label, so every label is a graph of its own (the cells, for the
 Shapes: (H, W) the image; N covered pixels; K robots.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -66,7 +69,8 @@ class Grid:
     graph: csr_matrix
 
     @classmethod
-    def from_mask(cls, covered, *, resolution=1.0, origin=(0.0, 0.0), labels=None):
+    def from_mask(cls, covered: np.ndarray, *, resolution: float = 1.0, origin: tuple[float, float] = (0.0, 0.0),
+                  labels: np.ndarray | None = None) -> Grid:
         """The grid of ``covered`` (H, W) bool; with ``labels`` (H, W) int,
         steps join only pixels of equal label.
 
@@ -145,14 +149,14 @@ class Grid:
         return dist, owner
 
 
-def reached_cost(grid, phi, dist):
+def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, int]:
     """``(r^2 sum phi d^2`` over the nodes of finite distance ``dist``, and how
     many nodes are unreached)."""
     reached = np.isfinite(dist)
     return float(grid.resolution ** 2 * np.dot(phi[reached], dist[reached] ** 2)), int((~reached).sum())
 
 
-def coverage_cost(grid, phi, xy):
+def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, int]:
     """The geodesic coverage cost J of robots at world positions ``xy`` (K, 2).
 
     Parameters

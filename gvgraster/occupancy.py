@@ -131,8 +131,11 @@ from PIL import BmpImagePlugin, JpegImagePlugin, PngImagePlugin, PpmImagePlugin
 
 from gvgraster.exceptions import GvgrasterWarning, MapError
 from gvgraster.frame import Frame, check_origin, check_resolution, pixel_to_world, world_to_pixel
+from gvgraster.settings import defaults
 
 __all__ = ["OccupancyMap", "read_map", "pixel_to_world", "world_to_pixel"]
+
+_DEFAULTS = defaults("gvg")  # how a map is read unless told otherwise
 
 # map_server's defaults (ROS 1 map_server and ROS 2 nav2 agree on these).
 _DEFAULT_NEGATE = False
@@ -224,13 +227,13 @@ class OccupancyMap:
 
 
 def read_map(
-    path,
+    path: str | os.PathLike,
     *,
-    unknown="blocked",
-    resolution=None,
-    origin=None,
-    max_pixels=100_000_000,
-):
+    unknown: str = _DEFAULTS["unknown"],
+    resolution: float | None = None,
+    origin: tuple[float, float] | None = None,
+    max_pixels: int = _DEFAULTS["max_pixels"],
+) -> OccupancyMap:
     """Read a map file into a free mask and its frame.
 
     Parameters

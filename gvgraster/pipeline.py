@@ -15,7 +15,11 @@ settings give the same result.
 Shapes: (H, W) the image; K robots; E GVG edges (cells before merging); T steps.
 """
 
+from __future__ import annotations
+
 import inspect
+import os
+from collections.abc import Callable
 import textwrap
 import time
 import warnings
@@ -26,17 +30,18 @@ import cv2
 import numpy as np
 
 from gvgraster import settings as _settings
-from gvgraster.balance import allocate_parts, split_robots
-from gvgraster.baselines import geodesic_lloyd
+from gvgraster.balance import Allocation, allocate_parts, split_robots
+from gvgraster.baselines import LloydResult, geodesic_lloyd
 from gvgraster.cells import cell_adjacency, cell_moments, gvg_cells, merge_components, merged_graph
-from gvgraster.control import run_coverage
+from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
+from gvgraster.frame import Frame
 from gvgraster.geodesic import Grid, coverage_cost
-from gvgraster.gvg import extract_gvg, free_component_labels, free_components
+from gvgraster.gvg import GVG, extract_gvg, free_component_labels, free_components
 from gvgraster.occupancy import OccupancyMap, read_map
 from gvgraster.simulate import cell_frames, cover_voronoi, drive
-from gvgraster.transfers import net_transfers, plan_transfers
+from gvgraster.transfers import Route, net_transfers, plan_transfers
 
 __all__ = ["MapGVG", "build_map_gvg", "remove_small_obstacles", "Scene", "prepare", "CoverRun", "run_cover",
            "cover", "run_settings", "read_occupancy", "density_map", "initial_positions"]
@@ -66,17 +71,17 @@ class MapGVG:
         obstacle area that were filled (blocked).
     """
 
-    occupancy: object
+    occupancy: OccupancyMap
     component_sizes: np.ndarray
-    gvg: object
+    gvg: GVG
     cells: np.ndarray
     seconds: dict = field(default_factory=dict)
     removed_obstacles: list = field(default_factory=list)
-    components: np.ndarray = None
+    components: np.ndarray | None = None
     free_specks: int = 0
 
 
-def remove_small_obstacles(free, min_area):
+def remove_small_obstacles(free: np.ndarray, min_area: float) -> tuple[np.ndarray, np.ndarray]:
     """Free the blocked components (8-connected, not touching the border)
     of fewer than ``min_area`` pixels: SLAM speckle that would otherwise
     each own a ring of GVG cells.
@@ -103,8 +108,9 @@ def remove_small_obstacles(free, min_area):
     return free | small[lab], np.c_[centroids[small][:, ::-1], area[small]]
 
 
-def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obstacle_area=0.0,
-                  spur_length=0.0, robot_radius=0.0, connected=True, progress=None):
+def build_map_gvg(occupancy: OccupancyMap, *, criterion: str = "strict", component: str = "largest",
+                  min_obstacle_area: float = 0.0, spur_length: float = 0.0, robot_radius: float = 0.0,
+                  connected: bool = True, progress: Callable[[str], None] | None = None) -> MapGVG:
     """Pick the largest free component, extract its GVG and its cells.
 
     Parameters
@@ -178,14 +184,15 @@ def build_map_gvg(occupancy, *, criterion="strict", component="largest", min_obs
     return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels, specks)
 
 
-def read_occupancy(path, settings):
+def read_occupancy(path: str | os.PathLike, settings: dict) -> OccupancyMap:
     """The map at ``path``, read with the ``read`` settings (unknown,
     max_pixels, resolution, origin) of ``settings``."""
     frame = {k: settings[k] for k in ("resolution", "origin") if settings.get(k) is not None}
     return read_map(path, unknown=settings["unknown"], max_pixels=settings["max_pixels"], **frame)
 
 
-def density_map(frame, covered, *, density=None, density_image=None):
+def density_map(frame: Frame, covered: np.ndarray, *, density: str | None = None,
+                density_image: str | os.PathLike | None = None) -> np.ndarray:
     """(H, W) phi on every covered pixel, 0 elsewhere.
 
     Parameters
@@ -207,7 +214,8 @@ def density_map(frame, covered, *, density=None, density_image=None):
     return phi
 
 
-def initial_positions(frame, cells, robots, rng, *, pixels=None):
+def initial_positions(frame: Frame, cells: np.ndarray, robots: int, rng: np.random.Generator, *,
+                      pixels: np.ndarray | None = None) -> np.ndarray:
     """(K, 2) world positions: distinct pixel centres of ``cells > 0`` (or
     of the flat indices ``pixels``) drawn uniformly by ``rng``."""
     free = np.flatnonzero(cells.ravel() > 0) if pixels is None else pixels
@@ -281,7 +289,7 @@ class Scene:
         return coverage_cost(self.grid, self.phi_nodes, self.xy0)
 
 
-def run_settings(settings):
+def run_settings(settings: dict) -> dict:
     """The settings of a run: the defaults overlaid by ``settings``, checked
     (those of the output, which do not change the result, left out)."""
     merged = _settings.merge("cover", _settings.check_all(dict(settings)))
@@ -289,7 +297,7 @@ def run_settings(settings):
     return {name: value for name, value in merged.items() if name not in output}
 
 
-def prepare(occupancy, settings, *, progress=None):
+def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str], None] | None = None) -> Scene:
     """The map's GVG and cells, the density, and the robots' initial
     positions: the part of a run that does not depend on the method.
 
@@ -318,8 +326,9 @@ def prepare(occupancy, settings, *, progress=None):
                       density_image=settings["density_image"])
     edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
     seconds["density"] = time.perf_counter() - t
-    if settings["component"] == "all":
-        component_of = np.array([0] + [int(map_gvg.components[tuple(d["pixels"][0])]) for d in gvg.edges()])
+    labels = map_gvg.components  # with component="all"
+    if labels is not None:
+        component_of = np.array([0] + [int(labels[tuple(d["pixels"][0])]) for d in gvg.edges()], dtype=int)
     else:
         component_of = np.zeros(gvg.n_edges + 1, int)
     components = sorted(set(component_of[1:].tolist()))
@@ -339,19 +348,19 @@ class CoverRun:
     settings: dict
     map_gvg: MapGVG
     phi: np.ndarray
-    masses: np.ndarray
-    allocation: object
-    routes: list
+    masses: np.ndarray             # (G,) of the merged cells
+    allocation: Allocation
+    routes: list[Route]
     balance_positions: np.ndarray  # (T_b + 1, K, 2)
     balance_cells: np.ndarray      # (T_b + 1, K)
-    coverage: object
+    coverage: CoverageResult
     robot_order: np.ndarray        # robot id of every coverage column
+    group: np.ndarray              # (E + 1,) merged cell of every GVG edge id
+    cells: np.ndarray              # (H, W) merged cell labels
     seconds: dict = field(default_factory=dict)
-    group: np.ndarray = None       # (E + 1,) merged cell of every GVG edge id
-    cells: np.ndarray = None       # (H, W) merged cell labels
     uncovered: list = field(default_factory=list)  # px of the free components left without a robot
     J: dict = field(default_factory=dict)  # the geodesic cost at start, balanced and final; unreached_pixels
-    polish: object = None          # the LloydResult of the polish (robots in id order), if any
+    polish: LloydResult | None = None  # the polish (robots in id order), if any
 
     @property
     def gvg(self):
@@ -379,7 +388,8 @@ class CoverRun:
         return self.coverage.positions[-1][np.argsort(self.robot_order)]
 
 
-def run_cover(occupancy, settings, *, progress=None, scene=None):
+def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str], None] | None = None,
+              scene: Scene | None = None) -> CoverRun:
     """Run ``cover`` on a map: the paper's method, or our variants of it.
 
     Parameters
@@ -455,7 +465,7 @@ def run_cover(occupancy, settings, *, progress=None, scene=None):
          "final": coverage_cost(scene.grid, scene.phi_nodes, final)}
     seconds["J"] = time.perf_counter() - t
     return CoverRun(settings, scene.map_gvg, scene.phi, masses, alloc, routes, balance_xy, balance_cells,
-                    coverage, order, seconds, group, cells, uncovered,
+                    coverage, order, group, cells, seconds, uncovered,
                     J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
                     polish=polish)
 
@@ -493,7 +503,7 @@ def _robot_components(scene, cell_of_robot):
     return {c: int(k) for c, k in zip(scene.components, counts) if k}, uncovered
 
 
-def cover(map, /, *, progress=None, **settings):
+def cover(map: str | os.PathLike | OccupancyMap, /, *, progress: Callable[[str], None] | None = None, **settings) -> CoverRun:
     """The whole run on a map (the settings are listed below).
 
     Parameters

@@ -277,8 +277,9 @@ def read_config(path, *, command: str = "cover") -> dict:
 
 
 def markdown() -> str:
-    """The table as Markdown, for the README (which a test keeps equal)."""
-    rows = ["| setting (`--flag`) | type | default (`gvg`'s) | unit | commands | what it does |",
+    """The table as Markdown, for the README (which a test keeps equal); a
+    bool setting shows both its flags."""
+    rows = ["| setting (flag) | type | default (`gvg`'s) | unit | commands | what it does |",
             "|---|---|---|---|---|---|"]
     for s in SETTINGS:
         kind = " \\| ".join(s.choices) if s.kind == "choice" else s.kind

@@ -12,18 +12,25 @@ frames of :func:`cell_frames`.
 Shapes: K robots; G cells; T steps.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
+
 import numpy as np
 
 from gvgraster.baselines import geodesic_lloyd
 from gvgraster.cells import group_curve
 from gvgraster.control import CoverageResult
-from gvgraster.frenet import build_cell_frame
+from gvgraster.frame import Frame
+from gvgraster.frenet import CellFrame, build_cell_frame
 from gvgraster.geodesic import Grid
+from gvgraster.gvg import GVG
+from gvgraster.transfers import Route
 
 __all__ = ["drive", "cover_voronoi", "cell_frames"]
 
 
-def drive(routes, positions, cells_of):
+def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per balance step positions (T_b + 1, K, 2) and cells (T_b + 1, K).
 
     A route is a chain of 8-adjacent pixel centres, driven one pixel per
@@ -33,7 +40,7 @@ def drive(routes, positions, cells_of):
     frames_xy = [positions.copy()]
     frames_cell = [cells_of.copy()]
     xy, cell = positions.copy(), cells_of.copy()
-    by_round = {}
+    by_round: dict[int, list[Route]] = {}
     for route in routes:
         by_round.setdefault(route.round, []).append(route)
     for rnd in sorted(by_round):
@@ -49,7 +56,9 @@ def drive(routes, positions, cells_of):
     return np.array(frames_xy), np.array(frames_cell)
 
 
-def cover_voronoi(frame, cells, phi, xy, cell_of, *, steps, progress=None):
+def cover_voronoi(frame: Frame, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
+                  steps: int, progress: Callable[[int, float], None] | None = None
+                  ) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
     Parameters
@@ -76,7 +85,8 @@ def cover_voronoi(frame, cells, phi, xy, cell_of, *, steps, progress=None):
     return coverage, np.arange(len(xy))
 
 
-def cell_frames(gvg, cells, group, phi, xy, cell_of):
+def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray, xy: np.ndarray,
+                cell_of: np.ndarray) -> tuple[list[CellFrame], list[np.ndarray], list[Callable], np.ndarray]:
     """The Frenet frame of every merged cell and the robots in it, for
     :func:`gvgraster.control.run_coverage` (laws centroid and rewritten).
 
