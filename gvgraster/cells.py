@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
-from gvgraster.gvg import _CHUNK, RING, _lookup
+from gvgraster._raster import CHUNK, RING, lookup
 
 __all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "cell_moments", "merge_cells", "group_curve"]
 
@@ -106,15 +106,15 @@ def gvg_cells(gvg):
     by_feature = np.full(sq.size, _NO_BAND, np.int32)
     by_feature[fb[starts]] = code
     labels = np.empty(sq.size, np.int32)
-    for lo in range(0, sq.size, _CHUNK):  # in chunks: small temporaries stay cached
-        part = labels[lo:lo + _CHUNK]
-        np.take(by_feature, feature[lo:lo + _CHUNK], out=part, mode="clip")  # "clip": no buffer
-        part[near[lo:lo + _CHUNK] < 0] = 0
+    for lo in range(0, sq.size, CHUNK):  # in chunks: small temporaries stay cached
+        part = labels[lo:lo + CHUNK]
+        np.take(by_feature, feature[lo:lo + CHUNK], out=part, mode="clip")  # "clip": no buffer
+        part[near[lo:lo + CHUNK] < 0] = 0
     del by_feature
     labels[band_idx] = band_label
     labels[on_edge] = edge_labels[on_edge]  # every edge pixel is its own cell's, band or not
     fans = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] <= _FAN, sq.size)
-    for fan in np.split(fans, np.arange(_CHUNK, fans.size, _CHUNK)):  # small temporaries stay cached
+    for fan in np.split(fans, np.arange(CHUNK, fans.size, CHUNK)):  # small temporaries stay cached
         g = _FAN - labels[fan]
         angle = _pseudo_angles(fan, feature[fan], width)
         base, n = first_change[g], n_changes[g]
@@ -128,7 +128,7 @@ def gvg_cells(gvg):
     idx = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] == _NO_BAND, sq.size)
     if idx.size:
         parent = _ray_parents(idx, feature[idx], sq, near, width)
-        up = _lookup(idx, parent)  # -1: the parent is labelled (or none)
+        up = lookup(idx, parent)  # -1: the parent is labelled (or none)
         root = np.where(up < 0, parent, idx)
         up = np.where(up < 0, np.arange(idx.size), up)
         while True:
@@ -147,7 +147,7 @@ def gvg_cells(gvg):
 
 def _chunked_flatnonzero(test, size):
     """``np.flatnonzero`` of the boolean ``test(lo, hi)`` of [lo, hi), chunk by chunk."""
-    return np.concatenate([np.flatnonzero(test(lo, lo + _CHUNK)) + lo for lo in range(0, size, _CHUNK)])
+    return np.concatenate([np.flatnonzero(test(lo, lo + CHUNK)) + lo for lo in range(0, size, CHUNK)])
 
 
 def _ray_parents(idx, feat, sq, near, width):

@@ -15,7 +15,9 @@ import numpy as np
 from gvgraster._output import write_json, write_png
 from gvgraster.cells import gvg_cells
 from gvgraster.exceptions import MapError
-from gvgraster.gvg import extract_gvg, free_component_labels, free_components, gvg_to_dict
+from gvgraster.gvg import extract_gvg
+from gvgraster.labels import free_component_labels, free_components
+from gvgraster.serialise import gvg_to_dict
 
 __all__ = ["MapGVG", "build_map_gvg", "write_gvg_files", "gvg_summary"]
 

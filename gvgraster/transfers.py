@@ -12,7 +12,7 @@ Shapes: K robots; P points of a route.
 import networkx as nx
 import numpy as np
 
-from gvgraster.gvg import free_path
+from gvgraster.paths import free_path
 
 __all__ = ["Route", "net_transfers", "plan_transfers", "route_to_neighbour"]
 

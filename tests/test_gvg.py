@@ -3,15 +3,15 @@ import pytest
 from scipy import ndimage as ndi
 
 from gvgraster.exceptions import NoGVGError
+from gvgraster._raster import RING
 from gvgraster.gvg import (
-    RING,
-    _removable_lut,
     extract_gvg,
     free_components,
     gvg_to_dict,
     obstacle_labels,
     thin,
 )
+from gvgraster.skeleton import _removable_lut
 from references import random_hole_map, read_free, symmetric_distances, voronoi_gvg
 
 HOLE_MAPS = {"paper_four_holes": 4, "corridor": 2, "t_junction": 3}
