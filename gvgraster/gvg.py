@@ -48,6 +48,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from gvgraster._raster import CHUNK
+from gvgraster._validate import nonnegative_number, positive_number
 from gvgraster.band import principal_axis, ridge_band, strict_band
 from gvgraster.exceptions import NoGVGError
 from gvgraster.frame import Frame
@@ -253,6 +254,14 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
 
     Raises
     ------
+    ValueError
+        If ``free`` is not 2-D, ``criterion`` is not one of :data:`CRITERIA`,
+        ``resolution`` is not finite and positive, ``ratio``, ``spur_length``
+        or ``robot_radius`` is not finite and non-negative, or ``components``
+        has another shape than ``free``. These are checked first, before any
+        heavy work.
+    TypeError
+        If one of those numbers is not a number.
     NoGVGError
         If the free space touches fewer than two obstacles, or no curve survives.
 
@@ -262,13 +271,11 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
     work and O(G) on the G band pixels, with Python loops only over edges.
     """
     free = np.asarray(free, dtype=bool)
+    _check_arguments(free, criterion, resolution, ratio, spur_length, robot_radius, components)
     free_p = np.pad(free, 1)
     obstacles_p = padded_obstacles(free)
     n_obstacles = int(obstacles_p.max()) + 1
     feature_flat, sqdist, near_p = _nearest(free_p, obstacles_p)
-
-    if criterion not in CRITERIA:
-        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
 
     band_p = strict_band(free_p, near_p, obstacles_p)
     if criterion == "auto":
@@ -277,7 +284,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         raise NoGVGError(
             f"the free space touches only {n_obstacles} obstacle, so its GVG (points "
             "equidistant to two distinct obstacles) is empty; the map needs at least "
-            "one obstacle that does not touch the outer wall, or use --gvg auto"
+            "one obstacle that does not touch the outer wall, or use criterion='auto'"
         )
     skeleton = thin(fill_pinholes(band_p, free_p))
 
@@ -311,6 +318,25 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         band_p=band_p,
         edge_labels_p=edge_labels_p,
     )
+
+
+def _check_arguments(free, criterion, resolution, ratio, spur_length, robot_radius, components):
+    """Check the arguments of :func:`extract_gvg` before any heavy work.
+
+    The numbers are only checked, not converted: the computation uses them
+    as they were given.
+    """
+    if free.ndim != 2:
+        raise ValueError(f"free must be a 2-D array; got shape {free.shape}")
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
+    positive_number(resolution, "resolution")
+    nonnegative_number(ratio, "ratio")
+    nonnegative_number(spur_length, "spur_length")
+    nonnegative_number(robot_radius, "robot_radius")
+    if components is not None and np.shape(components) != free.shape:
+        raise ValueError(f"components must have the shape of free, {free.shape}; "
+                         f"got {np.shape(components)}")
 
 
 def _nearest(free_p, obstacles_p):

@@ -213,6 +213,35 @@ def test_no_hole_means_no_gvg():
         extract_gvg(free)
 
 
+def test_no_hole_error_names_the_parameter_not_a_flag():
+    with pytest.raises(NoGVGError, match="or use criterion='auto'$"):
+        extract_gvg(np.ones((30, 40), bool))
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"criterion": "exact"}, ValueError, r"criterion must be one of \('strict', 'auto'\), got 'exact'"),
+    ({"resolution": 0.0}, ValueError, "resolution must be finite and positive; got 0.0"),
+    ({"resolution": "fine"}, TypeError, "resolution must be a number; got 'fine'"),
+    ({"ratio": -1.0}, ValueError, "ratio must be finite and non-negative; got -1.0"),
+    ({"spur_length": float("nan")}, ValueError, "spur_length must be finite and non-negative; got nan"),
+    ({"robot_radius": float("inf")}, ValueError, "robot_radius must be finite and non-negative; got inf"),
+    ({"components": np.ones((3, 3), np.int32)}, ValueError,
+     r"components must have the shape of free, \(30, 40\); got \(3, 3\)"),
+], ids=["criterion", "resolution", "resolution-type", "ratio", "spur_length", "robot_radius", "components"])
+def test_extract_gvg_checks_arguments_before_any_work(kwargs, error, match, monkeypatch):
+    def no_work(*args):
+        raise AssertionError("the distance transform ran before the arguments were checked")
+
+    monkeypatch.setattr("gvgraster.gvg._nearest", no_work)
+    with pytest.raises(error, match=match):
+        extract_gvg(np.ones((30, 40), bool), **kwargs)
+
+
+def test_extract_gvg_wants_a_2d_free_space():
+    with pytest.raises(ValueError, match=r"free must be a 2-D array; got shape \(5,\)"):
+        extract_gvg(np.ones(5, bool))
+
+
 def test_extract_gvg_does_not_modify_input():
     free = read_free("corridor")
     before = free.copy()
