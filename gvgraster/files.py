@@ -21,7 +21,7 @@ import numpy as np
 from gvgraster._output import atomic_output_dir, write_json, write_png
 from gvgraster.balance import allocation_to_dict
 from gvgraster.exceptions import MapError
-from gvgraster.gvg import gvg_to_dict
+from gvgraster.serialise import gvg_to_dict
 
 if TYPE_CHECKING:
     from gvgraster.compare import Comparison

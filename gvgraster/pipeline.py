@@ -38,7 +38,8 @@ from gvgraster.density import cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
 from gvgraster.frame import Frame
 from gvgraster.geodesic import Grid, coverage_cost
-from gvgraster.gvg import GVG, extract_gvg, free_component_labels, free_components
+from gvgraster.gvg import GVG, extract_gvg
+from gvgraster.labels import free_component_labels, free_components
 from gvgraster.occupancy import OccupancyMap, read_map
 from gvgraster.simulate import cell_frames, cover_voronoi, drive
 from gvgraster.transfers import Route, net_transfers, plan_transfers
