@@ -214,8 +214,18 @@ def test_no_hole_means_no_gvg():
 
 
 def test_no_hole_error_names_the_parameter_not_a_flag():
-    with pytest.raises(NoGVGError, match="or use criterion='auto'$"):
+    with pytest.raises(NoGVGError, match="or use `criterion='auto'`$"):
         extract_gvg(np.ones((30, 40), bool))
+
+
+def test_the_cli_names_the_flag_instead(tmp_path, capsys):
+    import cv2
+
+    from gvgraster.cli import main
+
+    cv2.imwrite(str(tmp_path / "open.png"), np.full((30, 40), 255, np.uint8))
+    assert main(["gvg", str(tmp_path / "open.png"), "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip().endswith("or use --gvg auto")
 
 
 @pytest.mark.parametrize("kwargs, error, match", [
