@@ -158,12 +158,8 @@ def world_to_pixel(x, y, *, height, resolution, origin):
     ----------
     x, y : array_like
         World coordinates. Broadcast against each other.
-    height : int
-        H, the number of rows of the image.
-    resolution : float
-        World units per pixel, > 0.
-    origin : (float, float)
-        World (x0, y0) of the image's lower-left corner.
+    height, resolution, origin
+        As for :func:`pixel_to_world`.
 
     Returns
     -------
