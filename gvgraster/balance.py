@@ -516,7 +516,7 @@ def clamp_ideal(shares, robots=None, *, snap=_SNAP):
     -----
     At most E passes of O(E).  This step is computed centrally from the
     consensus values; see docs/balance.md for what a distributed version
-    costs (:func:`balance` reports that cost as the ``"clamp"`` phase).
+    costs (:func:`allocate` reports that cost as the ``"clamp"`` phase).
     """
     shares = _ideal(shares)
     n = shares.size

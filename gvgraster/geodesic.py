@@ -16,7 +16,7 @@ multi-source Dijkstra pass (``scipy.sparse.csgraph.dijkstra`` with
 
 A grid may also be *split* by a label image: steps then join only pixels of
 the same label, so every label is a graph of its own (the cells, for the
-``law="voronoi"`` of :func:`gvgraster.simulate.run_cover`).
+``law="voronoi"`` of :func:`gvgraster.simulate.cover_voronoi`).
 
 Shapes: (H, W) the image; N covered pixels; K robots.
 """
