@@ -432,7 +432,8 @@ def fit_curve(curve, *, closed, resolution, sigma=DEFAULT_SIGMA):
     mid = 0.5 * (u[:-1] + u[1:])
     ug = mid[:, None] + 0.5 * h[:, None] * _GAUSS_X[None, :]
     sp = np.hypot(*np.moveaxis(d1(ug.ravel()), -1, 0)).reshape(ug.shape)
-    s = np.concatenate([[0.0], np.cumsum(0.5 * h * (sp @ _GAUSS_W))])
+    # einsum, not BLAS's matrix product, whose result depends on its thread count
+    s = np.concatenate([[0.0], np.cumsum(0.5 * h * np.einsum("ij,j->i", sp, _GAUSS_W))])
     length = float(s[-1])
     if not length > 0:
         raise ValueError("curve has zero length after fitting")

@@ -153,7 +153,8 @@ def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, 
     """``(r^2 sum phi d^2`` over the nodes of finite distance ``dist``, and how
     many nodes are unreached)."""
     reached = np.isfinite(dist)
-    return float(grid.resolution ** 2 * np.dot(phi[reached], dist[reached] ** 2)), int((~reached).sum())
+    # numpy's own (pairwise) sum, not BLAS's dot, whose result depends on its thread count
+    return float(grid.resolution ** 2 * np.sum(phi[reached] * dist[reached] ** 2)), int((~reached).sum())
 
 
 def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, int]:
