@@ -24,6 +24,8 @@ METHODS_DEFAULT = ("gvg-paper", "gvg-ideal", "gvg-voronoi", "gvg-polish", "lloyd
 
 #: compare sets these per method; they are no flags of its own.
 _PER_METHOD = ("method", "law", "polish")
+#: sweep takes lists of these.
+_SWEPT = ("robots", "seed", "method", "law")
 
 
 class UsageError(Exception):
@@ -116,9 +118,9 @@ def _as_flags(message):
     return re.sub(r"`(\w+)=([^`]*)`", flag, message)
 
 
-def _settings(args, command):
-    """Defaults < config file < flags, every value checked."""
-    given = {name: getattr(args, name, None) for name in table.names(command)}
+def _settings(args, command, *, skip=()):
+    """Defaults < config file < flags (but ``skip``), every value checked."""
+    given = {name: getattr(args, name, None) for name in table.names(command) if name not in skip}
     for name, value in given.items():
         if isinstance(value, str) and not value.strip():
             flag = "--" + name.replace("_", "-")
@@ -177,6 +179,26 @@ def _parser():
                    help=f"comma-separated methods (default {','.join(METHODS_DEFAULT)})")
     _common(p)
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("sweep", help="many maps x robots x seeds x methods x laws, one results table (Dask)")
+    p.add_argument("maps", nargs="+", metavar="MAP", help="map files, folders of maps, or globs")
+    p.add_argument("--robots", help="comma-separated robot counts (default 20)")
+    p.add_argument("--seed", help="comma-separated seeds; a:b is range(a, b) (default 0)")
+    p.add_argument("--method", help="comma-separated balancing methods, paper and ideal (default ideal)")
+    p.add_argument("--law", help="comma-separated in-cell laws, voronoi, centroid and rewritten (default voronoi)")
+    p.add_argument("--baselines", help="comma-separated baselines lloyd, geodesic-lloyd: extra rows, method = "
+                                       "the baseline's name")
+    _setting_flags(p, "cover", skip=_SWEPT + ("figures",))
+    p.add_argument("--scheduler", default="local",
+                   help="local (a LocalCluster of --workers processes), none (in this process, one run after "
+                        "another) or a scheduler's address such as tcp://host:8786 (default local)")
+    p.add_argument("--workers", type=_type(by_name["robots"]), help="processes of the local cluster (default: "
+                                                                   "the number of cores)")
+    p.add_argument("--keep-runs", action="store_true", help="write each run's files to DIR/runs/<run>/")
+    p.add_argument("--figures", action="store_true", help="with --keep-runs, also each run's figures")
+    p.add_argument("--verbose", action="store_true", help="a line per finished run")
+    _common(p)
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 
@@ -263,6 +285,51 @@ def _cmd_compare(args):
                     write=lambda folder, result, figures: write_compare_files(folder, result, name,
                                                                               figures=figures),
                     summary=compare_summary)
+
+
+def _sweep_lists(args, settings):
+    """The swept lists: from the flags, else the config's or the default value."""
+    from gvgraster.compare import parse_methods
+    from gvgraster.sweep import BASELINES, parse_list, parse_seeds
+
+    by_name = {s.name: s for s in table.SETTINGS}
+
+    def listed(name, parse):
+        text = getattr(args, name)
+        return [settings[name]] if text is None else parse(text)
+
+    try:
+        lists = {"robots": listed("robots", lambda t: parse_list(t, by_name["robots"].parse, name="robots")),
+                 "seeds": listed("seed", parse_seeds),
+                 "methods": listed("method", lambda t: parse_list(t, by_name["method"].check, name="method")),
+                 "laws": listed("law", lambda t: parse_list(t, by_name["law"].check, name="law"))}
+        baselines = parse_methods(args.baselines) if args.baselines else []
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    wrong = [b for b in baselines if b not in BASELINES]
+    if wrong:
+        raise UsageError(f"--baselines: {wrong[0]!r} is no baseline; choose among {', '.join(BASELINES)}")
+    return lists, baselines
+
+
+def _cmd_sweep(args):
+    from gvgraster.files import write_sweep_summary
+    from gvgraster.sweep import Bar, expand_maps, plan, run_sweep
+
+    settings = _settings(args, "cover", skip=_SWEPT)
+    lists, baselines = _sweep_lists(args, settings)
+    try:
+        tasks = plan(expand_maps(args.maps), lists["robots"], lists["seeds"], lists["methods"], lists["laws"],
+                     baselines)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    out = _out_path(settings["out"], "sweep")
+    common = {k: v for k, v in settings.items() if k not in table.names("cover", groups=("output",))}
+    bar = Bar(verbose=args.verbose) if not args.quiet else None
+    rows = run_sweep(tasks, common, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs,
+                     figures=args.figures, flags=True, progress=bar)
+    print(f"{out}: " + write_sweep_summary(out, rows))
+    return 1 if any(r["status"] != "ok" for r in rows) else 0
 
 
 _SHOW_WARNING = warnings.showwarning

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare"]
+__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare", "fig_sweep"]
 
 _DPI = 110
 _METADATA = {"Software": None}
@@ -218,4 +218,17 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     ax.set_title("geodesic coverage cost J", fontsize=9)
     for ax in axes.ravel()[len(methods) + 1:]:
         ax.set_axis_off()
+    _save(fig, path)
+
+
+def fig_sweep(path, ratios):
+    """J_final over the best J of its map and robot count, as a box per
+    method and law (``ratios``: name -> values), over maps and seeds."""
+    names = list(ratios)
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.1 * len(names) + 2.0), 4.5))
+    ax.boxplot([ratios[n] for n in names], showfliers=True)
+    ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=25, ha="right", fontsize=8)
+    ax.axhline(1.0, color="0.4", linestyle="--", linewidth=0.8)
+    ax.set_ylabel("J_final / best J_final of the same map and robots")
+    ax.set_title("Sweep: coverage cost J by method and law")
     _save(fig, path)

@@ -28,7 +28,8 @@ if TYPE_CHECKING:
     from gvgraster.pipeline import CoverRun, MapGVG
 
 __all__ = ["read_start", "write_gvg_files", "gvg_summary", "write_cover_files", "run_json", "cover_summary",
-           "write_results", "compare_to_dict", "write_compare_files", "compare_summary"]
+           "write_results", "compare_to_dict", "write_compare_files", "compare_summary",
+           "sweep_ratios", "write_sweep_summary"]
 
 
 def read_start(path: str | os.PathLike) -> np.ndarray:
@@ -288,3 +289,45 @@ def compare_summary(result: Comparison, map_name: str) -> str:
     """One line for stdout: J of every method, relative to the start."""
     parts = ", ".join(f"{m.name} {m.J_final:.4g} ({m.J_final / m.J_start:.3f})" for m in result.methods)
     return f"{map_name}: {len(result.scene.xy0)} robots, J start {result.methods[0].J_start:.4g} -> {parts}"
+
+
+def sweep_ratios(rows: list[dict]) -> dict[str, list[float]]:
+    """J_final of every ok row over the best J_final of its map and robot
+    count in the sweep, by method and law (``"paper / centroid"``, or the
+    baseline's name)."""
+    best: dict[tuple, float] = {}
+    for r in rows:
+        if r["status"] == "ok":
+            key = (r["map"], r["robots"])
+            best[key] = min(best.get(key, np.inf), r["J_final"])
+    out: dict[str, list[float]] = {}
+    for r in rows:
+        if r["status"] == "ok":
+            name = f"{r['method']} / {r['law']}" if r["law"] else r["method"]
+            b = best[(r["map"], r["robots"])]
+            out.setdefault(name, []).append(r["J_final"] / b if b > 0 else 1.0)
+    return out
+
+
+def write_sweep_summary(folder: Path, rows: list[dict], *, figures: bool = True) -> str:
+    """summary.md (the medians per method and law) and fig_sweep.png; returns the summary line."""
+    ratios = sweep_ratios(rows)
+    failed = sum(r["status"] != "ok" for r in rows)
+    lines = ["# Sweep", "", f"{len(rows)} runs, {failed} failed. J_final over the best J_final of the same map "
+             "and robot count in the sweep (1 = the best):", "",
+             "| method / law | runs | median | worst | median seconds |", "|---|---|---|---|---|"]
+    for name, values in ratios.items():
+        method, _, law = name.partition(" / ")
+        seconds = [r["seconds"] for r in rows if r["status"] == "ok" and r["method"] == method and r["law"] == law]
+        lines.append(f"| {name} | {len(values)} | {np.median(values):.3f} | {max(values):.3f} | "
+                     f"{np.median(seconds):.2f} |")
+    if failed:
+        lines += ["", "Failed runs:", ""] + [f"* {r['map']} r{r['robots']} s{r['seed']} {r['method']} "
+                                               f"{r['law']}: {r['error']}" for r in rows if r["status"] != "ok"]
+    (folder / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    if figures and ratios:
+        from gvgraster.figures import fig_sweep
+
+        fig_sweep(folder / "fig_sweep.png", ratios)
+    best = min(ratios.items(), key=lambda kv: np.median(kv[1]))[0] if ratios else "none"
+    return f"{len(rows)} runs, {failed} failed; lowest median J / best: {best}"

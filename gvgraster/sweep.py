@@ -1,0 +1,443 @@
+"""``gvgraster sweep``: many maps x settings x seeds, one results table.
+
+A sweep is the cross product of its maps and of its lists of robot counts,
+seeds, balancing methods and in-cell laws (and, with ``baselines``, one row
+per map, robot count, seed and baseline). Every combination is one
+:func:`run_one` task with its own seed, so the results depend neither on
+the engine nor on the order in which runs finish:
+
+``"none"``
+    In this process, one run after another (debugging, and the tests'
+    reference).
+``"local"``
+    A ``dask.distributed.LocalCluster`` of ``workers`` processes with one
+    thread each.
+an address (``tcp://host:8786``)
+    An existing Dask scheduler, whose workers have the same gvgraster
+    installed and see the maps at the same paths.
+
+Rows go to ``sweep.csv`` as runs finish (one line each, flushed), so a crash
+or Ctrl-C keeps every finished row; ``sweep.parquet`` is rewritten from them
+after every row, and both are sorted when the sweep ends. A sweep run again
+into the same folder skips the rows it holds. ``sweep.json`` records the
+sweep's settings; another sweep is refused in that folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import json
+import math
+import os
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from gvgraster.exceptions import GvgrasterError, OutputError
+
+__all__ = ["COLUMNS", "Task", "expand_maps", "parse_list", "parse_seeds", "plan", "run_one", "run_sweep"]
+
+#: The columns of sweep.csv and sweep.parquet, in order.
+COLUMNS = ("map", "robots", "seed", "method", "law", "status", "error", "J_start", "J_final", "H_start",
+           "H_final", "S_final", "S_ideal", "cells", "steps", "seconds")
+_KEY = ("map", "robots", "seed", "method", "law")
+_NUMBERS = {"robots": int, "seed": int, "cells": int, "steps": int}
+_MAP_SUFFIXES = {".png", ".pgm", ".ppm", ".pbm", ".jpg", ".jpeg", ".bmp", ".yaml", ".yml", ".map"}
+BASELINES = ("lloyd", "geodesic-lloyd")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run of a sweep: a map, a robot count, a seed, a method (a
+    balancing method, or a baseline's name) and a law ("" for a baseline)."""
+
+    map: str
+    robots: int
+    seed: int
+    method: str
+    law: str
+
+    @property
+    def key(self) -> tuple:
+        return (self.map, self.robots, self.seed, self.method, self.law)
+
+    @property
+    def name(self) -> str:
+        """The folder of its run under ``runs/``."""
+        law = f"-{self.law}" if self.law else ""
+        return f"{Path(self.map).stem}-r{self.robots}-s{self.seed}-{self.method}{law}"
+
+
+# --------------------------------------------------------------------------
+# What to run
+
+
+def parse_list(text: str, kind: Callable = str, *, name: str = "list") -> list:
+    """A comma-separated list (``"10,20"``), each item converted by ``kind``."""
+    items = [item.strip() for item in str(text).split(",") if item.strip()]
+    if not items:
+        raise ValueError(f"`{name}={text}` names nothing; give a comma-separated list")
+    try:
+        return list(dict.fromkeys(kind(item) for item in items))
+    except ValueError as exc:
+        raise ValueError(f"`{name}={text}`: {exc}") from None
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Seeds: a comma-separated list, where ``a:b`` stands for range(a, b)."""
+    seeds: list[int] = []
+    for item in parse_list(text, name="seed"):
+        try:
+            if ":" in item:
+                a, b = (int(part) for part in item.split(":"))
+                if b <= a:
+                    raise ValueError(f"{item} is an empty range")
+                seeds.extend(range(a, b))
+            else:
+                seeds.append(int(item))
+        except ValueError as exc:
+            raise ValueError(f"`seed={text}`: {exc}") from None
+    if min(seeds) < 0:
+        raise ValueError(f"`seed={text}`: seeds must be >= 0")
+    return list(dict.fromkeys(seeds))
+
+
+def expand_maps(items: Iterable[str]) -> list[str]:
+    """Map files from files, folders and globs, in sorted order. A folder
+    gives its map files, less the images that a ROS YAML beside them names."""
+    out: list[str] = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            out.extend(_maps_in(path))
+        elif path.exists():
+            out.append(str(path))
+        else:
+            found = sorted(glob.glob(item, recursive=True))
+            if not found:
+                raise ValueError(f"no map matches {item!r}; name a file, a folder or a glob")
+            out.extend(found)
+    return list(dict.fromkeys(out))
+
+
+def _maps_in(folder):
+    import yaml
+
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in _MAP_SUFFIXES)
+    named = set()
+    for p in files:
+        if p.suffix.lower() in (".yaml", ".yml"):
+            try:
+                doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+                named.add((folder / str(doc["image"])).resolve())
+            except Exception:  # noqa: BLE001 - an unreadable YAML is a map that fails in its run
+                pass
+    return [str(p) for p in files if p.resolve() not in named]
+
+
+def plan(maps: Sequence[str], robots: Sequence[int], seeds: Sequence[int], methods: Sequence[str],
+         laws: Sequence[str], baselines: Sequence[str] = ()) -> list[Task]:
+    """Every task of the sweep, in the order of the table."""
+    tasks = [Task(m, r, s, method, law) for m in maps for r in robots for s in seeds
+             for method in methods for law in laws]
+    tasks += [Task(m, r, s, b, "") for m in maps for r in robots for s in seeds for b in baselines]
+    names = {}
+    for task in tasks:
+        other = names.setdefault(task.name, task.map)
+        if other != task.map:
+            raise ValueError(f"{other} and {task.map} share the name {Path(task.map).stem!r}; "
+                             "sweep maps of distinct file names")
+    return tasks
+
+
+# --------------------------------------------------------------------------
+# One run
+
+
+def run_one(task: Task, settings: dict, run_dir: str | None = None, figures: bool = False,
+            flags: bool = False) -> dict:
+    """Run one task and return its row; an error becomes an error row with
+    its one-line message (naming command-line flags if ``flags``). With
+    ``run_dir``, the run's files are written there (replacing what a lost
+    earlier attempt left)."""
+    t = time.perf_counter()
+    row: dict = dict(zip(_KEY, task.key), status="ok", error="")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a run's warnings are its own; the row has the result
+            row.update(_baseline(task, settings) if task.method in BASELINES else
+                       _cover(task, settings, run_dir, figures))
+    except (GvgrasterError, ValueError, OSError) as exc:
+        row.update(status="error", error=_one_line(exc, flags=flags))
+    except Exception as exc:  # noqa: BLE001 - one bad run must not end the sweep
+        row.update(status="error", error=_one_line(exc, internal=True, flags=flags))
+    row["seconds"] = round(time.perf_counter() - t, 4)
+    return row
+
+
+def _one_line(exc, internal=False, flags=False):
+    text = str(exc)
+    if flags:
+        from gvgraster.cli import _as_flags
+
+        text = _as_flags(text)
+    text = " ".join(text.split())
+    return f"internal error: {type(exc).__name__}: {text}" if internal else text
+
+
+def _settings_of(task, settings):
+    return {**settings, "robots": task.robots, "seed": task.seed}
+
+
+def _cover(task, settings, run_dir, figures):
+    from gvgraster.files import write_cover_files
+    from gvgraster.pipeline import read_occupancy, run_cover
+
+    values = {**_settings_of(task, settings), "method": task.method, "law": task.law}
+    run = run_cover(read_occupancy(task.map, values), values)
+    if run_dir is not None:
+        from gvgraster._output import atomic_output_dir
+
+        with atomic_output_dir(run_dir, force=True, inputs=[task.map]) as tmp:
+            write_cover_files(tmp, run, figures=figures)
+    a, cost = run.allocation, run.coverage.cost
+    return {"J_start": run.J["start"], "J_final": run.J["final"], "H_start": float(cost[0]),
+            "H_final": float(cost[-1]), "S_final": float(a.S_final), "S_ideal": float(a.S_ideal),
+            "cells": int(run.group.max()), "steps": int(run.trajectory().shape[0] - 1)}
+
+
+def _baseline(task, settings):
+    from gvgraster.compare import compare
+    from gvgraster.pipeline import read_occupancy
+
+    values = _settings_of(task, settings)
+    result = compare(read_occupancy(task.map, values), values, [task.method])
+    m = result.methods[0]
+    return {"J_start": m.J_start, "J_final": m.J_final, "cells": int(result.scene.map_gvg.gvg.n_edges),
+            "steps": m.steps}
+
+
+# --------------------------------------------------------------------------
+# The table
+
+
+class _Table:
+    """sweep.csv (a journal, one flushed line per finished row) and
+    sweep.parquet (rewritten from the rows)."""
+
+    def __init__(self, folder):
+        self.csv, self.parquet = folder / "sweep.csv", folder / "sweep.parquet"
+        self.rows = _read_rows(self.csv) if self.csv.exists() else []
+        self.done = {tuple(r[k] for k in _KEY) for r in self.rows}
+
+    def add(self, row):
+        new = not self.csv.exists()
+        with open(self.csv, "a", newline="", encoding="utf-8") as handle:
+            out = csv.DictWriter(handle, COLUMNS, lineterminator="\n")
+            if new:
+                out.writeheader()
+            out.writerow({k: _cell(row.get(k)) for k in COLUMNS})
+            handle.flush()
+            os.fsync(handle.fileno())
+        self.rows.append(_typed(row))
+        self.done.add(tuple(row[k] for k in _KEY))
+        self.write_parquet()
+
+    def finish(self):
+        """Both files sorted by the key."""
+        self.rows.sort(key=lambda r: tuple(r[k] for k in _KEY))
+        tmp = self.csv.with_name(".sweep.csv.tmp")
+        with open(tmp, "w", newline="", encoding="utf-8") as handle:
+            out = csv.DictWriter(handle, COLUMNS, lineterminator="\n")
+            out.writeheader()
+            out.writerows({k: _cell(r.get(k)) for k in COLUMNS} for r in self.rows)
+        os.replace(tmp, self.csv)
+        self.write_parquet()
+
+    def frame(self):
+        import pandas as pd
+
+        df = pd.DataFrame(self.rows, columns=list(COLUMNS))
+        for name, kind in _NUMBERS.items():
+            df[name] = df[name].astype("Int64")
+        for name in ("J_start", "J_final", "H_start", "H_final", "S_final", "S_ideal", "seconds"):
+            df[name] = df[name].astype("float64")
+        for name in ("map", "method", "law", "status", "error"):
+            df[name] = df[name].astype("string")
+        return df
+
+    def write_parquet(self):
+        tmp = self.parquet.with_name(".sweep.parquet.tmp")
+        self.frame().to_parquet(tmp, index=False)
+        os.replace(tmp, self.parquet)
+
+
+def _cell(value):
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    return repr(value) if isinstance(value, float) else value
+
+
+def _typed(row):
+    """A row with its numbers as numbers and its blanks as None."""
+    out = {}
+    for k in COLUMNS:
+        value = row.get(k)
+        if value == "" and k not in ("error", "law"):
+            value = None
+        elif isinstance(value, str) and k in _NUMBERS:
+            value = int(value)
+        elif isinstance(value, str) and k not in ("map", "method", "law", "status", "error"):
+            value = float(value)
+        out[k] = value
+    return out
+
+
+def _read_rows(path):
+    with open(path, newline="", encoding="utf-8") as handle:
+        return [_typed(r) for r in csv.DictReader(handle)]
+
+
+# --------------------------------------------------------------------------
+# The sweep
+
+
+def run_sweep(tasks: Sequence[Task], settings: dict, out: str | os.PathLike, *, scheduler: str = "local",
+              workers: int | None = None, keep_runs: bool = False, figures: bool = False, flags: bool = False,
+              progress: Callable[[int, int, int, dict | None], None] | None = None) -> list[dict]:
+    """Run ``tasks`` (those not already in ``out``'s table) and return
+    every row of the table, sorted.
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+    settings : dict
+        Cover settings common to every run (:mod:`gvgraster.settings`).
+    out : path
+        The sweep's folder; made if missing.
+    scheduler : {"local", "none"} or str
+        The engine (see the module notes).
+    workers : int, optional
+        Processes of the local cluster (default: the cores).
+    keep_runs : bool
+        Write every run's files to ``out/runs/<task.name>/``.
+    figures : bool
+        With ``keep_runs``, also the runs' figures.
+    flags : bool
+        Error rows name command-line flags rather than parameters.
+    progress : callable(done, total, failed, row), optional
+        Called once before the first run (row None) and after every row.
+    """
+    folder = Path(out)
+    todo, result = _open(folder, tasks, settings)
+    keys = {t.key for t in tasks}
+    done, total = len(tasks) - len(todo), len(tasks)
+    report = progress or (lambda done, total, failed, row: None)
+    failed = sum(r["status"] != "ok" for r in result.rows if tuple(r[k] for k in _KEY) in keys)
+    report(done, total, failed, None)
+    rows = _engine(scheduler, workers)(todo, settings, folder / "runs" if keep_runs else None, figures, flags)
+    try:
+        for row in rows:
+            result.add(row)
+            done, failed = done + 1, failed + (row["status"] != "ok")
+            report(done, total, failed, row)
+    finally:
+        rows.close()  # the cluster is shut down, also on Ctrl-C
+        result.finish()
+    return result.rows
+
+
+def _open(folder, tasks, settings):
+    """The table in ``folder`` and the tasks still to run; a folder holding
+    another sweep is refused."""
+    common = {k: v for k, v in sorted(settings.items()) if k not in _KEY}  # the key's are per task
+    record = {"settings": {k: list(v) if isinstance(v, tuple) else v for k, v in common.items()}}
+    marker = folder / "sweep.json"
+    if marker.exists():
+        if json.loads(marker.read_text(encoding="utf-8")) != record:
+            raise OutputError(f"{folder} holds a sweep with other settings; choose another `out=FOLDER`")
+    elif folder.exists() and any(folder.iterdir()):
+        raise OutputError(f"{folder} already holds files that are not a sweep's; choose another `out=FOLDER`")
+    else:
+        folder.mkdir(parents=True, exist_ok=True)
+        marker.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    result = _Table(folder)
+    return [t for t in tasks if t.key not in result.done], result
+
+
+def _engine(scheduler, workers):
+    if scheduler == "none":
+        return _in_process
+    return lambda *args: _on_dask(*args, scheduler=scheduler, workers=workers)
+
+
+def _in_process(todo, settings, runs, figures, flags):
+    for task in todo:
+        yield run_one(task, settings, _run_dir(runs, task), figures, flags)
+
+
+def _run_dir(runs, task):
+    return None if runs is None else str(runs / task.name)
+
+
+def _on_dask(todo, settings, runs, figures, flags, *, scheduler, workers):
+    if not todo:
+        return
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+    client = Client(cluster if cluster is not None else scheduler, timeout="30s")
+    try:
+        futures = {client.submit(run_one, task, settings, _run_dir(runs, task), figures, flags,
+                                 key=f"gvgraster-{i}-{task.name}", pure=False): task for i, task in enumerate(todo)}
+        for future in as_completed(futures):
+            task = futures[future]
+            try:
+                yield future.result()
+            except Exception as exc:  # noqa: BLE001 - the task's worker died (KilledWorker), or the like
+                yield dict(zip(_KEY, task.key), status="error", error=_one_line(exc, internal=True, flags=flags))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+class Bar:
+    """Progress on stderr: done / total, failures, elapsed time and ETA (a
+    redrawn bar on a terminal), and a line per finished run if ``verbose``."""
+
+    def __init__(self, *, verbose=False, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.verbose = verbose
+        self.start = time.perf_counter()
+        self.first = None
+
+    def __call__(self, done, total, failed, row):
+        elapsed = time.perf_counter() - self.start
+        if row is None:
+            self.first = done
+        if row is not None and self.verbose:
+            what = f"J {row['J_final']:.6g}" if row["status"] == "ok" else row["error"]
+            self._line(f"{row['map']} r{row['robots']} s{row['seed']} {row['method']} {row['law']}: "
+                       f"{row['status']}, {what}")
+        if self.tty:
+            ran = done - (self.first or 0)
+            eta = elapsed / ran * (total - done) if ran else float("nan")
+            width = 30
+            fill = int(width * done / total) if total else width
+            self.stream.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{total}, {failed} failed, "
+                              f"{elapsed:.0f} s elapsed, ETA {'?' if math.isnan(eta) else f'{eta:.0f} s'} ")
+            if done == total:
+                self.stream.write("\n")
+            self.stream.flush()
+
+    def _line(self, text):
+        self.stream.write(("\r\x1b[K" if self.tty else "") + text + "\n")

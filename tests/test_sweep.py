@@ -1,0 +1,211 @@
+"""``gvgraster sweep``: the engines agree with each other and with single
+``cover`` runs, a real Dask cluster gives the same table, faults lose no row,
+and a sweep resumes."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pandas as pd
+import pytest
+
+from gvgraster import sweep
+from gvgraster.cli import main
+from references import MAPS
+
+MAPS3 = [str(MAPS / f"{name}.png") for name in ("corridor", "single_hole", "t_junction")]
+ARGS = ["--seed", "0:2", "--method", "paper,ideal", "--robots", "8", "--steps", "50"]
+
+
+def sweep_cli(out, *extra, maps=MAPS3):
+    return main(["sweep", *maps, *ARGS, "--out", str(out), "--quiet", *extra])
+
+
+def table(folder):
+    """sweep.parquet without the timings, sorted by the key."""
+    df = pd.read_parquet(folder / "sweep.parquet").drop(columns="seconds")
+    return df.sort_values(["map", "robots", "seed", "method", "law"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The 12-run sweep in this process, one run after another."""
+    out = tmp_path_factory.mktemp("sweep") / "none"
+    assert sweep_cli(out, "--scheduler", "none") == 0
+    return table(out)
+
+
+def test_the_reference_is_the_cross_product(reference):
+    assert len(reference) == 12 and (reference["status"] == "ok").all()
+    assert set(map(tuple, reference[["method", "law"]].to_numpy())) == {("paper", "voronoi"), ("ideal", "voronoi")}
+    assert sorted(set(reference["seed"])) == [0, 1]
+
+
+def test_a_local_cluster_gives_the_same_table(reference, tmp_path):
+    assert sweep_cli(tmp_path / "local", "--scheduler", "local", "--workers", "2") == 0
+    pd.testing.assert_frame_equal(table(tmp_path / "local"), reference)
+
+
+def test_every_row_is_that_of_a_cover_run(reference, tmp_path):
+    for row in reference.itertuples():
+        out = tmp_path / f"{row.Index}"
+        assert main(["cover", row.map, "--robots", str(row.robots), "--seed", str(row.seed), "--method", row.method,
+                     "--law", row.law, "--steps", "50", "--out", str(out), "--quiet", "--no-figures"]) == 0
+        run = json.loads((out / "run.json").read_text())
+        assert (run["J"]["start"], run["J"]["final"]) == (row.J_start, row.J_final)
+        assert (run["coverage"]["H_initial"], run["coverage"]["H_final"]) == (row.H_start, row.H_final)
+        assert (run["balance"]["S_final"], run["cells"]) == (pytest.approx(row.S_final, abs=1e-9), row.cells)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for(test, timeout=60.0, what="it"):
+    end = time.monotonic() + timeout
+    while not test():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.1)
+
+
+def test_a_real_cluster_gives_the_same_table(reference, tmp_path):
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
+                                  str(port), "--no-dashboard"], **quiet)
+    worker = None
+    try:
+        worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nthreads", "1",
+                                   "--nworkers", "1", "--no-dashboard"], **quiet)
+        assert sweep_cli(tmp_path / "cluster", "--scheduler", address) == 0
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                proc.terminate()
+        for proc in (worker, scheduler):
+            if proc is not None:
+                proc.wait(timeout=30)
+    pd.testing.assert_frame_equal(table(tmp_path / "cluster"), reference)
+
+
+def test_killing_a_worker_loses_no_row_and_duplicates_none(tmp_path):
+    from distributed import Client, LocalCluster
+
+    maps = [str(MAPS / "paper_four_holes.png"), str(MAPS / "rooms_doors.png")]
+    args = ["--seed", "0:3", "--method", "paper,ideal", "--robots", "12"]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        out = tmp_path / "faults"
+        codes = []
+        thread = threading.Thread(target=lambda: codes.append(main(
+            ["sweep", *maps, *args, "--out", str(out), "--quiet", "--scheduler", cluster.scheduler_address])))
+        thread.start()
+        _wait_for(lambda: (out / "sweep.csv").exists(), what="the first row")
+        pids = client.run(os.getpid)
+        os.kill(next(iter(pids.values())), signal.SIGKILL)  # one worker dies; the other runs on
+        thread.join(timeout=300)
+    assert codes == [0]
+    got = table(out)
+    assert len(got) == 12 and not got.duplicated(["map", "robots", "seed", "method", "law"]).any()
+    assert (got["status"] == "ok").all()
+    csv_rows = pd.read_csv(out / "sweep.csv")
+    assert len(csv_rows) == 12
+
+
+def test_an_unreadable_map_gives_error_rows_and_the_rest_run(tmp_path, capsys):
+    bad = tmp_path / "broken.png"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\n not really")
+    code = sweep_cli(tmp_path / "s", "--scheduler", "none", maps=[MAPS3[0], str(bad)])
+    assert code == 1
+    got = table(tmp_path / "s")
+    assert len(got) == 8
+    errors = got[got["map"] == str(bad)]
+    assert (errors["status"] == "error").all() and len(errors) == 4
+    assert errors["error"].str.contains("broken.png").all() and errors["J_final"].isna().all()
+    assert (got[got["map"] == MAPS3[0]]["status"] == "ok").all()
+    assert "4 failed" in capsys.readouterr().out
+
+
+def test_a_second_run_does_no_work(tmp_path, monkeypatch):
+    out = tmp_path / "again"
+    assert sweep_cli(out, "--scheduler", "none") == 0
+    before = (out / "sweep.csv").read_bytes()
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a finished row was run again")
+
+    monkeypatch.setattr(sweep, "run_one", refuse)
+    for engine in ("none", "local"):  # a local cluster is not even started
+        assert sweep_cli(out, "--scheduler", engine) == 0
+    assert (out / "sweep.csv").read_bytes() == before
+
+
+def test_an_interrupted_sweep_completes_when_run_again(tmp_path):
+    out = tmp_path / "cut"
+    cmd = [sys.executable, "-m", "gvgraster", "sweep", *MAPS3, *ARGS, "--out", str(out), "--scheduler", "none",
+           "--verbose"]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(lambda: (out / "sweep.csv").exists() and len((out / "sweep.csv").read_text().splitlines()) >= 4,
+              what="three rows")
+    first.send_signal(signal.SIGINT)
+    _, err = first.communicate(timeout=60)
+    kept = pd.read_csv(out / "sweep.csv")
+    assert first.returncode == 130 and "interrupted" in err
+    assert 3 <= len(kept) < 12  # every finished row was kept, readable
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert second.returncode == 0, second.stderr
+    ran = [line for line in second.stderr.splitlines() if ": ok, J " in line]
+    assert len(ran) == 12 - len(kept)  # each run done exactly once
+    got = table(out)
+    assert len(got) == 12 and not got.duplicated(["map", "robots", "seed", "method", "law"]).any()
+
+
+def test_another_sweeps_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert sweep_cli(out, "--scheduler", "none") == 0
+    capsys.readouterr()
+    assert sweep_cli(out, "--scheduler", "none", "--gain", "0.2") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds a sweep with other settings" in err[0] and "--out" in err[0]
+
+
+def test_runs_figures_summary_and_baselines(tmp_path):
+    out = tmp_path / "s"
+    assert main(["sweep", MAPS3[2], "--robots", "6", "--seed", "0", "--steps", "20", "--baselines",
+                 "lloyd,geodesic-lloyd", "--keep-runs", "--out", str(out), "--quiet", "--scheduler", "none"]) == 0
+    got = table(out)
+    assert sorted(got["method"]) == ["geodesic-lloyd", "ideal", "lloyd"]
+    base = got[got["method"] == "lloyd"].iloc[0]
+    assert base["law"] == "" and pd.isna(base["H_final"]) and base["J_final"] > 0
+    # the baselines start where the GVG run starts (the same seed)
+    assert got["J_start"].nunique() == 1
+    runs = sorted(p.name for p in (out / "runs").iterdir())
+    assert runs == ["t_junction-r6-s0-ideal-voronoi"]
+    assert "fig_coverage.png" not in {p.name for p in (out / "runs" / runs[0]).iterdir()}
+    assert (out / "fig_sweep.png").stat().st_size > 0
+    summary = (out / "summary.md").read_text()
+    assert "| geodesic-lloyd | 1 |" in summary and "| ideal / voronoi | 1 |" in summary
+
+
+def test_lists_seeds_and_maps(tmp_path):
+    assert sweep.parse_seeds("0:3,5,1") == [0, 1, 2, 5]
+    assert sweep.parse_list("10, 20,10", int) == [10, 20]
+    with pytest.raises(ValueError, match="empty range"):
+        sweep.parse_seeds("4:2")
+    (tmp_path / "a.yaml").write_text("image: a.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    (tmp_path / "a.pgm").write_bytes(b"P5 1 1 255\n\x00")
+    (tmp_path / "b.png").write_bytes(b"")
+    (tmp_path / "notes.txt").write_text("")
+    assert sweep.expand_maps([str(tmp_path)]) == [str(tmp_path / "a.yaml"), str(tmp_path / "b.png")]
+    assert sweep.expand_maps([str(tmp_path / "*.pgm")]) == [str(tmp_path / "a.pgm")]
+    with pytest.raises(ValueError, match="no map matches"):
+        sweep.expand_maps([str(tmp_path / "*.map")])
