@@ -145,7 +145,7 @@ def plan(maps: Sequence[str], robots: Sequence[int], seeds: Sequence[int], metho
     tasks = [Task(m, r, s, method, law) for m in maps for r in robots for s in seeds
              for method in methods for law in laws]
     tasks += [Task(m, r, s, b, "") for m in maps for r in robots for s in seeds for b in baselines]
-    names = {}
+    names: dict[str, str] = {}
     for task in tasks:
         other = names.setdefault(task.name, task.map)
         if other != task.map:

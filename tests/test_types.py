@@ -8,7 +8,7 @@ from mypy import api
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_mypy_finds_no_error(tmp_path, monkeypatch):
+def test_mypy_finds_no_error(monkeypatch):
     monkeypatch.chdir(ROOT)
-    out, err, code = api.run(["--cache-dir", str(tmp_path / "cache"), "--no-error-summary"])
+    out, err, code = api.run(["--cache-dir", str(ROOT / ".mypy_cache"), "--no-error-summary"])
     assert code == 0, out + err
