@@ -209,3 +209,24 @@ def test_lists_seeds_and_maps(tmp_path):
     assert sweep.expand_maps([str(tmp_path / "*.pgm")]) == [str(tmp_path / "a.pgm")]
     with pytest.raises(ValueError, match="no map matches"):
         sweep.expand_maps([str(tmp_path / "*.map")])
+
+
+def test_the_bar_shows_done_failures_elapsed_and_eta():
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Terminal()
+    bar = sweep.Bar(verbose=True, stream=stream)
+    bar(2, 6, 0, None)  # two rows were there already
+    bar(3, 6, 1, {"map": "m.png", "robots": 4, "seed": 0, "method": "paper", "law": "voronoi",
+                  "status": "error", "error": "bad map"})
+    text = stream.getvalue()
+    assert "m.png r4 s0 paper voronoi: error, bad map\n" in text
+    assert "3/6, 1 failed" in text and "elapsed" in text and "ETA" in text and "?" not in text.split("ETA")[-1]
+    quiet = io.StringIO()  # not a terminal: no bar, and without verbose nothing at all
+    sweep.Bar(stream=quiet)(1, 6, 0, {"map": "m", "robots": 1, "seed": 0, "method": "paper", "law": "",
+                                      "status": "ok", "error": "", "J_final": 1.0})
+    assert quiet.getvalue() == ""
