@@ -272,7 +272,7 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
 
 
 def through_walls(positions: ArrayLike, free: np.ndarray, *, resolution: float, origin: tuple[float, float],
-                  spacing: float = 0.1) -> int:
+                  spacing: float = 0.1, yaw: float = 0.0) -> int:
     """How many moves of a trajectory cross a blocked pixel.
 
     A move is the straight segment between one step's position of a robot
@@ -302,7 +302,7 @@ def through_walls(positions: ArrayLike, free: np.ndarray, *, resolution: float, 
     move = np.repeat(np.arange(len(a)), n)
     f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(np.maximum(n - 1, 1), n)
     pts = a[move] + f[:, None] * (b - a)[move]
-    rows, cols, inside = Frame(free.shape, resolution, origin).pixel_of(pts)
+    rows, cols, inside = Frame(free.shape, resolution, origin, yaw).pixel_of(pts)
     blocked = ~inside
     blocked[inside] = ~free[rows[inside], cols[inside]]
     return int(np.unique(move[blocked]).size)

@@ -149,4 +149,5 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
 
 
 def _through_walls(positions, occupancy):
-    return through_walls(positions, occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin)
+    return through_walls(positions, occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin,
+                         yaw=occupancy.yaw)

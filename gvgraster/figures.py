@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.transforms import Affine2D  # noqa: E402
 
 __all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare", "fig_sweep"]
 
@@ -58,8 +59,10 @@ def draw_map(ax, cells, *, frame, free=None):
     rgb = cell_colours(int(cells.max()))[cells]
     if free is not None:
         rgb[free & (cells == 0)] = 0.85
-    ax.imshow(rgb, extent=frame.extent, interpolation="nearest",
-              origin="upper")
+    # a map with a yaw is drawn turned about its origin, in the world frame
+    turn = Affine2D().rotate_around(*frame.origin, frame.yaw) + ax.transData
+    ax.imshow(rgb, extent=frame.extent, interpolation="nearest", origin="upper",
+              **({"transform": turn} if frame.yaw else {}))
     ax.set_xlabel("x")
     ax.set_ylabel("y")
 
@@ -92,7 +95,7 @@ def fig_gvg(path, gvg, cells, *, title=None):
     fig, ax = _figure(cells.shape)
     draw_map(ax, cells, frame=frame, free=gvg.free[box])
     draw_gvg(ax, gvg)
-    x0, x1, y0, y1 = frame.extent
+    x0, x1, y0, y1 = frame.bounds
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_title(title or f"GVG: {gvg.n_edges} edges, {gvg.n_edges} cells")
@@ -147,7 +150,7 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
     height, width = cells.shape
     aspect = height / width
     fig, axes = plt.subplots(2, 2, figsize=(10.0, max(3.0, 10.0 * aspect) + 0.8))
-    extent = frame.extent
+    extent = frame.bounds
     panels = [("(a) initial configuration", initial), ("(b) after load balancing", balanced),
               ("(c) trajectories", None), ("(d) final configuration and density", final)]
     for ax, (title, xy) in zip(axes.ravel(), panels):
@@ -163,8 +166,7 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
     ax.add_collection(LineCollection(lines, colors="blue", linewidths=0.8, zorder=5))
     _robots(ax, np.asarray(trajectory)[-1], marker="o", color="blue", markersize=3)
     ax = axes[1, 1]
-    xs = frame.to_world(0, np.arange(width))[0]
-    ys = frame.to_world(np.arange(height), 0)[1]
+    xs, ys = frame.to_world(*np.meshgrid(np.arange(height), np.arange(width), indexing="ij"))
     masked = np.ma.masked_where(cells == 0, phi)
     ax.contour(xs, ys, masked, levels=8, cmap="viridis", linewidths=0.8, zorder=4)
     _save(fig, path)
@@ -196,7 +198,7 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     panel = 4.0
     fig, axes = plt.subplots(nrow, ncol, figsize=(panel * ncol, max(2.5, panel * aspect) * nrow + 0.6),
                              squeeze=False)
-    extent = frame.extent
+    extent = frame.bounds
     best = min(j for _, _, j in methods)
     for ax, (name, xy, j) in zip(axes.ravel(), methods):
         draw_map(ax, cells, frame=frame)

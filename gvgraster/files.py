@@ -152,7 +152,7 @@ def run_json(run: CoverRun, allocation: dict) -> dict:
     return {
         "command": "cover",
         "map": {"source": occupancy.source, "width": run.cells.shape[1], "height": run.cells.shape[0],
-                "resolution": occupancy.resolution, "origin": list(occupancy.origin)},
+                "resolution": occupancy.resolution, "origin": list(occupancy.origin), "yaw": occupancy.yaw},
         "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in sorted(run.settings.items())},
         "seed": run.settings["seed"],
         "free_components": [int(s) for s in map_gvg.component_sizes],

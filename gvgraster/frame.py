@@ -8,6 +8,9 @@ centre at::
 
 with r the resolution (world units per pixel) and (x0, y0) the origin, the
 world position of the image's *lower-left corner*, as in ROS map_server.
+A ROS map's origin also has a yaw: the image is turned by it about its
+lower-left corner, so that a pixel's world position is (x0, y0) plus the
+position above, less (x0, y0), rotated by the yaw (counter-clockwise).
 
 A world point lies in the pixel whose square contains it: row
 ``floor(row + 0.5)`` and column ``floor(col + 0.5)`` of its fractional pixel
@@ -38,6 +41,9 @@ class Frame:
         World units per pixel, finite and > 0.
     origin : (float, float)
         World (x0, y0) of the image's lower-left corner.
+    yaw : float
+        Rotation of the image about its lower-left corner, in radians
+        counter-clockwise (a ROS map's origin yaw; 0 for other maps).
 
     Examples
     --------
@@ -51,12 +57,14 @@ class Frame:
     shape: tuple[int, int]
     resolution: float
     origin: tuple[float, float]
+    yaw: float = 0.0
 
     def __post_init__(self) -> None:
         height, width = (_check_size(n, name) for n, name in zip(self.shape, ("height", "width")))
         object.__setattr__(self, "shape", (height, width))
         object.__setattr__(self, "resolution", check_resolution(self.resolution))
         object.__setattr__(self, "origin", check_origin(self.origin))
+        object.__setattr__(self, "yaw", check_yaw(self.yaw))
 
     @property
     def pixel_area(self) -> float:
@@ -65,18 +73,29 @@ class Frame:
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
-        """(left, right, bottom, top) world bounds of the image, as
-        matplotlib's ``imshow(extent=...)`` takes them."""
+        """(left, right, bottom, top) bounds of the image before its yaw, as
+        matplotlib's ``imshow(extent=...)`` takes them (turned about the
+        origin by the yaw, they are the image in the world)."""
         (height, width), (x0, y0), r = self.shape, self.origin, self.resolution
         return (x0, x0 + width * r, y0, y0 + height * r)
 
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, xmax, ymin, ymax) of the image's corners in the world."""
+        left, right, bottom, top = self.extent
+        x, y = _turn(np.array([left, right, right, left]), np.array([bottom, bottom, top, top]), self.origin,
+                     self.yaw)
+        return (float(x.min()), float(x.max()), float(y.min()), float(y.max()))
+
     def to_world(self, rows, cols):
         """World x, y of (fractional) pixel positions; see :func:`pixel_to_world`."""
-        return pixel_to_world(rows, cols, height=self.shape[0], resolution=self.resolution, origin=self.origin)
+        return pixel_to_world(rows, cols, height=self.shape[0], resolution=self.resolution, origin=self.origin,
+                              yaw=self.yaw)
 
     def to_pixel(self, x, y):
         """Fractional pixel rows, cols of world points; see :func:`world_to_pixel`."""
-        return world_to_pixel(x, y, height=self.shape[0], resolution=self.resolution, origin=self.origin)
+        return world_to_pixel(x, y, height=self.shape[0], resolution=self.resolution, origin=self.origin,
+                              yaw=self.yaw)
 
     def centres(self, rows, cols) -> np.ndarray:
         """(N, 2) world (x, y) of the pixel centres (rows, cols), flattened."""
@@ -89,7 +108,8 @@ class Frame:
         r0, r1, _ = rows.indices(self.shape[0])
         c0, c1, _ = cols.indices(self.shape[1])
         (x0, y0), r = self.origin, self.resolution
-        return Frame((r1 - r0, c1 - c0), r, (x0 + c0 * r, y0 + (self.shape[0] - r1) * r))
+        x, y = _turn(x0 + c0 * r, y0 + (self.shape[0] - r1) * r, self.origin, self.yaw)
+        return Frame((r1 - r0, c1 - c0), r, (float(x), float(y)), self.yaw)
 
     def pixel_of(self, xy):
         """The pixel that contains each world point.
@@ -113,7 +133,7 @@ class Frame:
         return rows, cols, inside
 
 
-def pixel_to_world(rows, cols, *, height, resolution, origin):
+def pixel_to_world(rows, cols, *, height, resolution, origin, yaw=0.0):
     """World coordinates of pixel centres.
 
     Parameters
@@ -128,11 +148,14 @@ def pixel_to_world(rows, cols, *, height, resolution, origin):
         World units per pixel, > 0.
     origin : (float, float)
         World (x0, y0) of the image's lower-left corner.
+    yaw : float
+        The image's rotation about that corner (radians, counter-clockwise).
 
     Returns
     -------
     x, y : ndarray of float64 (or float64 scalars for scalar input)
-        ``x = x0 + (col + 0.5) r`` and ``y = y0 + (H - row - 0.5) r``.
+        ``x = x0 + (col + 0.5) r`` and ``y = y0 + (H - row - 0.5) r``,
+        then turned by the yaw about (x0, y0).
 
     See Also
     --------
@@ -147,10 +170,11 @@ def pixel_to_world(rows, cols, *, height, resolution, origin):
     rows, cols = np.broadcast_arrays(_as_float(rows, "rows"), _as_float(cols, "cols"))
     x = x0 + (cols + 0.5) * resolution
     y = y0 + (height - rows - 0.5) * resolution
+    x, y = _turn(x, y, (x0, y0), check_yaw(yaw))
     return _unwrap(x), _unwrap(y)
 
 
-def world_to_pixel(x, y, *, height, resolution, origin):
+def world_to_pixel(x, y, *, height, resolution, origin, yaw=0.0):
     """Fractional pixel coordinates of world points; the inverse of
     :func:`pixel_to_world`.
 
@@ -158,7 +182,7 @@ def world_to_pixel(x, y, *, height, resolution, origin):
     ----------
     x, y : array_like
         World coordinates. Broadcast against each other.
-    height, resolution, origin
+    height, resolution, origin, yaw
         As for :func:`pixel_to_world`.
 
     Returns
@@ -180,6 +204,7 @@ def world_to_pixel(x, y, *, height, resolution, origin):
     """
     height, resolution, (x0, y0) = _check_frame(height, resolution, origin)
     x, y = np.broadcast_arrays(_as_float(x, "x"), _as_float(y, "y"))
+    x, y = _turn(x, y, (x0, y0), -check_yaw(yaw))
     cols = (x - x0) / resolution - 0.5
     rows = height - 0.5 - (y - y0) / resolution
     return _unwrap(rows), _unwrap(cols)
@@ -205,6 +230,23 @@ def check_origin(origin) -> tuple[float, float]:
     if not (math.isfinite(x0) and math.isfinite(y0)):
         raise ValueError(f"origin must be finite; got {origin!r}")
     return (x0, y0)
+
+
+def check_yaw(yaw) -> float:
+    """``yaw`` as a finite float, or a ValueError naming it."""
+    if isinstance(yaw, bool) or not isinstance(yaw, (int, float, np.integer, np.floating)) or not math.isfinite(yaw):
+        raise ValueError(f"yaw must be a finite number of radians; got {yaw!r}")
+    return float(yaw)
+
+
+def _turn(x, y, origin, yaw):
+    """Points (x, y) turned by ``yaw`` about ``origin``; unchanged, bit for
+    bit, when the yaw is 0."""
+    if yaw == 0.0:
+        return x, y
+    (x0, y0), c, s = origin, math.cos(yaw), math.sin(yaw)
+    dx, dy = np.asarray(x) - x0, np.asarray(y) - y0
+    return x0 + c * dx - s * dy, y0 + s * dx + c * dy
 
 
 def _check_size(n, name):

@@ -59,6 +59,8 @@ class Grid:
         Node of every pixel, -1 where it is not covered.
     graph : scipy.sparse.csr_matrix, (N, N)
         Step lengths in world units (both directions).
+    yaw : float
+        The image's rotation about its origin (see :mod:`gvgraster.frame`).
     """
 
     shape: tuple
@@ -67,10 +69,11 @@ class Grid:
     pixels: np.ndarray
     node: np.ndarray
     graph: csr_matrix
+    yaw: float = 0.0
 
     @classmethod
     def from_mask(cls, covered: np.ndarray, *, resolution: float = 1.0, origin: tuple[float, float] = (0.0, 0.0),
-                  labels: np.ndarray | None = None) -> Grid:
+                  labels: np.ndarray | None = None, yaw: float = 0.0) -> Grid:
         """The grid of ``covered`` (H, W) bool; with ``labels`` (H, W) int,
         steps join only pixels of equal label.
 
@@ -101,7 +104,7 @@ class Grid:
         indptr = np.r_[0, np.cumsum(ok.sum(axis=1))]
         data = np.broadcast_to(_LENGTHS * float(resolution), ok.shape)[ok]
         graph = csr_matrix((data, nbr[ok], indptr), shape=(pixels.size, pixels.size))
-        return cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph)
+        return cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph, float(yaw))
 
     @property
     def n(self):
@@ -111,7 +114,7 @@ class Grid:
     @property
     def frame(self):
         """The image's :class:`~gvgraster.frame.Frame`."""
-        return Frame(self.shape, self.resolution, self.origin)
+        return Frame(self.shape, self.resolution, self.origin, self.yaw)
 
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre."""

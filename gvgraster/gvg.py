@@ -88,6 +88,8 @@ class GVG:
         See :func:`extract_gvg` for the schema.
     resolution : float
     origin : tuple of float
+    yaw : float
+        The map's rotation about its origin (radians; see :mod:`gvgraster.frame`).
     obstacles_p : (H + 2, W + 2) int32
         Obstacle id of every blocked pixel (0 = C0, 1..M holes), -1 on free pixels.
     sqdist_p : (H + 2, W + 2) int32
@@ -114,6 +116,7 @@ class GVG:
     near_p: np.ndarray
     band_p: np.ndarray
     edge_labels_p: np.ndarray
+    yaw: float = 0.0
 
     @property
     def obstacles(self):
@@ -123,7 +126,7 @@ class GVG:
     @property
     def frame(self):
         """The map's :class:`~gvgraster.frame.Frame`."""
-        return Frame(self.free.shape, self.resolution, self.origin)
+        return Frame(self.free.shape, self.resolution, self.origin, self.yaw)
 
     @property
     def clearance(self):
@@ -164,9 +167,10 @@ class GVG:
         return [(n, d) for n, d in sorted(self.graph.nodes(data=True)) if d["kind"] != "anchor"]
 
 
-def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
-                ratio=DEFAULT_RATIO, spur_length=0.0, robot_radius=0.0, components=None,
-                connected=True):
+def extract_gvg(free: np.ndarray, *, resolution: float = 1.0, origin: tuple[float, float] = (0.0, 0.0),
+                criterion: str = "strict", ratio: float = DEFAULT_RATIO, spur_length: float = 0.0,
+                robot_radius: float = 0.0, components: np.ndarray | None = None, connected: bool = True,
+                yaw: float = 0.0) -> GVG:
     """Extract the GVG of a free space.
 
     Parameters
@@ -178,6 +182,9 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         World units per pixel.
     origin : (float, float), optional
         World coordinates of the image's lower-left corner.
+    yaw : float, optional
+        The image's rotation about that corner, radians counter-clockwise
+        (a ROS map's origin yaw): world coordinates are turned by it.
     criterion : {"strict", "auto"}, optional
         ``"strict"``: the paper's GVG, points equidistant to two distinct
         obstacles. ``"auto"``: also the ridges of one obstacle (its medial
@@ -288,7 +295,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         )
     skeleton = thin(fill_pinholes(band_p, free_p))
 
-    frame = PaddedFrame(Frame(free.shape, resolution, origin))
+    frame = PaddedFrame(Frame(free.shape, resolution, origin, yaw))
     edge_labels_p = np.zeros_like(sqdist)  # lazily zeroed: only edge pixels are ever written
     min_leaf = (spur_length / resolution, robot_radius / resolution) if criterion == "auto" else None
     components_p = None if components is None else np.pad(components, 1)
@@ -317,6 +324,7 @@ def extract_gvg(free, *, resolution=1.0, origin=(0.0, 0.0), criterion="strict",
         near_p=near_p,
         band_p=band_p,
         edge_labels_p=edge_labels_p,
+        yaw=float(yaw),
     )
 
 

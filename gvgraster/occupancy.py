@@ -43,14 +43,13 @@ Leniency, documented
   ``resolution`` are required; the others default to map_server's defaults:
   ``origin`` [0, 0, 0], ``negate`` 0, ``occupied_thresh`` 0.65,
   ``free_thresh`` 0.196, ``mode`` trinary. ``origin`` may have two elements
-  (yaw 0). ``negate`` may be 0, 1, true or false.
+  (yaw 0). A yaw turns the map about its origin (``OccupancyMap.yaw``); one
+  of at most 1e-9 rad is taken as 0. ``negate`` may be 0, 1, true or false.
 * In a MovingAI header the ``type`` line is optional, and blank lines and
   trailing blank lines after the rows are skipped.
 
 Refused, documented
 -------------------
-* A non-zero yaw (``|yaw| > 1e-9`` rad): rotated maps are not supported; rotate
-  the image instead and set yaw to 0.
 * ``resolution`` or ``origin`` keyword arguments together with a YAML: the YAML
   owns its frame, and a silent override would misplace the map. This is a bad
   argument (``ValueError``); edit the YAML instead.
@@ -130,7 +129,7 @@ import yaml
 from PIL import BmpImagePlugin, JpegImagePlugin, PngImagePlugin, PpmImagePlugin
 
 from gvgraster.exceptions import GvgrasterWarning, MapError
-from gvgraster.frame import Frame, check_origin, check_resolution, pixel_to_world, world_to_pixel
+from gvgraster.frame import Frame, check_origin, check_resolution, check_yaw, pixel_to_world, world_to_pixel
 from gvgraster.settings import defaults
 
 __all__ = ["OccupancyMap", "read_map", "pixel_to_world", "world_to_pixel"]
@@ -179,6 +178,9 @@ class OccupancyMap:
         Pixels read as unknown; they are already counted in `free` as blocked
         or free, as :func:`read_map`'s ``unknown`` option said. All False when
         not given.
+    yaw : float, optional
+        The map's rotation about its origin, radians counter-clockwise (a ROS
+        map YAML's origin yaw; 0 for other maps).
 
     Notes
     -----
@@ -191,6 +193,7 @@ class OccupancyMap:
     origin: tuple[float, float]
     source: str
     unknown: np.ndarray | None = None
+    yaw: float = 0.0
 
     def __post_init__(self) -> None:
         free = self.free
@@ -215,11 +218,12 @@ class OccupancyMap:
         object.__setattr__(self, "resolution", check_resolution(self.resolution))
         object.__setattr__(self, "origin", check_origin(self.origin))
         object.__setattr__(self, "source", str(self.source))
+        object.__setattr__(self, "yaw", check_yaw(self.yaw))
 
     @property
     def frame(self) -> Frame:
         """The map's :class:`~gvgraster.frame.Frame`."""
-        return Frame(self.free.shape, self.resolution, self.origin)
+        return Frame(self.free.shape, self.resolution, self.origin, self.yaw)
 
 
 # --------------------------------------------------------------------------
@@ -291,10 +295,12 @@ def read_map(
     head = _read_head(path)
     kind = _sniff(path, head)
 
+    yaw = 0.0
     if kind == "yaml":
         _refuse_frame_arguments(source, resolution, origin)
         state, meta, where = _read_ros_map(path, max_pixels=max_pixels)
-        resolution, origin = meta["resolution"], meta["origin"]
+        resolution, (x0, y0, yaw) = meta["resolution"], meta["origin"]
+        origin = (x0, y0)
         mode = meta["mode"]
     elif kind == "movingai":
         state = _read_movingai(path, max_pixels=max_pixels)
@@ -315,7 +321,7 @@ def read_map(
         resolution = 1.0
     if origin is None:
         origin = (0.0, 0.0)
-    return _occupancy_map(state, unknown=unknown, resolution=resolution, origin=origin,
+    return _occupancy_map(state, unknown=unknown, resolution=resolution, origin=origin, yaw=yaw,
                           source=source, where=where, mode=mode)
 
 
@@ -368,7 +374,7 @@ def _read_ros_map(path, *, max_pixels):
     return state, meta, f"{path} (image {image_path})"
 
 
-def _occupancy_map(state, *, unknown, resolution, origin, source, where, mode):
+def _occupancy_map(state, *, unknown, resolution, origin, yaw, source, where, mode):
     """The :class:`OccupancyMap` of pixel states, with a MapError if none is free.
 
     `where` names the file in the message; `mode` (None for MovingAI) picks
@@ -400,6 +406,7 @@ def _occupancy_map(state, *, unknown, resolution, origin, source, where, mode):
         origin=origin,
         source=source,
         unknown=unknown_mask,
+        yaw=yaw,
     )
 
 
@@ -579,7 +586,7 @@ def _load_yaml(path):
 
 
 def _yaml_origin(doc, path):
-    """The origin: key as floats (x, y); the yaw, if given, must be 0."""
+    """The origin: key as floats (x, y, yaw); a yaw of at most 1e-9 rad is 0."""
     origin = doc.get("origin", [0.0, 0.0, 0.0])
     if (
         not isinstance(origin, (list, tuple))
@@ -595,12 +602,8 @@ def _yaml_origin(doc, path):
         raise MapError(
             f"{path}: origin must be finite; got {origin!r}; fix origin:"
         )
-    if len(origin) == 3 and abs(origin[2]) > _YAW_TOLERANCE:
-        raise MapError(
-            f"{path}: origin has yaw {origin[2]!r}, but rotated maps are not "
-            f"supported; rotate the image instead and set yaw to 0"
-        )
-    return (origin[0], origin[1])
+    yaw = origin[2] if len(origin) == 3 and abs(origin[2]) > _YAW_TOLERANCE else 0.0
+    return (origin[0], origin[1], yaw)
 
 
 def _yaml_negate(doc, path):

@@ -172,7 +172,7 @@ def build_map_gvg(occupancy: OccupancyMap, *, criterion: str = "strict", compone
     seconds["components"] = time.perf_counter() - t
     say(f"GVG ({criterion}) of {int(free.sum())} free pixels")
     t = time.perf_counter()
-    gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin,
+    gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin, yaw=occupancy.yaw,
                       criterion=criterion, spur_length=spur_length, robot_radius=robot_radius,
                       components=labels, connected=connected)
     seconds["gvg"] = time.perf_counter() - t
@@ -277,7 +277,7 @@ class Scene:
         also those of free components left without a robot, which count as
         unreached."""
         gvg = self.map_gvg.gvg
-        return Grid.from_mask(self.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin)
+        return Grid.from_mask(self.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin, yaw=gvg.yaw)
 
     @cached_property
     def phi_nodes(self):

@@ -8,7 +8,7 @@ __all__ = ["gvg_to_dict"]
 def gvg_to_dict(gvg):
     """The GVG as the plain data of ``gvg.json`` (world coordinates).
 
-    ``{"map": {"width", "height", "resolution", "origin": [x0, y0]},
+    ``{"map": {"width", "height", "resolution", "origin": [x0, y0], "yaw"},
     "nodes": [{"id", "x", "y", "radius", "kind", "closest": [[obstacle, x, y], ...]}],
     "edges": [{"id", "u", "v", "obstacles": [i, j], "length", "points": [[x, y], ...]}]}``;
     ``u`` and ``v`` are null for a loop without a node.
@@ -28,5 +28,5 @@ def gvg_to_dict(gvg):
                       "obstacles": list(d["obstacles"]), "length": r(d["length"]),
                       "points": np.round(d["points"], 9).tolist()})
     return {"map": {"width": width, "height": height, "resolution": gvg.resolution,
-                    "origin": list(gvg.origin)},
+                    "origin": list(gvg.origin), "yaw": gvg.yaw},
             "nodes": nodes, "edges": edges}

@@ -78,7 +78,8 @@ def cover_voronoi(frame: Frame, cells: np.ndarray, phi: np.ndarray, xy: np.ndarr
     order : (K,) int
         The robot id of every column (here the identity).
     """
-    in_cells = Grid.from_mask(cells > 0, resolution=frame.resolution, origin=frame.origin, labels=cells)
+    in_cells = Grid.from_mask(cells > 0, resolution=frame.resolution, origin=frame.origin, labels=cells,
+                              yaw=frame.yaw)
     inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy, steps=steps, progress=progress)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)

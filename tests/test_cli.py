@@ -33,7 +33,7 @@ def test_gvg_writes_its_files(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["cells.png", "fig_gvg.png", "free.png", "gvg.json"]
     assert stdout.count("\n") == 1 and "5 obstacles, 6 nodes, 9 edges, 9 cells" in stdout
     data = json.loads((out / "gvg.json").read_text())
-    assert data["map"] == {"width": 372, "height": 247, "resolution": 1.0, "origin": [0.0, 0.0]}
+    assert data["map"] == {"width": 372, "height": 247, "resolution": 1.0, "origin": [0.0, 0.0], "yaw": 0.0}
     assert [e["id"] for e in data["edges"]] == list(range(1, 10))
     cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
     free = cv2.imread(str(out / "free.png"), cv2.IMREAD_UNCHANGED)

@@ -588,7 +588,6 @@ BAD_INPUTS = {
     "threshold_above_one.yaml": r"occupied_thresh must lie in \[0, 1\]; got 1\.5",
     "threshold_negative.yaml": r"free_thresh must lie in \[0, 1\]; got -0\.1",
     "bad_mode.yaml": r"unknown mode 'binary'; use one of trinary, scale or raw",
-    "rotated.yaml": r"rotated maps are not supported; rotate the image instead",
     "bad_origin.yaml": r"origin must be a list \[x, y, yaw\]",
     "infinite_origin.yaml": r"origin must be finite; got \[inf",
     "bad_negate.yaml": r"negate must be 0 or 1; got 2",

@@ -1,6 +1,0 @@
-image: tiny.pgm
-resolution: 0.05
-negate: 0
-occupied_thresh: 0.65
-free_thresh: 0.196
-origin: [0.0, 0.0, 0.5]
