@@ -1,17 +1,25 @@
-"""Benchmark `gvgraster gvg` against its unavoidable primitive, in one run.
+"""Benchmark gvgraster as a user runs it: whole processes, in one run.
 
-    python tools/bench.py            # 4096 x 4096, about 400 obstacles
-    python tools/bench.py --size 1024 --obstacles 25
+    python tools/bench.py                      # gvg at 4096 x 4096, about 400 obstacles
+    python tools/bench.py --sizes 1024,2048,4096,8192 --skip-naive   # the linear-cost table
+    python tools/bench.py --cover ../shared/maps-public/nav2/100by100_20.yaml   # cover against one EDT
 
-Prints, on the same map and in the same process (medians of interleaved
-repetitions: this machine's timings vary by a factor of 1.5 from run to run):
-* one scipy.ndimage.distance_transform_edt(..., return_indices=True);
-* the naive chain: that EDT + skimage skeletonize of the whole free space +
-  skimage watershed of -clearance seeded by the skeleton;
-* `gvgraster gvg --no-figures` (reading the PNG and writing every file);
-and the ratios gvg / EDT (target <= 2) and naive / gvg (target >= 4), then
-the peak memory of `gvgraster gvg --no-figures` in a fresh process
-(target <= 1.5 GB).
+Every figure is the median of ``--repeat`` interleaved runs (this machine's
+timings vary by a factor of 1.5 from run to run) of a fresh process,
+imports, reading and writing included:
+
+* ``edt``: a process that reads the map's image with OpenCV and runs
+  ``scipy.ndimage.distance_transform_edt(free, return_indices=True)``, the
+  primitive that no GVG can avoid;
+* ``gvg``: ``gvgraster gvg MAP --no-figures``;
+* ``naive``: the naive chain, that EDT + skimage skeletonize of the free
+  space + skimage watershed of -clearance seeded by the skeleton;
+* ``cover``: ``gvgraster cover MAP --no-figures`` (with ``--cover``);
+
+and the ratios gvg / edt (target <= 2), naive / gvg (target >= 4) and
+cover / edt (target <= 5 on nav2's 100by100_20, <= 10 on every public map),
+the peak memory of each gvg process (target <= 2.5 GB at 8192^2) and, with
+several sizes, the time per pixel against the smallest size's.
 """
 
 import argparse
@@ -24,9 +32,18 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from scipy import ndimage as ndi
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The reference processes: read the map's image with OpenCV (a ROS YAML's
+# image: key names it) and threshold it, then the primitive.
+_READ = ("import sys, cv2, yaml; from pathlib import Path; p = Path(sys.argv[1]); "
+         "p = p.parent / yaml.safe_load(p.read_text())['image'] if p.suffix == '.yaml' else p; "
+         "free = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127; from scipy import ndimage as ndi; ")
+EDT = _READ + "ndi.distance_transform_edt(free, return_indices=True)"
+NAIVE = (_READ + "from skimage.morphology import skeletonize; from skimage.segmentation import watershed; "
+         "import numpy as np; d = ndi.distance_transform_edt(free, return_indices=True)[0]; "
+         "m = ndi.label(skeletonize(free), structure=np.ones((3, 3)))[0]; watershed(-d, markers=m, mask=free)")
 
 
 def bench_map(size, obstacles, seed=0):
@@ -45,63 +62,87 @@ def bench_map(size, obstacles, seed=0):
     return img
 
 
-def timed(fn):
+def run(cmd):
+    """Seconds and peak memory (MB) of one process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t, out
+    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    seconds = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed: {proc.stderr.strip()}")
+    # ru_maxrss of children is the largest so far: a process smaller than an earlier one reports that one's
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return seconds, (peak if peak > before else float("nan")) / 1024
+
+
+def medians(commands, repeat, tmp):
+    """{name: (median seconds, [seconds], peak MB)} of interleaved runs."""
+    times = {name: [] for name in commands}
+    peaks = {name: 0.0 for name in commands}
+    for k in range(repeat):
+        for name, make in commands.items():
+            seconds, peak = run(make(tmp / f"{name}-{k}"))
+            times[name].append(seconds)
+            peaks[name] = max(peaks[name], peak) if peak == peak else peaks[name]
+    return {name: (float(np.median(t)), t, peaks[name]) for name, t in times.items()}
+
+
+def gvgraster(*args):
+    return [sys.executable, "-m", "gvgraster", *map(str, args), "--quiet"]
+
+
+def show(results):
+    for name, (median, all_times, peak) in results.items():
+        mem = f", peak {peak:.0f} MB" if peak else ""
+        print(f"  {name:6s} {median:7.2f} s  ({', '.join(f'{t:.2f}' for t in all_times)}{mem})")
+
+
+def bench_gvg(path, repeat, naive, tmp):
+    commands = {"edt": lambda out: [sys.executable, "-c", EDT, str(path)],
+                "gvg": lambda out: gvgraster("gvg", path, "--out", out, "--no-figures")}
+    if naive:
+        commands["naive"] = lambda out: [sys.executable, "-c", NAIVE, str(path)]
+    results = medians(commands, repeat, tmp)
+    show(results)
+    edt, gvg = results["edt"][0], results["gvg"][0]
+    print(f"  ratio gvg / edt   = {gvg / edt:5.2f}  (target <= 2)")
+    if naive:
+        print(f"  ratio naive / gvg = {results['naive'][0] / gvg:5.2f}  (target >= 4)")
+    return results
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", type=int, default=4096)
-    parser.add_argument("--obstacles", type=int, default=400)
+    parser.add_argument("--sizes", default="4096", help="comma-separated map sizes (default 4096)")
+    parser.add_argument("--obstacles", type=int, default=400, help="obstacles at 4096^2, scaled by area")
     parser.add_argument("--skip-naive", action="store_true", help="skip the slow naive chain")
-    parser.add_argument("--repeat", type=int, default=5, help="timed repetitions (default 5)")
+    parser.add_argument("--repeat", type=int, default=5, help="interleaved repetitions (default 5)")
+    parser.add_argument("--cover", nargs="*", default=[], metavar="MAP", help="also time cover on these maps")
     args = parser.parse_args(argv)
-
-    sys.path.insert(0, str(ROOT))
-    from skimage.morphology import skeletonize
-    from skimage.segmentation import watershed
-
-    from gvgraster.cli import main as gvgraster
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        path = tmp / "bench.png"
-        cv2.imwrite(str(path), bench_map(args.size, args.obstacles))
-        free = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) > 127
-        print(f"map: {args.size} x {args.size}, {args.obstacles} obstacles drawn, "
-              f"{free.mean():.0%} free")
-
-        gvgraster(["gvg", str(path), "--out", str(tmp / "warm"), "--no-figures", "--quiet"])
-        edt, gvg = [], []
-        for k in range(args.repeat):  # interleaved, so that both see the same machine
-            edt.append(timed(lambda: ndi.distance_transform_edt(free, return_indices=True))[0])
-            t, code = timed(lambda: gvgraster(["gvg", str(path), "--out", str(tmp / f"out{k}"),
-                                               "--no-figures", "--quiet"]))
-            assert code == 0
-            gvg.append(t)
-        t_edt, t_gvg = np.median(edt), np.median(gvg)
-        print(f"EDT with indices           {t_edt:6.2f} s   (median of {args.repeat}: "
-              f"{', '.join(f'{t:.2f}' for t in edt)})")
-        print(f"gvgraster gvg --no-figures {t_gvg:6.2f} s   (median of {args.repeat}: "
-              f"{', '.join(f'{t:.2f}' for t in gvg)})")
-        print(f"ratio gvg / EDT   = {t_gvg / t_edt:5.2f}  (target <= 2)")
-        if not args.skip_naive:
-            def naive():
-                dist = ndi.distance_transform_edt(free, return_indices=True)[0]
-                skeleton = skeletonize(free)
-                markers = ndi.label(skeleton, structure=np.ones((3, 3)))[0]
-                return watershed(-dist, markers=markers, mask=free)
-
-            t_naive, _ = timed(naive)
-            print(f"naive EDT + skeletonize + watershed {t_naive:6.2f} s")
-            print(f"ratio naive / gvg = {t_naive / t_gvg:5.2f}  (target >= 4)")
-
-        subprocess.run([sys.executable, "-m", "gvgraster", "gvg", str(path), "--out",
-                        str(tmp / "mem"), "--no-figures", "--quiet"], check=True, stdout=subprocess.DEVNULL)
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-        print(f"peak memory of gvgraster gvg --no-figures (fresh process): {peak:.0f} MB  (target <= 1500)")
+        per_pixel = {}
+        for size in (int(s) for s in args.sizes.split(",") if s.strip()):
+            path = tmp / f"bench{size}.png"
+            obstacles = max(1, round(args.obstacles * (size / 4096) ** 2))
+            cv2.imwrite(str(path), bench_map(size, obstacles))
+            print(f"map {size} x {size}, {obstacles} obstacles:")
+            results = bench_gvg(path, args.repeat, not args.skip_naive, tmp)
+            per_pixel[size] = results["gvg"][0] / size ** 2
+        if len(per_pixel) > 1:
+            first = min(per_pixel)
+            print("size   gvg seconds per Mpx   / at the smallest size")
+            for size, t in per_pixel.items():
+                print(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
+        for path in args.cover:
+            print(f"cover {path}:")
+            results = medians({"edt": lambda out: [sys.executable, "-c", EDT, str(path)],
+                               "cover": lambda out: gvgraster("cover", path, "--out", out, "--no-figures")},
+                              args.repeat, tmp)
+            show(results)
+            print(f"  ratio cover / edt = {results['cover'][0] / results['edt'][0]:5.2f}  "
+                  "(target <= 5 on 100by100_20, <= 10 on every public map)")
 
 
 if __name__ == "__main__":
