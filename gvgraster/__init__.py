@@ -12,20 +12,47 @@ and the whole run, with its files::
     >>> run = gvgraster.cover("maps/t_junction.png", robots=6)     # doctest: +SKIP
     >>> gvgraster.write_results(run, "out")                        # doctest: +SKIP
 
-The README's "Python API" section has a worked example.
+The README's "Python API" section has a worked example. The names are
+imported when first used, so that a command pays only for what it runs.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
-from gvgraster.balance import Allocation, allocate
-from gvgraster.cells import gvg_cells
-from gvgraster.files import write_results
-from gvgraster.frame import Frame
-from gvgraster.geodesic import coverage_cost
-from gvgraster.gvg import GVG, extract_gvg
-from gvgraster.occupancy import OccupancyMap, read_map
-from gvgraster.pipeline import CoverRun, cover
-from gvgraster.settings import SETTINGS
+#: Every public name and the module it comes from.
+_API = {
+    "read_map": "occupancy", "OccupancyMap": "occupancy", "Frame": "frame",
+    "extract_gvg": "gvg", "GVG": "gvg", "gvg_cells": "cells",
+    "allocate": "balance", "Allocation": "balance",
+    "cover": "pipeline", "CoverRun": "pipeline", "write_results": "files",
+    "coverage_cost": "geodesic", "SETTINGS": "settings",
+}
 
-__all__ = ["read_map", "extract_gvg", "gvg_cells", "allocate", "cover", "write_results", "coverage_cost",
-           "OccupancyMap", "GVG", "Allocation", "CoverRun", "Frame", "SETTINGS", "__version__"]
+__all__ = [*_API, "__version__"]
+
+if TYPE_CHECKING:
+    from gvgraster.balance import Allocation, allocate
+    from gvgraster.cells import gvg_cells
+    from gvgraster.files import write_results
+    from gvgraster.frame import Frame
+    from gvgraster.geodesic import coverage_cost
+    from gvgraster.gvg import GVG, extract_gvg
+    from gvgraster.occupancy import OccupancyMap, read_map
+    from gvgraster.pipeline import CoverRun, cover
+    from gvgraster.settings import SETTINGS
+
+
+def __getattr__(name: str):
+    if name not in _API:
+        raise AttributeError(f"module 'gvgraster' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"gvgraster.{_API[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

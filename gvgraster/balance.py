@@ -48,7 +48,6 @@ from typing import NamedTuple, Sequence, Union
 
 import networkx as nx
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
@@ -857,6 +856,8 @@ def ideal_phase(ideal, graph, counts, *, start_round=0):
             csr_matrix((np.ones(net.src.size), (net.src, net.dst)), shape=(n, n)),
             unweighted=True, directed=False, return_predecessors=True,
         )
+        from scipy.optimize import linear_sum_assignment  # 0.3 s to import; only the ideal method needs it
+
         rows, cols = linear_sum_assignment(hops[np.ix_(surplus, deficit)])
         for a, b in zip(surplus[rows], deficit[cols]):
             path = [int(b)]
