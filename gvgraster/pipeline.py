@@ -208,10 +208,12 @@ def density_map(frame: Frame, covered: np.ndarray, *, density: str | None = None
     """
     if density_image is not None:
         return density_from_image(density_image, covered.shape) * covered
+    if density is None:  # uniform: nothing to evaluate
+        return covered.astype(np.float64)
     phi = np.zeros(covered.shape)
     rows, cols = np.nonzero(covered)
     xy = frame.centres(rows, cols)
-    phi[rows, cols] = evaluate_density(density if density is not None else "1", xy[:, 0], xy[:, 1])
+    phi[rows, cols] = evaluate_density(density, xy[:, 0], xy[:, 1])
     return phi
 
 
