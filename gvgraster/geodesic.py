@@ -38,6 +38,7 @@ __all__ = ["Grid", "coverage_cost", "reached_cost"]
 # are orthogonal.
 _STEPS = np.array([(0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)])
 _LENGTHS = np.r_[np.ones(4), np.full(4, np.sqrt(2.0))]
+_ORTHOGONAL = {(int(dr), int(dc)): k for k, (dr, dc) in enumerate(_STEPS[:4])}
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,20 +88,23 @@ class Grid:
         pixels = np.flatnonzero(covered)
         node = np.full(covered.size, -1, np.int64)
         node[pixels] = np.arange(pixels.size)
-        pad = np.pad(node.reshape(covered.shape), 1, constant_values=-1)
+        # the neighbours as 8 contiguous rows of int32 (gathered far faster than
+        # the columns of an (N, 8) array), then read node by node, step by step
+        pad = np.pad(node.reshape(covered.shape).astype(np.int32), 1, constant_values=-1).ravel()
         rows, cols = np.divmod(pixels, width)
-        rows, cols = rows + 1, cols + 1
-        nbr = np.empty((pixels.size, 8), np.int64)
+        here = (rows + 1) * (width + 2) + cols + 1  # flat index in the padded image
+        nbr = np.empty((8, pixels.size), np.int32)
         for k, (dr, dc) in enumerate(_STEPS):
-            nbr[:, k] = pad[rows + dr, cols + dc]
+            np.take(pad, here + (dr * (width + 2) + dc), out=nbr[k])
         ok = nbr >= 0
-        for k in range(4, 8):  # a diagonal step needs both pixels beside it
+        for k in range(4, 8):  # a diagonal step needs both pixels beside it: two orthogonal steps
             dr, dc = _STEPS[k]
-            ok[:, k] &= (pad[rows + dr, cols] >= 0) & (pad[rows, cols + dc] >= 0)
+            ok[k] &= ok[_ORTHOGONAL[(dr, 0)]] & ok[_ORTHOGONAL[(0, dc)]]
         if labels is not None:
             flat = np.asarray(labels).ravel()
             own = flat[pixels]
-            ok &= flat[pixels[np.where(ok, nbr, 0)]] == own[:, None]
+            ok &= flat[pixels[np.where(ok, nbr, 0)]] == own[None, :]
+        ok, nbr = np.ascontiguousarray(ok.T), np.ascontiguousarray(nbr.T)
         indptr = np.r_[0, np.cumsum(ok.sum(axis=1))]
         data = np.broadcast_to(_LENGTHS * float(resolution), ok.shape)[ok]
         graph = csr_matrix((data, nbr[ok], indptr), shape=(pixels.size, pixels.size))
