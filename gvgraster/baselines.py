@@ -79,12 +79,17 @@ class LloydResult:
         Whether it stopped before running out of steps: no robot moved more
         than ``tol`` (for :func:`geodesic_lloyd`, no robot moved, or J reached
         no new low for ``patience`` steps).
+    unreached : int
+        For :func:`geodesic_lloyd`, the nodes no robot reaches at the end
+        (with ``cost[-1]``, J as :func:`gvgraster.geodesic.coverage_cost`
+        gives it there); 0 for :func:`lloyd`.
     """
 
     positions: np.ndarray
     cost: np.ndarray
     steps: int
     converged: bool
+    unreached: int = 0
 
 
 def _centres_of(owner, weight, centres, k):
@@ -160,10 +165,10 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         raise ValueError(f"robot {int(np.flatnonzero(nodes < 0)[0])} does not stand on a covered pixel")
     centres = grid.centres()
     dist, owner = grid.nearest(nodes)
-    history, costs = [xy], [reached_cost(grid, phi, dist)[0]]
+    history, costs = [xy], [reached_cost(grid, phi, dist)]
     best = 0
     if progress is not None:
-        progress(0, costs[0])
+        progress(0, costs[0][0])
     converged = False
     for t in range(1, steps + 1):
         mass, centre = _centres_of(owner, phi, centres, k)
@@ -176,15 +181,16 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         nodes = np.where(move, target, nodes)
         dist, owner = grid.nearest(nodes)
         history.append(centres[nodes])
-        costs.append(reached_cost(grid, phi, dist)[0])
+        costs.append(reached_cost(grid, phi, dist))
         if progress is not None:
-            progress(t, costs[-1])
-        if costs[-1] < costs[best]:
+            progress(t, costs[-1][0])
+        if costs[-1][0] < costs[best][0]:
             best = t
         elif t - best >= patience:
             converged = True
             break
-    return LloydResult(np.array(history[:best + 1]), np.array(costs[:best + 1]), best, converged)
+    return LloydResult(np.array(history[:best + 1]), np.array([j for j, _ in costs[:best + 1]]), best, converged,
+                       costs[best][1])
 
 
 def _blocks(grid, tile):

@@ -465,7 +465,9 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
     t = time.perf_counter()
     J = {"start": scene.J_start, "balanced": coverage_cost(scene.grid, scene.phi_nodes, balance_xy[-1]),
-         "final": coverage_cost(scene.grid, scene.phi_nodes, final)}
+         # the polish ends where it measured J (on the same grid): no pass more
+         "final": (float(polish.cost[-1]), polish.unreached) if polish is not None
+         else coverage_cost(scene.grid, scene.phi_nodes, final)}
     seconds["J"] = time.perf_counter() - t
     return CoverRun(settings, scene.map_gvg, scene.phi, masses, alloc, routes, balance_xy, balance_cells,
                     coverage, order, group, cells, seconds, uncovered,
