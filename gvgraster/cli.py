@@ -289,7 +289,6 @@ def _cmd_compare(args):
 
 def _sweep_lists(args, settings):
     """The swept lists: from the flags, else the config's or the default value."""
-    from gvgraster.compare import parse_methods
     from gvgraster.sweep import BASELINES, parse_list, parse_seeds
 
     by_name = {s.name: s for s in table.SETTINGS}
@@ -303,12 +302,13 @@ def _sweep_lists(args, settings):
                  "seeds": listed("seed", parse_seeds),
                  "methods": listed("method", lambda t: parse_list(t, by_name["method"].check, name="method")),
                  "laws": listed("law", lambda t: parse_list(t, by_name["law"].check, name="law"))}
-        baselines = parse_methods(args.baselines) if args.baselines else []
+        baselines = parse_list(args.baselines, name="baselines") if args.baselines else []
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     wrong = [b for b in baselines if b not in BASELINES]
     if wrong:
-        raise UsageError(f"--baselines: {wrong[0]!r} is no baseline; choose among {', '.join(BASELINES)}")
+        raise UsageError(f"--baselines {args.baselines}: {wrong[0]!r} is no baseline; choose among "
+                         f"{', '.join(BASELINES)}")
     return lists, baselines
 
 
