@@ -230,3 +230,22 @@ def test_the_bar_shows_done_failures_elapsed_and_eta():
     sweep.Bar(stream=quiet)(1, 6, 0, {"map": "m", "robots": 1, "seed": 0, "method": "paper", "law": "",
                                       "status": "ok", "error": "", "J_final": 1.0})
     assert quiet.getvalue() == ""
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--method", "best"], "--method best: method must be one of"),
+    (["--seed", "3:1"], "--seed 3:1: 3:1 is an empty range"),
+    (["--baselines", "foo"], "'foo' is no baseline"),
+    (["--robots", "0"], "--robots 0: robots must be positive"),
+    (["--law", "centroid,fast"], "law must be one of"),
+], ids=["method", "seeds", "baseline", "robots", "law"])
+def test_bad_lists_are_one_line_and_exit_2(argv, fragment, tmp_path, capsys):
+    assert main(["sweep", MAPS3[0], "--out", str(tmp_path / "s"), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and fragment in err[0], err
+    assert not (tmp_path / "s").exists()
+
+
+def test_no_map_is_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["sweep", str(tmp_path / "none*.png"), "--out", str(tmp_path / "s")]) == 2
+    assert "no map matches" in capsys.readouterr().err and not (tmp_path / "s").exists()
