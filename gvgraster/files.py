@@ -1,6 +1,7 @@
 """The files of a run: the start positions read, and every result written.
 
-``gvg`` writes gvg.json, cells.png, free.png (and fig_gvg.png); ``cover``
+``gvg`` writes gvg.json, route_graph.geojson (for the Nav2 route server),
+gvg.graphml, cells.png, free.png (and fig_gvg.png); ``cover``
 adds allocation.json, trajectory.csv, cost.csv, run.json and its figures;
 ``compare`` writes compare.json, compare.csv and fig_compare.png. Each job
 also has its one summary line. A result goes into a folder that appears
@@ -16,11 +17,13 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import networkx as nx
 import numpy as np
 
 from gvgraster._output import atomic_output_dir, write_json, write_png
 from gvgraster.balance import allocation_to_dict
 from gvgraster.exceptions import MapError
+from gvgraster.route_graph import graphml_graph, route_graph
 from gvgraster.serialise import gvg_to_dict
 
 if TYPE_CHECKING:
@@ -60,9 +63,10 @@ def _is_number(text):
 
 
 def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = None, figures: bool = True) -> None:
-    """Write gvg.json, cells.png, free.png (and fig_gvg.png) of a
-    :class:`gvgraster.pipeline.MapGVG` into ``folder``; cells.png holds
-    ``cells`` if given, else one cell per GVG edge."""
+    """Write gvg.json, route_graph.geojson, gvg.graphml, cells.png, free.png
+    (and fig_gvg.png) of a :class:`gvgraster.pipeline.MapGVG` into
+    ``folder``; cells.png holds ``cells`` if given, else one cell per GVG
+    edge. See :mod:`gvgraster.route_graph` for the route graph and GraphML."""
     cells = result.cells if cells is None else cells
     if int(cells.max(initial=0)) > np.iinfo(np.uint16).max:
         raise MapError(f"{int(cells.max())} cells do not fit a 16-bit cells.png")
@@ -72,6 +76,8 @@ def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = 
         pngs = [pool.submit(write_png, folder / "cells.png", cells.astype(np.uint16)),
                 pool.submit(write_png, folder / "free.png", result.occupancy.free.view(np.uint8) * np.uint8(255))]
         write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
+        write_json(folder / "route_graph.geojson", route_graph(result.gvg))
+        nx.write_graphml(graphml_graph(result.gvg), folder / "gvg.graphml")
         for done in pngs:
             done.result()
     if figures:
@@ -322,8 +328,9 @@ def write_sweep_summary(folder: Path, rows: list[dict], *, figures: bool = True)
         lines.append(f"| {name} | {len(values)} | {np.median(values):.3f} | {max(values):.3f} | "
                      f"{np.median(seconds):.2f} |")
     if failed:
-        lines += ["", "Failed runs:", ""] + [f"* {r['map']} r{r['robots']} s{r['seed']} {r['method']} "
-                                               f"{r['law']}: {r['error']}" for r in rows if r["status"] != "ok"]
+        lines += ["", "Failed runs:", ""] + [
+            f"* {r['map']} r{r['robots']} s{r['seed']} {r['method']} {r['law']}: {r['error']}"
+            for r in rows if r["status"] != "ok"]
     (folder / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     if figures and ratios:
         from gvgraster.figures import fig_sweep

@@ -30,7 +30,8 @@ def test_gvg_writes_its_files(tmp_path, capsys):
     out = tmp_path / "res"
     code, stdout, _ = run(["gvg", MAPS / "paper_four_holes.png", "--out", out], capsys)
     assert code == 0
-    assert sorted(p.name for p in out.iterdir()) == ["cells.png", "fig_gvg.png", "free.png", "gvg.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "cells.png", "fig_gvg.png", "free.png", "gvg.graphml", "gvg.json", "route_graph.geojson"]
     assert stdout.count("\n") == 1 and "5 obstacles, 6 nodes, 9 edges, 9 cells" in stdout
     data = json.loads((out / "gvg.json").read_text())
     assert data["map"] == {"width": 372, "height": 247, "resolution": 1.0, "origin": [0.0, 0.0]}
@@ -49,7 +50,7 @@ def test_gvg_default_out_and_no_figures(tmp_path, capsys, monkeypatch):
     code, _, _ = run(["gvg", MAPS / "corridor.png", "--no-figures"], capsys)
     assert code == 0
     assert sorted(p.name for p in (tmp_path / "gvgraster-out" / "corridor").iterdir()) == [
-        "cells.png", "free.png", "gvg.json"]
+        "cells.png", "free.png", "gvg.graphml", "gvg.json", "route_graph.geojson"]
 
 
 def test_gvg_world_frame_from_flags(tmp_path, capsys):

@@ -132,8 +132,8 @@ def test_paper_scenario_matches_goldens(paper):
 def test_paper_scenario_writes_the_figures(paper):
     names = sorted(p.name for p in paper.iterdir())
     assert names == ["allocation.json", "cells.png", "cost.csv", "fig_allocation.png", "fig_balance.png",
-                     "fig_cost.png", "fig_coverage.png", "fig_gvg.png", "free.png", "gvg.json",
-                     "run.json", "trajectory.csv"]
+                     "fig_cost.png", "fig_coverage.png", "fig_gvg.png", "free.png", "gvg.graphml",
+                     "gvg.json", "route_graph.geojson", "run.json", "trajectory.csv"]
     info = json.loads((paper / "run.json").read_text())
     assert info["settings"]["density"] == "1e-8*((x-186)**2+(y-86)**2)"
     assert info["settings"]["robots"] == 20 and info["seed"] == 1
