@@ -28,7 +28,7 @@ from test_slow import public_maps  # noqa: E402  (the slow suite's list of every
 
 UINT_MAX = 2 ** 32 - 1
 TRIGGERS = ("NODE", "ON_ENTER", "ON_EXIT")  # NLOHMANN_JSON_SERIALIZE_ENUM(OperationTrigger) in the loader's header
-FEW_PUBLIC = ["movingai/room-64-64-8.map", "rtv-Stage/simple_rooms.png",
+FEW_PUBLIC = ["movingai/room-64-64-8.map", "rtv-Stage/simple_rooms.png", "movingai/den520d.map",
               "ros-planning-navigation_tutorials/lse_arena.yaml"]
 
 
@@ -274,7 +274,11 @@ def cover_map_gvg(path):
 @pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
 @pytest.mark.parametrize("path", FEW_PUBLIC)
 def test_a_few_public_maps(path, tmp_path):
-    write_and_check(cover_map_gvg(PUBLIC / path), tmp_path)
+    map_gvg = cover_map_gvg(PUBLIC / path)
+    write_and_check(map_gvg, tmp_path)
+    graph = map_gvg.gvg.graph
+    if path == "movingai/den520d.map":  # the loop rule at a junction, not only at an anchor
+        assert any(u == v and graph.nodes[u]["kind"] == "junction" for u, v in graph.edges())
 
 
 @pytest.mark.slow
