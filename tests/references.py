@@ -266,3 +266,17 @@ def plain_geodesic_lloyd(covered, phi, positions, *, steps=200):
             break
         sources = new
     return sources
+
+
+def public_maps():
+    """Every public map: the ROS YAMLs, the MovingAI maps and the images no YAML names."""
+    if not PUBLIC.is_dir():
+        return []
+    yamls = sorted(PUBLIC.rglob("*.yaml"))
+    named = set()
+    for y in yamls:
+        for line in y.read_text().splitlines():
+            if line.strip().startswith("image:"):
+                named.add((y.parent / line.split(":", 1)[1].strip()).resolve())
+    images = [p for p in sorted(PUBLIC.rglob("*")) if p.suffix in (".png", ".pgm") and p.resolve() not in named]
+    return yamls + sorted(PUBLIC.rglob("*.map")) + images

@@ -9,8 +9,6 @@ Formats" section of its README. Each rule names where it comes from.
 import dataclasses
 import json
 import math
-import sys
-from pathlib import Path
 
 import networkx as nx
 import numpy as np
@@ -21,10 +19,7 @@ from gvgraster.files import write_gvg_files
 from gvgraster.pipeline import build_map_gvg, read_occupancy
 from gvgraster.route_graph import route_graph
 from gvgraster.settings import defaults
-from references import MAPS, PUBLIC
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_slow import public_maps  # noqa: E402  (the slow suite's list of every public map)
+from references import MAPS, PUBLIC, public_maps
 
 UINT_MAX = 2 ** 32 - 1
 TRIGGERS = ("NODE", "ON_ENTER", "ON_EXIT")  # NLOHMANN_JSON_SERIALIZE_ENUM(OperationTrigger) in the loader's header

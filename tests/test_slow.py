@@ -12,24 +12,11 @@ from scipy import ndimage as ndi
 from gvgraster.cells import gvg_cells
 from gvgraster.cli import main
 from gvgraster.gvg import extract_gvg, free_components
-from references import PUBLIC, geodesic_cost
+from references import PUBLIC, geodesic_cost, public_maps
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 
 pytestmark = pytest.mark.slow
-
-
-def public_maps():
-    if not PUBLIC.is_dir():
-        return []
-    yamls = sorted(PUBLIC.rglob("*.yaml"))
-    named = set()
-    for y in yamls:
-        for line in y.read_text().splitlines():
-            if line.strip().startswith("image:"):
-                named.add((y.parent / line.split(":", 1)[1].strip()).resolve())
-    images = [p for p in sorted(PUBLIC.rglob("*")) if p.suffix in (".png", ".pgm") and p.resolve() not in named]
-    return yamls + sorted(PUBLIC.rglob("*.map")) + images
 
 
 @pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
