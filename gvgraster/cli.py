@@ -73,7 +73,8 @@ def _help(setting, command):
     if setting.kind == "bool":
         shown = "on" if default else "off"
     elif isinstance(default, (int, float)):
-        shown = (f"{default:g}" if setting.kind == "float" else str(default)) + (f" {setting.unit}" if setting.unit else "")
+        shown = f"{default:g}" if setting.kind == "float" else str(default)
+        shown += f" {setting.unit}" if setting.unit else ""
     else:
         shown = default
     return f"{setting.help} (default {shown})"
@@ -192,8 +193,8 @@ def _parser():
     p.add_argument("--scheduler", default="local",
                    help="local (a LocalCluster of --workers processes), none (in this process, one run after "
                         "another) or a scheduler's address such as tcp://host:8786 (default local)")
-    p.add_argument("--workers", type=_type(by_name["robots"]), help="processes of the local cluster (default: "
-                                                                   "the number of cores)")
+    p.add_argument("--workers", type=_type(by_name["robots"]),
+                   help="processes of the local cluster (default: the number of cores)")
     p.add_argument("--keep-runs", action="store_true", help="write each run's files to DIR/runs/<run>/")
     p.add_argument("--figures", action="store_true", help="with --keep-runs, also each run's figures")
     p.add_argument("--verbose", action="store_true", help="a line per finished run")

@@ -323,7 +323,7 @@ def write_sweep_summary(folder: Path, rows: list[dict], *, figures: bool = True)
                      f"{np.median(seconds):.2f} |")
     if failed:
         lines += ["", "Failed runs:", ""] + [f"* {r['map']} r{r['robots']} s{r['seed']} {r['method']} "
-                                               f"{r['law']}: {r['error']}" for r in rows if r["status"] != "ok"]
+                                             f"{r['law']}: {r['error']}" for r in rows if r["status"] != "ok"]
     (folder / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     if figures and ratios:
         from gvgraster.figures import fig_sweep

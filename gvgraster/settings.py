@@ -143,6 +143,7 @@ class Setting:
 def _expected(kind):
     return "expected a whole number" if kind is int else "expected a number"
 
+
 _COVER = ("cover", "compare")
 
 #: Every setting, in the order the command line lists them.

@@ -117,8 +117,8 @@ def test_output_settings_by_flag_and_config(name, value, tmp_path, monkeypatch):
     (tmp_path / "c.toml").write_text(_toml(name, value if name != "out" else "from-config"))
     assert main(["cover", str(MAP), "--quiet", "--config", "c.toml"] + base
                 + ([] if name == "out" else ["--out", "there"])) == 0
-    a, b = (tmp_path / "elsewhere", tmp_path / "from-config") if name == "out" else (tmp_path / "here",
-                                                                                       tmp_path / "there")
+    a, b = ((tmp_path / "elsewhere", tmp_path / "from-config") if name == "out"
+            else (tmp_path / "here", tmp_path / "there"))
     assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
     assert (a / "fig_coverage.png").exists()
 
