@@ -93,6 +93,8 @@ def _setting_flags(p, command, *, skip=()):
             kwargs["action"] = argparse.BooleanOptionalAction
         elif s.kind == "choice":
             kwargs["choices"] = s.choices
+            if s.const is not None:  # the flag alone means const
+                kwargs.update(nargs="?", const=s.const)
         elif s.kind != "path":  # paths are checked with the config's (an empty one is named below)
             kwargs["type"] = _type(s)
         if s.kind == "pair":
@@ -189,7 +191,7 @@ def _parser():
     p.add_argument("--law", help="comma-separated in-cell laws, voronoi, centroid and rewritten (default voronoi)")
     p.add_argument("--baselines", help="comma-separated baselines lloyd, geodesic-lloyd: extra rows, method = "
                                        "the baseline's name")
-    _setting_flags(p, "cover", skip=_SWEPT + ("figures",))
+    _setting_flags(p, "cover", skip=_SWEPT + ("figures", "animate"))
     p.add_argument("--scheduler", default="local",
                    help="local (a LocalCluster of --workers processes), none (in this process, one run after "
                         "another) or a scheduler's address such as tcp://host:8786 (default local)")
@@ -211,15 +213,18 @@ def _out_path(out, map_path, suffix=""):
     return Path("gvgraster-out") / f"{Path(map_path).stem}{suffix}" if out is None else Path(out)
 
 
-def _run_job(args, command, *, suffix, run, write, summary):
-    """A job: settings (defaults < config < flags), the output folder
-    checked before any work, the map read, ``run(occupancy, settings,
-    progress)``, its files written into a folder that appears whole, and
-    its summary line printed."""
+def _run_job(args, command, *, suffix, run, write, summary, check=None):
+    """A job: settings (defaults < config < flags), ``check(settings)`` and
+    the output folder checked before any work, the map read,
+    ``run(occupancy, settings, progress)``, its files written by
+    ``write(folder, result, **output settings but out)`` into a folder that
+    appears whole, and its summary line printed."""
     from gvgraster._output import atomic_output_dir, check_output_dir
     from gvgraster.pipeline import read_occupancy
 
     settings = _settings(args, command)
+    if check is not None:
+        check(settings)
     inputs = [args.map, args.config] + [settings.get(k) for k in ("start", "density_image")]
     out = check_output_dir(_out_path(settings["out"], args.map, suffix), force=args.force, inputs=inputs)
     progress = _Progress(args.quiet)
@@ -231,7 +236,7 @@ def _run_job(args, command, *, suffix, run, write, summary):
     result = run(occupancy, {k: v for k, v in settings.items() if k not in output}, progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
-        write(tmp, result, figures=settings["figures"])
+        write(tmp, result, **{k: settings[k] for k in output if k != "out"})
     print(summary(result, Path(args.map).name))
     return 0
 
@@ -264,12 +269,13 @@ def _cmd_balance(args):
 
 
 def _cmd_cover(args):
-    from gvgraster.files import cover_summary, write_cover_files
+    from gvgraster.files import check_animate, cover_summary, write_cover_files
     from gvgraster.pipeline import run_cover
 
     return _run_job(args, "cover", suffix="",
                     run=lambda occ, settings, progress: run_cover(occ, settings, progress=progress),
-                    write=write_cover_files, summary=cover_summary)
+                    write=write_cover_files, summary=cover_summary,
+                    check=lambda settings: check_animate(settings["animate"]))
 
 
 def _cmd_compare(args):

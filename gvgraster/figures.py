@@ -2,19 +2,26 @@
 
 Every figure is drawn in world coordinates (x right, y up) on the
 non-interactive Agg backend and saved as PNG; the same inputs give the same
-bytes.
+bytes. :func:`animate_coverage` writes the run as a GIF (or an MP4).
+
+Shapes: T + 1 steps, K robots.
 """
 
 import matplotlib
 
 matplotlib.use("Agg")
 
+from io import BytesIO  # noqa: E402
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.animation import FFMpegWriter, PillowWriter  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
+from PIL import Image  # noqa: E402
 
-__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare", "fig_sweep"]
+__all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare",
+           "fig_sweep", "animate_coverage", "ANIMATION_LAYOUT"]
 
 _DPI = 110
 _METADATA = {"Software": None}
@@ -232,3 +239,173 @@ def fig_sweep(path, ratios):
     ax.set_ylabel("J_final / best J_final of the same map and robots")
     ax.set_title("Sweep: coverage cost J by method and law")
     _save(fig, path)
+
+
+# --------------------------------------------------------------------------
+# The animation
+
+#: The animation's frame: ``width`` x (``band`` + map height) pixels, the
+#: title in the top ``band`` rows; below it the axes fill the frame exactly,
+#: without margins, and show the drawn view (:func:`_view`) of the cells, so
+#: that world x0..x1 spans columns 0..W and y1..y0 rows band..band + map
+#: height. The longer side of the map part is ``long_side`` pixels (both
+#: sides even, as video codecs want). Robots are ``robot`` markers without
+#: edge or antialiasing, trails ``trail`` lines; neither colour appears
+#: anywhere else in a frame.
+ANIMATION_LAYOUT: dict = {"long_side": 640, "band": 24, "dpi": 64, "robot": (255, 0, 255), "trail": (90, 0, 140)}
+
+
+def _frame_steps(n_steps, most):
+    """At most ``most`` steps of ``n_steps``, evenly spread, the first and last among them."""
+    if n_steps <= most:
+        return np.arange(n_steps)
+    return np.unique(np.round(np.linspace(0, n_steps - 1, max(most, 2))).astype(int))
+
+
+def _frame_size(shape):
+    """(width, map height) in pixels of a view of ``shape`` (rows, cols), both even."""
+    long, (height, width) = ANIMATION_LAYOUT["long_side"], shape
+
+    def even(n):
+        return max(2, 2 * int(round(n / 2)))
+    return (long, even(long * height / width)) if width >= height else (even(long * width / height), long)
+
+
+def _background(cells, frame, gvg, free):
+    """The figure of the animation and its axes, the map and the GVG drawn
+    once and kept as one image of the axes' pixel size."""
+    width, height = _frame_size(cells.shape)
+    band, dpi = ANIMATION_LAYOUT["band"], ANIMATION_LAYOUT["dpi"]
+    fig = plt.figure(figsize=(width / dpi, (height + band) / dpi), dpi=dpi)  # dpi a power of two: exact sizes
+    ax = fig.add_axes((0.0, 0.0, 1.0, height / (height + band)))
+    x0, x1, y0, y1 = frame.extent
+
+    def limits():
+        ax.set_axis_off()
+        ax.set_aspect("auto")
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+    draw_map(ax, cells, frame=frame, free=free)
+    draw_gvg(ax, gvg, circles=False)
+    limits()
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[band:, :, :3].copy()
+    ax.clear()
+    ax.imshow(image, extent=frame.extent, interpolation="none")
+    limits()
+    return fig, ax
+
+
+class _GifWriter(PillowWriter):
+    """matplotlib's PillowWriter with one palette for every frame, made from
+    the first frame with the robots' and trails' colours kept exact: one byte
+    a pixel in memory, the colours a test can find, and a GIF whose frames
+    hold only what changed."""
+
+    def setup(self, fig, outfile, dpi=None):
+        super().setup(fig, outfile, dpi=dpi)
+        self._palette = None
+
+    def grab_frame(self, **savefig_kwargs):
+        buf = BytesIO()
+        self.fig.savefig(buf, **{**savefig_kwargs, "format": "rgba", "dpi": self.dpi})
+        image = Image.frombuffer("RGBA", self.frame_size, buf.getbuffer(), "raw", "RGBA", 0, 1).convert("RGB")
+        if self._palette is None:
+            self._palette = _palette(image, [ANIMATION_LAYOUT["robot"], ANIMATION_LAYOUT["trail"]])
+        self._frames.append(image.quantize(palette=self._palette, dither=Image.Dither.NONE))
+
+
+def _palette(image, exact, *, colours=240):
+    """A palette image: ``colours`` of ``image``'s (median cut) and the
+    ``exact`` colours, those close to an exact colour left out."""
+    quantized = image.quantize(colors=colours, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    used = [i for _, i in quantized.getcolors()]
+    rgb = np.array(quantized.getpalette()[:3 * (max(used) + 1)]).reshape(-1, 3)[used]
+    far = np.all(np.abs(rgb[:, None, :] - np.array(exact)[None]).sum(axis=2) > 60, axis=1)
+    table = np.vstack([np.array(exact), rgb[far]]).astype(np.uint8)
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(np.vstack([table, np.repeat(table[:1], 256 - len(table), axis=0)]).ravel().tolist())
+    return palette
+
+
+def _movie_writer(path, fps):
+    """The writer for ``path``'s suffix: .gif by PillowWriter, .mp4 by
+    ffmpeg as the imageio-ffmpeg package ships it."""
+    if str(path).endswith(".mp4"):
+        import imageio_ffmpeg
+
+        matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+        return FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+    return _GifWriter(fps=fps)
+
+
+def _title(phases, step, n_steps):
+    """The title of ``step``: its phase, and the phase's cost."""
+    first = 0
+    for name, cost_name, costs in phases:
+        if step < first + len(costs):
+            cost = costs[step - first]
+            shown = f", {cost_name} = {cost:.6g}" if cost_name and np.isfinite(cost) else ""
+            return f"{name}: step {step} of {n_steps - 1}{shown}"
+        first += len(costs)
+    raise ValueError(f"step {step} lies beyond the phases' {first} steps")
+
+
+def animate_coverage(path, gvg, cells: np.ndarray, *, trajectory: np.ndarray, phases: list,
+                     fps: int = 10, max_seconds: float = 15.0, trail: int = 8) -> int:
+    """The run as a movie: the map, its cells and the GVG, the robots as
+    markers with short trails, the phase and its cost in the title.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; ``.mp4`` is written by ffmpeg (the imageio-ffmpeg
+        package), any other name as a GIF by matplotlib's PillowWriter.
+    gvg : gvgraster.gvg.GVG
+    cells : (H, W) int
+        The cells the robots cover.
+    trajectory : (T + 1, K, 2) float
+        World positions of every robot at every step.
+    phases : list of (name, cost name, costs)
+        The phases in order; ``costs`` holds the cost of each of the
+        phase's steps (NaN, or a cost name "", shows none), and the phases'
+        steps add up to T + 1.
+    fps : int
+        Frames a second.
+    max_seconds : float
+        The longest the movie runs: at most ``fps * max_seconds`` frames,
+        the steps between them left out (the first and last step always
+        shown).
+    trail : int
+        The trails reach back this many frames.
+
+    Returns
+    -------
+    int
+        The number of frames written.
+
+    Notes
+    -----
+    The frame's layout is :data:`ANIMATION_LAYOUT`. The map is drawn once;
+    each frame redraws only the markers, trails and title.
+    """
+    trajectory = np.asarray(trajectory, dtype=float)
+    box, frame = _view(cells, gvg.frame)
+    fig, ax = _background(cells[box], frame, gvg, gvg.free[box])
+    trails = LineCollection([], colors=[np.divide(ANIMATION_LAYOUT["trail"], 255)], linewidths=1.2,
+                            antialiaseds=False, zorder=5)
+    ax.add_collection(trails)
+    robots, = ax.plot([], [], linestyle="none", marker="o", markersize=7.5, markeredgewidth=0,
+                      color=np.divide(ANIMATION_LAYOUT["robot"], 255), antialiased=False, zorder=6)
+    band, height = ANIMATION_LAYOUT["band"], fig.bbox.height
+    title = fig.text(0.5, 1.0 - 0.5 * band / height, "", ha="center", va="center", fontsize=11)
+    steps = _frame_steps(len(trajectory), int(fps * max_seconds))
+    with _movie_writer(path, fps).saving(fig, str(path), dpi=ANIMATION_LAYOUT["dpi"]) as writer:
+        for i, step in enumerate(steps):
+            part = trajectory[steps[max(0, i - trail)]:step + 1]
+            trails.set_segments(list(np.swapaxes(part, 0, 1)) if len(part) > 1 else [])
+            robots.set_data(trajectory[step, :, 0], trajectory[step, :, 1])
+            title.set_text(_title(phases, step, len(trajectory)))
+            writer.grab_frame()
+    plt.close(fig)
+    return len(steps)

@@ -1,7 +1,8 @@
 """The files of a run: the start positions read, and every result written.
 
 ``gvg`` writes gvg.json, cells.png, free.png (and fig_gvg.png); ``cover``
-adds allocation.json, trajectory.csv, cost.csv, run.json and its figures;
+adds allocation.json, trajectory.csv, cost.csv, run.json, its figures (and
+coverage.gif or coverage.mp4 when animated);
 ``compare`` writes compare.json, compare.csv and fig_compare.png. Each job
 also has its one summary line. A result goes into a folder that appears
 whole or not at all (:mod:`gvgraster._output`).
@@ -10,6 +11,7 @@ whole or not at all (:mod:`gvgraster._output`).
 from __future__ import annotations
 
 import csv
+import importlib.util
 import os
 import platform
 from concurrent.futures import ThreadPoolExecutor
@@ -20,15 +22,16 @@ import numpy as np
 
 from gvgraster._output import atomic_output_dir, write_json, write_png
 from gvgraster.balance import allocation_to_dict
-from gvgraster.exceptions import MapError
+from gvgraster.exceptions import MapError, OutputError
 from gvgraster.serialise import gvg_to_dict
+from gvgraster.settings import check
 
 if TYPE_CHECKING:
     from gvgraster.compare import Comparison
     from gvgraster.pipeline import CoverRun, MapGVG
 
 __all__ = ["read_start", "write_gvg_files", "gvg_summary", "write_cover_files", "run_json", "cover_summary",
-           "write_results", "compare_to_dict", "write_compare_files", "compare_summary",
+           "check_animate", "write_results", "compare_to_dict", "write_compare_files", "compare_summary",
            "sweep_ratios", "write_sweep_summary"]
 
 
@@ -177,8 +180,30 @@ def run_json(run: CoverRun, allocation: dict) -> dict:
     }
 
 
-def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True) -> None:
-    """Write every file of a :class:`gvgraster.pipeline.CoverRun` into ``folder``."""
+def check_animate(animate: str) -> str:
+    """``animate`` checked (off, gif or mp4) before any work: an mp4 needs
+    the imageio-ffmpeg package, an OutputError if it is not installed."""
+    animate = check("animate", animate)
+    if animate == "mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise OutputError("`animate='mp4'` needs the imageio-ffmpeg package, which is not installed; install it "
+                          "(the extra gvgraster[animation]) or use `animate='gif'`")
+    return animate
+
+
+def _animation_phases(run):
+    """The phases of :meth:`CoverRun.trajectory`'s steps, as
+    :func:`gvgraster.figures.animate_coverage` takes them."""
+    phases = [("balancing drives", "", np.full(run.balance_positions.shape[0], np.nan)),
+              ("coverage", "H", run.coverage.cost)]
+    if run.polish is not None:
+        phases.append(("polish", "J", run.polish.cost[1:]))
+    return phases
+
+
+def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, animate: str = "off") -> None:
+    """Write every file of a :class:`gvgraster.pipeline.CoverRun` into
+    ``folder``; with ``animate`` gif or mp4 also coverage.gif or coverage.mp4."""
+    animate = check_animate(animate)
     gvg, cells = run.gvg, run.cells
     merged = (run.group != np.arange(run.group.size)).any()
     # cells.png holds the (merged, renumbered) cells the robots cover;
@@ -209,9 +234,15 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True) -> N
                      initial=run.balance_positions[0], balanced=run.balance_positions[-1],
                      trajectory=run.trajectory(), final=run.final)
         fig_cost(folder / "fig_cost.png", run.coverage.cost)
+    if animate != "off":
+        from gvgraster.figures import animate_coverage
+
+        animate_coverage(folder / f"coverage.{animate}", gvg, cells, trajectory=run.trajectory(),
+                         phases=_animation_phases(run))
 
 
-def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool = True, force: bool = False) -> Path:
+def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool = True, animate: str = "off",
+                  force: bool = False) -> Path:
     """Write a :func:`gvgraster.cover` result into ``folder``, which
     appears whole or not at all.
 
@@ -221,6 +252,9 @@ def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool 
     folder : str or os.PathLike
     figures : bool
         Also draw the figures.
+    animate : {"off", "gif", "mp4"}
+        Also write the run as coverage.gif, or coverage.mp4 (which needs the
+        imageio-ffmpeg package).
     force : bool
         Replace a folder that already holds a result (never one that holds
         the map or another input of the run).
@@ -232,8 +266,9 @@ def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool 
     """
     inputs = [result.map_gvg.occupancy.source] + [result.settings.get(k) for k in ("start", "density_image")]
     inputs = [p for p in inputs if isinstance(p, (str, Path))]
+    animate = check_animate(animate)
     with atomic_output_dir(folder, force=force, inputs=inputs) as tmp:
-        write_cover_files(tmp, result, figures=figures)
+        write_cover_files(tmp, result, figures=figures, animate=animate)
     return Path(folder)
 
 

@@ -10,8 +10,9 @@ gives (flags or keywords).
 Kinds of value
 --------------
 ``int`` and ``float`` carry a rule (positive, or >= 0); ``choice`` is one of
-``choices``; ``bool``; ``text`` (a density expression); ``path`` (relative
-to the config file's folder when it comes from one); ``pair`` two numbers.
+``choices`` (with a ``const``, the value of its flag given alone); ``bool``;
+``text`` (a density expression); ``path`` (relative to the config file's
+folder when it comes from one); ``pair`` two numbers.
 A default of None means "not set": the map's own value, or none.
 """
 
@@ -60,6 +61,9 @@ class Setting:
     group : {"read", "gvg", "run", "output"}
         What it acts on; ``output`` settings change the files written, never
         the result, and are left out of run.json's settings.
+    const : object
+        The value of a ``choice`` whose flag is given without one (None: the
+        flag needs a value).
     """
 
     name: str
@@ -72,6 +76,7 @@ class Setting:
     commands: tuple = COMMANDS
     gvg_default: object = field(default=..., repr=False)
     group: str = "run"
+    const: object = None
 
     @property
     def flag(self) -> str:
@@ -198,6 +203,9 @@ SETTINGS = (
     Setting("out", "path", None, "output folder (default gvgraster-out/<map stem>/, for compare "
             "gvgraster-out/<map stem>-compare/)", group="output"),
     Setting("figures", "bool", True, "write the figures", group="output"),
+    Setting("animate", "choice", "off", "animate the robots over every phase: gif = coverage.gif, mp4 = "
+            "coverage.mp4 (needs the imageio-ffmpeg package); the flag alone means gif",
+            choices=("off", "gif", "mp4"), const="gif", commands=("cover",), group="output"),
 )
 
 _BY_NAME = {s.name: s for s in SETTINGS}
@@ -288,6 +296,8 @@ def markdown() -> str:
         if s.gvg_default is not ...:
             default += f" (`{s.gvg_default}`)"
         flag = f"--[no-]{s.flag[2:]}" if s.kind == "bool" else s.flag
+        if s.const is not None:
+            flag += f" [{s.const}]"
         rows.append(f"| `{s.name}` (`{flag}`) | {kind} | {default} | {s.unit} | {', '.join(s.commands)} | "
                     f"{s.help} |")
     return "\n".join(rows) + "\n"

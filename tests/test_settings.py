@@ -36,7 +36,7 @@ SAMPLES = {
     "min_obstacle_area": 0.5, "spur_length": 2.0, "robot_radius": 0.3, "component": "all", "robots": 9,
     "density": "x + 1", "density_image": "phi.png", "start": "start.csv", "seed": 3, "merge": False,
     "method": "paper", "rounds": 10, "law": "centroid", "polish": False, "steps": 3, "gain": 0.2, "dt": 0.5,
-    "out": "elsewhere", "figures": True,
+    "out": "elsewhere", "figures": True, "animate": "gif",
 }
 PATHS = ("density_image", "start", "out")
 
@@ -108,7 +108,7 @@ def test_flag_config_and_keyword_give_the_same_run(name, tmp_path, monkeypatch):
         assert got_files == files, other
 
 
-@pytest.mark.parametrize("name, value", [("out", "elsewhere"), ("figures", True)])
+@pytest.mark.parametrize("name, value", [("out", "elsewhere"), ("figures", True), ("animate", "gif")])
 def test_output_settings_by_flag_and_config(name, value, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     base = sum((_flag(k, v) for k, v in BASE.items()), [])
@@ -121,6 +121,7 @@ def test_output_settings_by_flag_and_config(name, value, tmp_path, monkeypatch):
             else (tmp_path / "here", tmp_path / "there"))
     assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
     assert (a / "fig_coverage.png").exists()
+    assert (a / "coverage.gif").exists() == (name == "animate")
 
 
 #: A bad value of every setting (bools have no bad flag value).
@@ -129,7 +130,7 @@ BAD = {
     "min_obstacle_area": -1.0, "spur_length": -0.5, "robot_radius": -2.0, "component": "some", "robots": 0,
     "density": "x +", "density_image": "missing.png", "start": "missing.csv", "seed": -1, "merge": "yes",
     "method": "best", "rounds": 0, "law": "fast", "polish": 1, "steps": -3, "gain": 0.0, "dt": -1.0,
-    "out": "", "figures": "no",
+    "out": "", "figures": "no", "animate": "avi",
 }
 
 
