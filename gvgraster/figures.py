@@ -273,7 +273,8 @@ def _frame_size(shape):
 
 def _background(cells, frame, gvg, free):
     """The figure of the animation and its axes, the map and the GVG drawn
-    once and kept as one image of the axes' pixel size."""
+    once and kept as one image of the axes' pixel size, which every frame
+    shows as it is (no resampling)."""
     width, height = _frame_size(cells.shape)
     band, dpi = ANIMATION_LAYOUT["band"], ANIMATION_LAYOUT["dpi"]
     fig = plt.figure(figsize=(width / dpi, (height + band) / dpi), dpi=dpi)  # dpi a power of two: exact sizes
@@ -289,10 +290,10 @@ def _background(cells, frame, gvg, free):
     draw_gvg(ax, gvg, circles=False)
     limits()
     fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba())[band:, :, :3].copy()
+    image = np.asarray(fig.canvas.buffer_rgba())[band:].copy()
     ax.clear()
-    ax.imshow(image, extent=frame.extent, interpolation="none")
     limits()
+    fig.figimage(image, xo=0, yo=0, origin="upper", zorder=-1)
     return fig, ax
 
 
@@ -329,14 +330,15 @@ def _palette(image, exact, *, colours=240):
 
 
 def _movie_writer(path, fps):
-    """The writer for ``path``'s suffix: .gif by PillowWriter, .mp4 by
-    ffmpeg as the imageio-ffmpeg package ships it."""
+    """The writer for ``path``'s suffix and the rcParams it runs under:
+    .gif by PillowWriter, .mp4 by ffmpeg as the imageio-ffmpeg package
+    ships it."""
     if str(path).endswith(".mp4"):
         import imageio_ffmpeg
 
-        matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        return FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    return _GifWriter(fps=fps)
+        return (FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]),
+                {"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()})
+    return _GifWriter(fps=fps), {}
 
 
 def _title(phases, step, n_steps):
@@ -400,7 +402,8 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, trajectory: np.ndarray, ph
     band, height = ANIMATION_LAYOUT["band"], fig.bbox.height
     title = fig.text(0.5, 1.0 - 0.5 * band / height, "", ha="center", va="center", fontsize=11)
     steps = _frame_steps(len(trajectory), int(fps * max_seconds))
-    with _movie_writer(path, fps).saving(fig, str(path), dpi=ANIMATION_LAYOUT["dpi"]) as writer:
+    writer, rc = _movie_writer(path, fps)
+    with matplotlib.rc_context(rc), writer.saving(fig, str(path), dpi=ANIMATION_LAYOUT["dpi"]):
         for i, step in enumerate(steps):
             part = trajectory[steps[max(0, i - trail)]:step + 1]
             trails.set_segments(list(np.swapaxes(part, 0, 1)) if len(part) > 1 else [])

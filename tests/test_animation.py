@@ -115,7 +115,7 @@ def test_at_most_15_seconds_at_10_fps(paper):
             gif.seek(i)
             durations.append(gif.info["duration"])
         assert gif.n_frames == 150
-    assert durations[0] == 100 and set(durations) <= {100, 200, 300} and sum(durations) <= 15_000
+    assert set(durations) == {100} and sum(durations) == 15_000  # every frame differs: its title names the step
 
 
 def test_the_gif_stays_small(paper):
@@ -148,8 +148,7 @@ def test_a_short_run_by_the_api_shows_every_step(tmp_path):
     assert len(trajectory) <= 150
     cells = cv2.imread(str(folder / "cells.png"), cv2.IMREAD_UNCHANGED)
     with Image.open(folder / "coverage.gif") as gif:
-        # a frame identical to the one before is merged into it, its duration added
-        assert gif.n_frames <= len(trajectory)
+        assert gif.n_frames == len(trajectory)
         assert_markers_at(frame_rgb(gif, gif.n_frames - 1), to_pixels(trajectory[-1], view_extent(cells),
                                                                       gif.size))
     with pytest.raises(ValueError, match="animate must be one of 'off', 'gif', 'mp4', got 'avi'"):
