@@ -126,7 +126,7 @@ def test_the_gif_stays_small(paper):
     assert (paper / "coverage.gif").stat().st_size < MAX_BYTES * pixels / LARGEST_FRAME / 4
 
 
-def test_no_gif_without_animate(paper, tmp_path):
+def test_no_gif_without_animate(tmp_path):
     out = _cover(tmp_path / "out", ["cover", MAPS / "t_junction.png", "--robots", "6", "--steps", "3"])
     assert not list(out.glob("coverage.*"))
 
