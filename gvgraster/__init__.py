@@ -32,7 +32,8 @@ _API = {
     "coverage_cost": "geodesic", "SETTINGS": "settings",
 }
 
-__all__ = [*_API, "__version__"]
+__all__ = ["read_map", "OccupancyMap", "Frame", "extract_gvg", "GVG", "gvg_cells", "allocate", "Allocation",
+           "cover", "CoverRun", "write_results", "coverage_cost", "SETTINGS", "__version__"]
 
 if TYPE_CHECKING:
     from gvgraster.balance import Allocation, allocate

@@ -30,3 +30,13 @@ def test_the_settings_table_is_the_tables():
     assert start in README
     shown = README.split(start, 1)[1].split("<!-- end of the settings table -->", 1)[0]
     assert shown == markdown()
+
+
+def test_the_package_names_its_api():
+    import gvgraster
+
+    from gvgraster.__init__ import _API
+
+    assert sorted(gvgraster.__all__) == sorted([*_API, "__version__"])
+    for name in _API:
+        assert getattr(gvgraster, name).__name__ == name or name == "SETTINGS"
