@@ -39,4 +39,5 @@ def test_the_package_names_its_api():
 
     assert sorted(gvgraster.__all__) == sorted([*_API, "__version__"])
     for name in _API:
-        assert getattr(gvgraster, name).__name__ == name or name == "SETTINGS"
+        value = getattr(gvgraster, name)
+        assert name == "SETTINGS" or value.__name__ == name
