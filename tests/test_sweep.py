@@ -101,7 +101,7 @@ def test_killing_a_worker_loses_no_row_and_duplicates_none(tmp_path):
     from distributed import Client, LocalCluster
 
     maps = [str(MAPS / "paper_four_holes.png"), str(MAPS / "rooms_doors.png")]
-    args = ["--seed", "0:3", "--method", "paper,ideal", "--robots", "12"]
+    args = ["--seed", "0:3", "--method", "paper,ideal", "--robots", "12", "--steps", "150"]
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         out = tmp_path / "faults"

@@ -49,8 +49,8 @@ def test_gvg_json_of_a_turned_map_is_the_flat_one_turned(tmp_path):
     flat, turned = (tmp_path / "flat", tmp_path / "turned")
     assert main(["gvg", str(yaml_of(tmp_path, "rooms_doors", 0.0)), "--out", str(flat), "--no-figures",
                  "--quiet"]) == 0
-    assert main(["gvg", str(yaml_of(tmp_path, "rooms_doors", YAW)), "--out", str(turned), "--no-figures",
-                 "--quiet"]) == 0
+    assert main(["gvg", str(yaml_of(tmp_path, "rooms_doors", YAW)), "--out", str(turned), "--quiet"]) == 0
+    assert (turned / "fig_gvg.png").stat().st_size > 0  # the map drawn turned, in the world frame
     a, b = (json.loads((f / "gvg.json").read_text()) for f in (flat, turned))
     assert b["map"]["yaw"] == YAW and a["map"]["yaw"] == 0.0
     assert [n["id"] for n in a["nodes"]] == [n["id"] for n in b["nodes"]] and a["nodes"]
@@ -66,7 +66,7 @@ def test_a_cover_run_on_a_turned_map_is_the_flat_run_turned(tmp_path):
     for yaw in (0.0, YAW):
         out = tmp_path / f"cover-{yaw:g}"
         assert main(["cover", str(yaml_of(tmp_path, "paper_four_holes", yaw)), "--robots", "12", "--steps", "60",
-                     "--out", str(out), "--quiet", "--figures"]) == 0
+                     "--out", str(out), "--quiet", "--no-figures"]) == 0
         runs[yaw] = out
     rows = {yaw: np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(0, 2, 3, 4, 5))
             for yaw, out in runs.items()}
@@ -76,7 +76,6 @@ def test_a_cover_run_on_a_turned_map_is_the_flat_run_turned(tmp_path):
     np.testing.assert_allclose(turned[:, 2:4], turn(flat[:, 2:4]), rtol=0, atol=2e-6)  # 6 decimals in the CSV
     J = [json.loads((runs[y] / "run.json").read_text())["J"] for y in (0.0, YAW)]
     assert J[1]["final"] == pytest.approx(J[0]["final"], rel=1e-9)
-    assert (runs[YAW] / "fig_coverage.png").stat().st_size > 0
 
 
 def test_start_positions_are_read_in_the_turned_frame(tmp_path):
