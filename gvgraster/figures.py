@@ -277,11 +277,11 @@ def _background(cells, frame, gvg, free):
     """The figure of the animation and its axes, the map and the GVG drawn
     once and kept as one image of the axes' pixel size, which every frame
     shows as it is (no resampling)."""
-    width, height = _frame_size(cells.shape)
+    x0, x1, y0, y1 = frame.bounds  # the view in the world (a map with a yaw is drawn turned)
+    width, height = _frame_size(cells.shape if frame.yaw == 0 else (y1 - y0, x1 - x0))
     band, dpi = ANIMATION_LAYOUT["band"], ANIMATION_LAYOUT["dpi"]
     fig = plt.figure(figsize=(width / dpi, (height + band) / dpi), dpi=dpi)  # dpi a power of two: exact sizes
     ax = fig.add_axes((0.0, 0.0, 1.0, height / (height + band)))
-    x0, x1, y0, y1 = frame.extent
 
     def limits():
         ax.set_axis_off()

@@ -90,3 +90,32 @@ def test_start_positions_are_read_in_the_turned_frame(tmp_path):
                  "--out", str(out), "--quiet", "--no-figures"]) == 0
     first = np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(0, 3, 4))
     np.testing.assert_allclose(first[first[:, 0] == 0][:, 1:], xy, atol=1e-6)
+
+
+def test_the_animation_of_a_turned_map_shows_the_robots_where_they_are(tmp_path):
+    import cv2
+    from PIL import Image
+    from scipy import ndimage as ndi
+
+    from gvgraster.figures import ANIMATION_LAYOUT
+    from test_animation import marker_blobs, to_pixels, view_extent
+
+    out = tmp_path / "anim"
+    assert main(["cover", str(yaml_of(tmp_path, "rooms_doors", YAW)), "--robots", "10", "--steps", "30",
+                 "--out", str(out), "--quiet", "--no-figures", "--animate", "gif"]) == 0
+    cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED)
+    c0, c1, y0, y1 = view_extent(cells)  # in pixels of the flat map: its corners, turned, bound the view
+    corners = turn(np.array([[c0, y0], [c1, y0], [c1, y1], [c0, y1]]) * 0.1 + ORIGIN)
+    bounds = (corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max())
+    rows = np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(0, 3, 4))
+    final = rows[rows[:, 0] == rows[:, 0].max()][:, 1:]
+    with Image.open(out / "coverage.gif") as gif:
+        size = gif.size
+        gif.seek(gif.n_frames - 1)
+        rgb = np.asarray(gif.convert("RGB"))
+    mask, _ = marker_blobs(rgb)
+    near = ndi.binary_dilation(mask, iterations=2)
+    at = np.rint(to_pixels(final, bounds, size)).astype(int)
+    assert near[at[:, 0], at[:, 1]].all()  # every robot on a marker (within 2 px)
+    band = ANIMATION_LAYOUT["band"]
+    assert abs(size[0] / (size[1] - band) - (bounds[1] - bounds[0]) / (bounds[3] - bounds[2])) < 0.01
