@@ -128,18 +128,20 @@ def main(argv=None):
             obstacles = max(1, round(args.obstacles * (size / 4096) ** 2))
             cv2.imwrite(str(path), bench_map(size, obstacles))
             print(f"map {size} x {size}, {obstacles} obstacles:")
-            results = bench_gvg(path, args.repeat, not args.skip_naive, tmp)
+            (tmp / f"size{size}").mkdir()
+            results = bench_gvg(path, args.repeat, not args.skip_naive, tmp / f"size{size}")
             per_pixel[size] = results["gvg"][0] / size ** 2
         if len(per_pixel) > 1:
             first = min(per_pixel)
             print("size   gvg seconds per Mpx   / at the smallest size")
             for size, t in per_pixel.items():
                 print(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
-        for path in args.cover:
+        for i, path in enumerate(args.cover):
             print(f"cover {path}:")
+            (tmp / f"cover{i}").mkdir()
             results = medians({"edt": lambda out: [sys.executable, "-c", EDT, str(path)],
                                "cover": lambda out: gvgraster("cover", path, "--out", out, "--no-figures")},
-                              args.repeat, tmp)
+                              args.repeat, tmp / f"cover{i}")
             show(results)
             print(f"  ratio cover / edt = {results['cover'][0] / results['edt'][0]:5.2f}  "
                   "(target <= 5 on 100by100_20, <= 10 on every public map)")
