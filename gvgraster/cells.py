@@ -104,20 +104,26 @@ def gvg_cells(gvg):
     n_changes = np.bincount(group[after], minlength=starts.size)
     first_change = np.searchsorted(after, starts)  # index in `after` of each group's first change
     boundary = (ab[after - 1] + ab[after]) / 2
-    code = np.where(n_changes == 0, lb[starts], _FAN - np.arange(starts.size)).astype(np.int32)
-    by_feature = np.full(sq.size, _NO_BAND, np.int32)
+    fan_groups = np.flatnonzero(n_changes > 0)  # fan k is group fan_groups[k]
+    code = lb[starts].astype(np.int32)
+    code[fan_groups] = _FAN - np.arange(fan_groups.size)
+    # the code of every feature, in 16 bits where they fit (a whole image of
+    # them is the largest temporary of the labelling)
+    small = np.iinfo(np.int16)
+    kind = np.int16 if code.size == 0 or (small.min <= code.min() and code.max() <= small.max) else np.int32
+    by_feature = np.full(sq.size, _NO_BAND, kind)
     by_feature[fb[starts]] = code
     labels = np.empty(sq.size, np.int32)
     for lo in range(0, sq.size, CHUNK):  # in chunks: small temporaries stay cached
         part = labels[lo:lo + CHUNK]
-        np.take(by_feature, feature[lo:lo + CHUNK], out=part, mode="clip")  # "clip": no buffer
+        part[:] = by_feature[feature[lo:lo + CHUNK]]
         part[near[lo:lo + CHUNK] < 0] = 0
     del by_feature
     labels[band_idx] = band_label
     labels[on_edge] = edge_labels[on_edge]  # every edge pixel is its own cell's, band or not
     fans = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] <= _FAN, sq.size)
     for fan in np.split(fans, np.arange(CHUNK, fans.size, CHUNK)):  # small temporaries stay cached
-        g = _FAN - labels[fan]
+        g = fan_groups[_FAN - labels[fan]]
         angle = _pseudo_angles(fan, feature[fan], width)
         base, n = first_change[g], n_changes[g]
         passed = np.zeros(fan.size, np.int32)
