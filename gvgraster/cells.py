@@ -136,9 +136,9 @@ def gvg_cells(gvg):
     idx = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] == _NO_BAND, sq.size)
     if idx.size:
         parent = _ray_parents(idx, feature[idx], sq, near, width)
-        up = lookup(idx, parent)  # -1: the parent is labelled (or none)
+        up = lookup(idx, parent).astype(idx.dtype)  # -1: the parent is labelled (or none)
         root = np.where(up < 0, parent, idx)
-        up = np.where(up < 0, np.arange(idx.size), up)
+        up = np.where(up < 0, np.arange(idx.size, dtype=idx.dtype), up)
         while True:
             jumped = up[up]
             if np.array_equal(jumped, up):
@@ -154,8 +154,11 @@ def gvg_cells(gvg):
 
 
 def _chunked_flatnonzero(test, size):
-    """``np.flatnonzero`` of the boolean ``test(lo, hi)`` of [lo, hi), chunk by chunk."""
-    return np.concatenate([np.flatnonzero(test(lo, lo + CHUNK)) + lo for lo in range(0, size, CHUNK)])
+    """``np.flatnonzero`` of the boolean ``test(lo, hi)`` of [lo, hi), chunk by
+    chunk, as int32 (half the memory of the index arrays derived from it)
+    where the image allows."""
+    kind = np.int32 if size < np.iinfo(np.int32).max else np.int64
+    return np.concatenate([(np.flatnonzero(test(lo, lo + CHUNK)) + lo).astype(kind) for lo in range(0, size, CHUNK)])
 
 
 def _ray_parents(idx, feat, sq, near, width):
@@ -189,7 +192,7 @@ def _ray_parents(idx, feat, sq, near, width):
     parent = idx.copy()
     rows, cols = np.divmod(idx, width)
     fr, fc = np.divmod(feat, width)
-    todo = np.arange(idx.size)
+    todo = np.arange(idx.size, dtype=idx.dtype)
     vr, vc = rows - fr, cols - fc
     sq_q = sq[idx]
     d = np.sqrt(sq_q)
