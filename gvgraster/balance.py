@@ -1000,7 +1000,8 @@ def split_robots(robots: int, masses: ArrayLike) -> np.ndarray:
     return counts
 
 
-def allocate_parts(masses: ArrayLike, graph: nx.Graph, initial: ArrayLike, parts: Sequence[Sequence[int] | np.ndarray], *,
+def allocate_parts(masses: ArrayLike, graph: nx.Graph, initial: ArrayLike,
+                   parts: Sequence[Sequence[int] | np.ndarray], *,
                    method: str = "paper", rounds2: int = 80, rng: RngLike = None) -> Allocation:
     """:func:`allocate` on each part of a cell graph that robots never
     cross (the free components), as one :class:`Allocation`.

@@ -508,7 +508,8 @@ def _robot_components(scene, cell_of_robot):
     return {c: int(k) for c, k in zip(scene.components, counts) if k}, uncovered
 
 
-def cover(map: str | os.PathLike | OccupancyMap, /, *, progress: Callable[[str], None] | None = None, **settings) -> CoverRun:
+def cover(map: str | os.PathLike | OccupancyMap, /, *, progress: Callable[[str], None] | None = None,
+          **settings) -> CoverRun:
     """The whole run on a map (the settings are listed below).
 
     Parameters

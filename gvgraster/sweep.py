@@ -262,7 +262,7 @@ class _Table:
         import pandas as pd
 
         df = pd.DataFrame(self.rows, columns=list(COLUMNS))
-        for name, kind in _NUMBERS.items():
+        for name in _NUMBERS:
             df[name] = df[name].astype("Int64")
         for name in ("J_start", "J_final", "H_start", "H_final", "S_final", "S_ideal", "seconds"):
             df[name] = df[name].astype("float64")

@@ -44,7 +44,6 @@ def test_the_frame_turns_pixel_centres_about_the_origin():
     np.testing.assert_allclose(window.centres([0, 1], [0, 5]), turned.centres([2, 3], [3, 8]), atol=1e-12)
 
 
-
 def test_gvg_json_of_a_turned_map_is_the_flat_one_turned(tmp_path):
     flat, turned = (tmp_path / "flat", tmp_path / "turned")
     assert main(["gvg", str(yaml_of(tmp_path, "rooms_doors", 0.0)), "--out", str(flat), "--no-figures",
