@@ -235,6 +235,10 @@ class _Table:
         self.done = {tuple(r[k] for k in _KEY) for r in self.rows}
 
     def add(self, row):
+        # in memory first: an interrupt from here on still finds the row when
+        # finish() rewrites the files
+        self.rows.append(_typed(row))
+        self.done.add(tuple(row[k] for k in _KEY))
         new = not self.csv.exists()
         with open(self.csv, "a", newline="", encoding="utf-8") as handle:
             out = csv.DictWriter(handle, COLUMNS, lineterminator="\n")
@@ -243,8 +247,6 @@ class _Table:
             out.writerow({k: _cell(row.get(k)) for k in COLUMNS})
             handle.flush()
             os.fsync(handle.fileno())
-        self.rows.append(_typed(row))
-        self.done.add(tuple(row[k] for k in _KEY))
         self.write_parquet()
 
     def finish(self):
@@ -298,8 +300,9 @@ def _typed(row):
 
 
 def _read_rows(path):
+    """The rows of a journal; a last line cut short (a killed sweep) is dropped, and its run done again."""
     with open(path, newline="", encoding="utf-8") as handle:
-        return [_typed(r) for r in csv.DictReader(handle)]
+        return [_typed(r) for r in csv.DictReader(handle) if r.get(COLUMNS[-1]) not in (None, "")]
 
 
 # --------------------------------------------------------------------------

@@ -68,12 +68,12 @@ def _free_port():
         return s.getsockname()[1]
 
 
-def _wait_for(test, timeout=60.0, what="it"):
+def _wait_for(test, timeout=60.0, what="it", poll=0.1):
     end = time.monotonic() + timeout
     while not test():
         if time.monotonic() > end:
             raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.1)
+        time.sleep(poll)
 
 
 def test_a_real_cluster_gives_the_same_table(reference, tmp_path):
@@ -151,16 +151,17 @@ def test_a_second_run_does_no_work(tmp_path, monkeypatch):
 
 def test_an_interrupted_sweep_completes_when_run_again(tmp_path):
     out = tmp_path / "cut"
-    cmd = [sys.executable, "-m", "gvgraster", "sweep", *MAPS3, *ARGS, "--out", str(out), "--scheduler", "none",
-           "--verbose"]
+    # 400 steps a run (the default), so that most of the sweep is still to run when the first row is there
+    cmd = [sys.executable, "-m", "gvgraster", "sweep", *MAPS3, "--seed", "0:2", "--method", "paper,ideal",
+           "--robots", "8", "--out", str(out), "--scheduler", "none", "--verbose"]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(lambda: (out / "sweep.csv").exists() and len((out / "sweep.csv").read_text().splitlines()) >= 4,
-              what="three rows")
+    _wait_for(lambda: (out / "sweep.csv").exists() and len((out / "sweep.csv").read_text().splitlines()) >= 2,
+              what="the first row", poll=0.01)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=60)
     kept = pd.read_csv(out / "sweep.csv")
     assert first.returncode == 130 and "interrupted" in err
-    assert 3 <= len(kept) < 12  # every finished row was kept, readable
+    assert 1 <= len(kept) < 12  # every finished row was kept, readable
     second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert second.returncode == 0, second.stderr
     ran = [line for line in second.stderr.splitlines() if ": ok, J " in line]
@@ -249,3 +250,13 @@ def test_bad_lists_are_one_line_and_exit_2(argv, fragment, tmp_path, capsys):
 def test_no_map_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["sweep", str(tmp_path / "none*.png"), "--out", str(tmp_path / "s")]) == 2
     assert "no map matches" in capsys.readouterr().err and not (tmp_path / "s").exists()
+
+
+def test_a_row_cut_short_by_a_kill_is_run_again(tmp_path):
+    out = tmp_path / "s"
+    assert sweep_cli(out, "--scheduler", "none") == 0
+    lines = (out / "sweep.csv").read_text().splitlines()
+    (out / "sweep.csv").write_text("\n".join(lines[:-1] + [lines[-1][:40]]) + "\n")  # the last line, cut
+    assert sweep_cli(out, "--scheduler", "none") == 0
+    again = (out / "sweep.csv").read_text().splitlines()
+    assert [r.rsplit(",", 1)[0] for r in again] == [r.rsplit(",", 1)[0] for r in lines]  # the seconds aside
