@@ -154,7 +154,9 @@ def test_an_interrupted_sweep_completes_when_run_again(tmp_path):
     # 400 steps a run (the default), so that most of the sweep is still to run when the first row is there
     cmd = [sys.executable, "-m", "gvgraster", "sweep", *MAPS3, "--seed", "0:2", "--method", "paper,ideal",
            "--robots", "8", "--out", str(out), "--scheduler", "none", "--verbose"]
-    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a shell that started this suite in the background may have left SIGINT ignored: Ctrl-C's default back
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     _wait_for(lambda: (out / "sweep.csv").exists() and len((out / "sweep.csv").read_text().splitlines()) >= 2,
               what="the first row", poll=0.01)
     first.send_signal(signal.SIGINT)
