@@ -95,7 +95,7 @@ def _setting_flags(p, command, *, skip=()):
             kwargs["choices"] = s.choices
             if s.const is not None:  # the flag alone means const
                 kwargs.update(nargs="?", const=s.const)
-        elif s.kind != "path":  # paths are checked with the config's (an empty one is named below)
+        elif s.kind != "path":  # paths are checked with the config's, in _settings
             kwargs["type"] = _type(s)
         if s.kind == "pair":
             kwargs.update(nargs=2, metavar=("X0", "Y0"))
@@ -124,14 +124,15 @@ def _as_flags(message):
 def _settings(args, command, *, skip=()):
     """Defaults < config file < flags (but ``skip``), every value checked."""
     given = {name: getattr(args, name, None) for name in table.names(command) if name not in skip}
-    for name, value in given.items():
-        if isinstance(value, str) and not value.strip():
-            flag = "--" + name.replace("_", "-")
-            raise UsageError(f"{flag} is empty; name a file, or leave {flag} out for its default")
+    try:
+        flags = table.check_all(given, command=command)
+    except ValueError as exc:  # a flag's value (paths are checked here, not by argparse): named as the flag
+        name = str(exc).split(" ", 1)[0].rstrip(":")
+        raise UsageError(str(exc).replace(name, table.BY_NAME[name].flag, 1) if name in table.BY_NAME
+                         else str(exc)) from None
     try:
         config = table.read_config(args.config, command=command) if args.config else {}
-        flags = table.check_all(given, command=command)
-    except (TypeError, ValueError) as exc:
+    except ValueError as exc:
         raise UsageError(str(exc)) from None
     return table.merge(command, config, flags)
 
@@ -157,14 +158,14 @@ def _parser():
 
     p = sub.add_parser("balance", help="allocate robots over an abstract cell graph (JSON)")
     p.add_argument("graph", help='JSON {"cells": [{"id", "mass", "initial"}], "adjacency": [[id, id], ...]}')
-    by_name = {s.name: s for s in table.SETTINGS}
-    p.add_argument("--robots", type=_type(by_name["robots"]),
+    p.add_argument("--robots", type=_type(table.BY_NAME["robots"]),
                    help="number of robots; must equal the sum of the initial counts (default: that sum)")
-    p.add_argument("--method", choices=by_name["method"].choices, default="paper",
+    p.add_argument("--method", choices=table.BY_NAME["method"].choices, default="paper",
                    help="paper: Algorithms 1 and 2; ideal: then relay robots to the ideal configuration "
                         "(default paper)")
-    p.add_argument("--seed", type=_type(by_name["seed"]), default=0, help="seed of every random tie-break (default 0)")
-    p.add_argument("--rounds", type=_type(by_name["rounds"]), default=80,
+    p.add_argument("--seed", type=_type(table.BY_NAME["seed"]), default=0,
+                   help="seed of every random tie-break (default 0)")
+    p.add_argument("--rounds", type=_type(table.BY_NAME["rounds"]), default=80,
                    help="rounds of Algorithm 2 before it runs on until balanced (default 80, the paper's)")
     _common(p)
     p.set_defaults(func=_cmd_balance)
@@ -195,7 +196,7 @@ def _parser():
     p.add_argument("--scheduler", default="local",
                    help="local (a LocalCluster of --workers processes), none (in this process, one run after "
                         "another) or a scheduler's address such as tcp://host:8786 (default local)")
-    p.add_argument("--workers", type=_type(by_name["robots"]),
+    p.add_argument("--workers", type=_type(table.BY_NAME["robots"]),
                    help="processes of the local cluster (default: the number of cores)")
     p.add_argument("--keep-runs", action="store_true", help="write each run's files to DIR/runs/<run>/")
     p.add_argument("--figures", action="store_true", help="with --keep-runs, also each run's figures")
@@ -298,17 +299,15 @@ def _sweep_lists(args, settings):
     """The swept lists: from the flags, else the config's or the default value."""
     from gvgraster.sweep import BASELINES, parse_list, parse_seeds
 
-    by_name = {s.name: s for s in table.SETTINGS}
-
     def listed(name, parse):
         text = getattr(args, name)
         return [settings[name]] if text is None else parse(text)
 
     try:
-        lists = {"robots": listed("robots", lambda t: parse_list(t, by_name["robots"].parse, name="robots")),
+        lists = {"robots": listed("robots", lambda t: parse_list(t, table.BY_NAME["robots"].parse, name="robots")),
                  "seeds": listed("seed", parse_seeds),
-                 "methods": listed("method", lambda t: parse_list(t, by_name["method"].check, name="method")),
-                 "laws": listed("law", lambda t: parse_list(t, by_name["law"].check, name="law"))}
+                 "methods": listed("method", lambda t: parse_list(t, table.BY_NAME["method"].check, name="method")),
+                 "laws": listed("law", lambda t: parse_list(t, table.BY_NAME["law"].check, name="law"))}
         baselines = parse_list(args.baselines, name="baselines") if args.baselines else []
     except ValueError as exc:
         raise UsageError(str(exc)) from None

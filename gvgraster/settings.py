@@ -21,8 +21,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Setting", "SETTINGS", "COMMANDS", "EXCLUSIVE", "defaults", "names", "check", "check_all", "merge",
-           "read_config", "markdown"]
+__all__ = ["Setting", "SETTINGS", "COMMANDS", "EXCLUSIVE", "BY_NAME", "defaults", "names", "check", "check_all",
+           "merge", "read_config", "markdown"]
 
 #: The commands that take settings.
 COMMANDS = ("gvg", "cover", "compare")
@@ -209,7 +209,8 @@ SETTINGS = (
             choices=("off", "gif", "mp4"), const="gif", commands=("cover",), group="output"),
 )
 
-_BY_NAME = {s.name: s for s in SETTINGS}
+#: Every setting by its name.
+BY_NAME = {s.name: s for s in SETTINGS}
 
 #: Settings of which at most one may be given (the later layer wins).
 EXCLUSIVE = (("density", "density_image"),)
@@ -228,7 +229,7 @@ def defaults(command: str = "cover") -> dict:
 def check(name: str, value, *, command: str = "cover", base: Path | None = None):
     """One value, checked; a TypeError if ``name`` is no setting of
     ``command`` (with the nearest name), a ValueError if the value is bad."""
-    setting = _BY_NAME.get(name)
+    setting = BY_NAME.get(name)
     if setting is None or command not in setting.commands:
         known = names(command)
         near = difflib.get_close_matches(name, known, n=1)
