@@ -18,7 +18,8 @@ an address (``tcp://host:8786``)
 
 Rows go to ``sweep.csv`` as runs finish (one line each, flushed), so a crash
 or Ctrl-C keeps every finished row; ``sweep.parquet`` is rewritten from them
-after every row, and both are sorted when the sweep ends. A sweep run again
+every few seconds, and both are written whole and sorted when the sweep ends
+(or is interrupted). A sweep run again
 into the same folder skips the rows it holds. ``sweep.json`` records the
 sweep's settings; another sweep is refused in that folder.
 """
@@ -227,12 +228,17 @@ def _baseline(task, settings):
 
 class _Table:
     """sweep.csv (a journal, one flushed line per finished row) and
-    sweep.parquet (rewritten from the rows)."""
+    sweep.parquet (rewritten from the rows at most every ``PARQUET_SECONDS``
+    while the sweep runs, so that a long sweep does not rewrite a growing
+    file after every row, and when it ends)."""
+
+    PARQUET_SECONDS = 5.0
 
     def __init__(self, folder):
         self.csv, self.parquet = folder / "sweep.csv", folder / "sweep.parquet"
         self.rows = _read_rows(self.csv) if self.csv.exists() else []
         self.done = {tuple(r[k] for k in _KEY) for r in self.rows}
+        self.written = -math.inf  # when sweep.parquet was last written
 
     def add(self, row):
         # in memory first: an interrupt from here on still finds the row when
@@ -247,7 +253,8 @@ class _Table:
             out.writerow({k: _cell(row.get(k)) for k in COLUMNS})
             handle.flush()
             os.fsync(handle.fileno())
-        self.write_parquet()
+        if time.monotonic() - self.written >= self.PARQUET_SECONDS:
+            self.write_parquet()
 
     def finish(self):
         """Both files sorted by the key."""
@@ -276,6 +283,7 @@ class _Table:
         tmp = self.parquet.with_name(".sweep.parquet.tmp")
         self.frame().to_parquet(tmp, index=False)
         os.replace(tmp, self.parquet)
+        self.written = time.monotonic()
 
 
 def _cell(value):
