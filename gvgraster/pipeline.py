@@ -529,16 +529,15 @@ def cover(map: str | os.PathLike | OccupancyMap, /, *, progress: Callable[[str],
         The GVG (``.gvg``), the cells (``.cells``), the allocation, the
         trajectories (``.trajectory()``), H (``.H``) and J (``.J``).
     """
-    given = {}
-    for name, value in settings.items():
-        if name in _settings.names("cover", groups=("output",)):
-            raise TypeError(f"cover() takes no {name!r}: it writes nothing; pass the result to write_results")
-        given[name] = value
-    values = run_settings(given)
+    written = [name for name in settings if name in _settings.names("cover", groups=("output",))]
+    if written:
+        raise TypeError(f"cover() takes no {written[0]!r}: it writes nothing; pass the result to write_results")
+    values = run_settings(settings)
     if isinstance(map, OccupancyMap):
-        for name in _settings.names("cover", groups=("read",)):
-            if name in given and given[name] != _settings.defaults()[name]:
-                raise ValueError(f"{name} applies when map is a file, not an OccupancyMap")
+        defaults = _settings.defaults()
+        reader = [name for name in _settings.names("cover", groups=("read",)) if values[name] != defaults[name]]
+        if reader:
+            raise ValueError(f"{reader[0]} applies when map is a file, not an OccupancyMap")
         occupancy = map
     else:
         occupancy = read_occupancy(map, values)

@@ -196,3 +196,10 @@ def test_later_layers_win_and_exclusive_settings_clear_each_other():
     assert table.merge("gvg")["gvg"] == "strict" and table.merge("cover")["gvg"] == "auto"
     with pytest.raises(ValueError, match="not both"):
         table.check_all({"density": "x", "density_image": "a.png"})
+
+
+def test_a_map_already_read_takes_no_reader_setting():
+    occupancy = gvgraster.read_map(MAP)
+    with pytest.raises(ValueError, match="unknown applies when map is a file"):
+        gvgraster.cover(occupancy, unknown="free", robots=8, steps=2)
+    assert gvgraster.cover(occupancy, robots=8, steps=2).trajectory().shape[1] == 8
