@@ -30,6 +30,24 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     (per robot, as a descent method would) stopped it at configurations up
     to 1.4x worse on room-like maps (MovingAI room-64-64-8).
 
+**Coarse start.** One step costs a Dijkstra pass over every covered pixel
+(1.4 s on the 3.2 million of nav2's 100by100_20), and the iteration takes tens
+of steps. On a grid of more than ``COARSE_ABOVE`` nodes it first runs on a
+coarse graph (:func:`_coarsen`): blocks of :func:`coarse_factor` pixels a
+side, each cut into its connected pieces, so that it joins what the pixels
+join and no wall is crossed. The steps there cost 100 times less; their J
+is the coarse graph's, an estimate (about 1.5 % low on 100by100_20), and
+``LloydResult.coarse`` counts them. From the coarse graph's best
+configuration the iteration goes on over the pixels with a patience of
+``REFINE_PATIENCE`` steps, and the configurations it compares with the start
+and returns are chosen by J on the pixels: it still never ends above its
+start. On 100by100_20 this takes a geodesic Lloyd from 108 s to 10 s. Its
+final J there is 2.2 % above that of the run over the pixels alone (which
+goes on, slowly, for 72 steps), and within 0.05 % of it on the other public
+maps over ``COARSE_ABOVE`` pixels measured (autolab, rink, the AWS warehouse;
+1.2 % lower on willow-full-0.05). ``coarse=False`` runs every step on the
+pixels.
+
 Run inside the cells of a GVG (the grid split by the cell labels), the
 geodesic iteration is ``law="voronoi"``: each cell's robots split their own
 cell into geodesic Voronoi regions and never leave it.
@@ -44,12 +62,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from gvgraster.frame import Frame
-from gvgraster.geodesic import Grid, reached_cost
+from gvgraster.geodesic import Grid, nearest_sources, reached_cost
 
-__all__ = ["PATIENCE", "RELAX", "LloydResult", "lloyd", "geodesic_lloyd", "through_walls"]
+__all__ = ["COARSE_ABOVE", "COARSE_NODES", "PATIENCE", "RELAX", "LloydResult", "coarse_factor", "lloyd",
+           "geodesic_lloyd", "through_walls"]
 
 #: Steps without a new lowest J after which :func:`geodesic_lloyd` stops.
 PATIENCE = 5
@@ -57,6 +78,15 @@ PATIENCE = 5
 #: Over-relaxation of :func:`geodesic_lloyd`: the target lies this many
 #: times the way from the robot to its region's mass centre.
 RELAX = 1.5
+
+#: :func:`geodesic_lloyd` on a grid of more nodes than this starts on a coarse graph.
+COARSE_ABOVE = 2 ** 18
+
+#: About how many nodes that coarse graph has (see :func:`coarse_factor`).
+COARSE_NODES = 2 ** 16
+
+#: Patience of the pixel steps after a coarse start (see the module notes).
+REFINE_PATIENCE = 2
 
 #: Side in pixels of the blocks in which :func:`lloyd` assigns pixels at once.
 TILE = 8
@@ -83,6 +113,10 @@ class LloydResult:
         For :func:`geodesic_lloyd`, the nodes no robot reaches at the end
         (with ``cost[-1]``, J as :func:`gvgraster.geodesic.coverage_cost`
         gives it there); 0 for :func:`lloyd`.
+    coarse : int
+        For :func:`geodesic_lloyd`, how many steps after the start ran on its
+        coarse graph without J on the pixels: their ``cost`` (``cost[1:1 +
+        coarse]``) is J on that graph, an estimate. Every other cost is J.
     """
 
     positions: np.ndarray
@@ -90,6 +124,7 @@ class LloydResult:
     steps: int
     converged: bool
     unreached: int = 0
+    coarse: int = 0
 
 
 def _centres_of(owner, weight, centres, k):
@@ -103,16 +138,17 @@ def _centres_of(owner, weight, centres, k):
     return mass, centre
 
 
-def _nearest_member(grid, owner, centres, centre):
+def _nearest_member(locate, owner, centres, centre):
     """Of each robot's region, the node nearest the point ``centre[j]``
-    (-1 for an empty region); ties to the lower node.
+    (-1 for an empty region); ties to the lower node. ``locate(points)``
+    gives the node whose pixel contains each point (-1 off the graph).
 
     The pixel that contains a point holds the pixel centre nearest it, so
     where that pixel is in the region it is the answer; only the other
     regions are searched (together, in one pass and a sort of their nodes).
     """
     k = len(centre)
-    at = grid.nodes_of(centre)
+    at = locate(centre)
     out = np.where((at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k)), at, -1)
     fail = np.flatnonzero(out < 0)
     if fail.size:  # one pass over the nodes, then only the regions of these robots
@@ -125,8 +161,124 @@ def _nearest_member(grid, owner, centres, centre):
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _Graph:
+    """What Lloyd's iteration needs of the graph it runs on: the pixels of a
+    :class:`~gvgraster.geodesic.Grid`, or the coarse graph of :func:`_coarsen`.
+
+    ``graph`` (M, M) holds the step lengths; a robot on node ``i`` stands at
+    ``centres[i]``; the node holds density mass ``mass[i]`` with mass centre
+    ``mass_centres[i]``; ``locate(points)`` gives the node of each point (-1
+    off the graph). J is ``r^2 sum mass d^2`` (r the pixels' resolution).
+    """
+
+    grid: Grid
+    graph: csr_matrix
+    centres: np.ndarray
+    mass: np.ndarray
+    mass_centres: np.ndarray
+    locate: Callable[[np.ndarray], np.ndarray]
+
+    @classmethod
+    def of_pixels(cls, grid, phi):
+        centres = grid.centres()
+        return cls(grid, grid.graph, centres, phi, centres, grid.nodes_of)
+
+    def nearest(self, nodes):
+        """(J, unreached) of robots on ``nodes``, and every node's robot."""
+        dist, owner = nearest_sources(self.graph, nodes)
+        return reached_cost(self.grid, self.mass, dist), owner
+
+
+def coarse_factor(n: int, k: int) -> int:
+    """The block side in pixels of the coarse graph on which
+    :func:`geodesic_lloyd` starts, for N nodes and K robots: 1 (no coarse
+    graph) up to ``COARSE_ABOVE`` nodes, else about ``COARSE_NODES`` blocks
+    and never fewer than 256 per robot."""
+    if n <= COARSE_ABOVE:
+        return 1
+    return max(1, int(np.sqrt(n / max(COARSE_NODES, 256 * k))))
+
+
+def _coarsen(grid, phi, factor):
+    """The coarse graph of ``factor`` x ``factor`` blocks, and the coarse node
+    of every pixel node (N,).
+
+    A coarse node is a connected piece of the covered pixels of one block
+    (a block that a wall or a cell boundary cuts gives several), so the
+    coarse graph joins what the pixels join and nothing else. A robot on a
+    coarse node stands on its pixel nearest the piece's centroid; two pieces
+    with a step between their pixels are joined by the distance between those
+    standing points.
+    """
+    n, width = grid.n, grid.shape[1]
+    rows, cols = np.divmod(grid.pixels, width)
+    block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.int32)
+    steps = grid.graph
+    inside = np.repeat(block, np.diff(steps.indptr)) == block[steps.indices]
+    within = csr_matrix((inside.view(np.int8), steps.indices, steps.indptr), shape=(n, n), copy=True)
+    within.eliminate_zeros()  # in place: on copies of the grid's arrays
+    # the graph is symmetric: its strong components are its components, found without a transpose
+    m, piece = connected_components(within, directed=True, connection="strong")
+    piece = piece.astype(np.int64)
+    centres = grid.centres()
+    count = np.bincount(piece, minlength=m)
+    centroid = np.stack([np.bincount(piece, centres[:, i], m) / count for i in (0, 1)], axis=1)
+    mass = np.bincount(piece, phi, m)
+    safe = np.where(mass > 0, mass, 1.0)
+    mass_centres = np.where((mass > 0)[:, None], np.stack(
+        [np.bincount(piece, phi * centres[:, i], m) / safe for i in (0, 1)], axis=1), centroid)
+    d2 = ((centres - centroid[piece]) ** 2).sum(axis=1)
+    order = np.lexsort((d2, piece))  # stable: ties to the lower node
+    stand = order[np.r_[0, np.flatnonzero(np.diff(piece[order])) + 1]]  # (M,) pixel node of each piece
+    between = np.flatnonzero(~inside)
+    tail = np.searchsorted(steps.indptr, between, side="right") - 1
+    joins = csr_matrix((np.ones(between.size), (piece[tail], piece[steps.indices[between]])), shape=(m, m))
+    joins.sum_duplicates()
+    a = np.repeat(np.arange(m), np.diff(joins.indptr))
+    joins.data = np.hypot(*(centres[stand[a]] - centres[stand[joins.indices]]).T)
+    graph = joins
+    coarse = _Graph(grid, graph, centres[stand], mass, mass_centres,
+                    lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
+    return coarse, piece, stand
+
+
+def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
+    """Lloyd's iteration on ``graph`` (a :class:`_Graph`) from robots on
+    ``nodes`` (K,): the nodes (T + 1, K) and (J, unreached) (T + 1) of its
+    steps up to the lowest J, and whether it converged."""
+    k = len(nodes)
+    cost, owner = graph.nearest(nodes)
+    history, costs = [nodes], [cost]
+    best = 0
+    if progress is not None:
+        progress(first_step, cost[0])
+    converged = False
+    for t in range(1, steps + 1):
+        mass, centre = _centres_of(owner, graph.mass, graph.mass_centres, k)
+        here = graph.centres[nodes]
+        target = _nearest_member(graph.locate, owner, graph.centres, here + relax * (centre - here))
+        move = (target >= 0) & (mass > 0) & (target != nodes)
+        if not move.any():
+            converged = True
+            break
+        nodes = np.where(move, target, nodes)
+        cost, owner = graph.nearest(nodes)
+        history.append(nodes)
+        costs.append(cost)
+        if progress is not None:
+            progress(first_step + t, cost[0])
+        if cost[0] < costs[best][0]:
+            best = t
+        elif t - best >= patience:
+            converged = True
+            break
+    return history[:best + 1], costs[:best + 1], converged
+
+
 def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
-                   relax: float = RELAX, progress: Callable[[int, float], None] | None = None) -> LloydResult:
+                   relax: float = RELAX, coarse: bool = True,
+                   progress: Callable[[int, float], None] | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
     Parameters
@@ -146,6 +298,10 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         Over-relaxation: the target point is ``p + relax (C - p)`` for a
         robot at ``p`` whose region has mass centre ``C``, projected onto the
         region (1 is plain Lloyd).
+    coarse : bool
+        On a grid of more than ``COARSE_ABOVE`` nodes, start on the coarse
+        graph of :func:`coarse_factor` (see the module notes); False runs
+        every step on the pixels.
     progress : callable(step, J), optional
 
     Returns
@@ -156,41 +312,34 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
 
     Notes
     -----
-    A step costs one multi-source Dijkstra pass, O(N log N).
+    A step costs one multi-source Dijkstra pass, O(N log N) on the pixels.
     """
     xy = np.asarray(xy, float).reshape(-1, 2)
-    k = len(xy)
     nodes = grid.nodes_of(xy)
     if (nodes < 0).any():
         raise ValueError(f"robot {int(np.flatnonzero(nodes < 0)[0])} does not stand on a covered pixel")
-    centres = grid.centres()
-    dist, owner = grid.nearest(nodes)
-    history, costs = [xy], [reached_cost(grid, phi, dist)]
-    best = 0
-    if progress is not None:
-        progress(0, costs[0][0])
-    converged = False
-    for t in range(1, steps + 1):
-        mass, centre = _centres_of(owner, phi, centres, k)
-        here = centres[nodes]
-        target = _nearest_member(grid, owner, centres, here + relax * (centre - here))
-        move = (target >= 0) & (mass > 0) & (target != nodes)
-        if not move.any():
-            converged = True
-            break
-        nodes = np.where(move, target, nodes)
-        dist, owner = grid.nearest(nodes)
-        history.append(centres[nodes])
-        costs.append(reached_cost(grid, phi, dist))
-        if progress is not None:
-            progress(t, costs[-1][0])
-        if costs[-1][0] < costs[best][0]:
-            best = t
-        elif t - best >= patience:
-            converged = True
-            break
-    return LloydResult(np.array(history[:best + 1]), np.array([j for j, _ in costs[:best + 1]]), best, converged,
-                       costs[best][1])
+    pixels = _Graph.of_pixels(grid, phi)
+    factor = coarse_factor(grid.n, len(xy)) if coarse else 1
+    options = {"patience": patience, "relax": relax, "progress": progress}
+    if factor == 1:
+        history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
+        return _result(pixels, xy, history, costs, converged)
+    graph, piece, stand = _coarsen(grid, phi, factor)
+    start = pixels.nearest(nodes)[0]
+    rough, rough_costs, _ = _iterate(graph, piece[nodes], steps=steps, **options)
+    fine, fine_costs, converged = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1,
+                                           first_step=len(rough) - 1,
+                                           **{**options, "patience": min(patience, REFINE_PATIENCE)})
+    if fine_costs[-1][0] >= start[0]:  # the whole run ends no lower than it started: stay
+        return _result(pixels, xy, [nodes], [start], True)
+    return _result(pixels, xy, [nodes] + [stand[p] for p in rough[1:-1]] + fine,
+                   [start] + rough_costs[1:-1] + fine_costs, converged, coarse=max(len(rough) - 2, 0))
+
+
+def _result(pixels, xy, history, costs, converged, coarse=0):
+    positions = np.array([xy] + [pixels.centres[nodes] for nodes in history[1:]])
+    return LloydResult(positions, np.array([j for j, _ in costs]), len(history) - 1, converged, costs[-1][1],
+                       coarse)
 
 
 def _blocks(grid, tile):
@@ -263,7 +412,7 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
         mass, centre = _centres_of(owner, phi, centres, k)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
-        nearest = _nearest_member(grid, owner, centres, centre)
+        nearest = _nearest_member(grid.nodes_of, owner, centres, centre)
         target = np.where(on_own[:, None], centre, centres[np.maximum(nearest, 0)])
         target = np.where(((mass > 0) & (nearest >= 0))[:, None], target, xy)
         moved = np.hypot(*(target - xy).T).max() if k else 0.0

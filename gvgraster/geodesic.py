@@ -32,7 +32,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from gvgraster.frame import Frame
 
-__all__ = ["Grid", "coverage_cost", "reached_cost"]
+__all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost"]
 
 # The 8 steps (row, col), each with its length in pixels; the first four
 # are orthogonal.
@@ -144,16 +144,23 @@ class Grid:
             Index into ``sources`` of the nearest one (ties: any shortest),
             -1 where none is reached.
         """
-        sources = np.asarray(sources, np.int64)
-        if sources.size == 0:
-            return np.full(self.n, np.inf), np.full(self.n, -1, np.int64)
-        first, where = np.unique(sources, return_index=True)
-        dist, _, src = dijkstra(self.graph, directed=True, indices=first, min_only=True,
-                                return_predecessors=True)
-        owner = np.full(self.n, -1, np.int64)
-        hit = src >= 0
-        owner[hit] = where[np.searchsorted(first, src[hit])]
-        return dist, owner
+        return nearest_sources(self.graph, sources)
+
+
+def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Grid.nearest` on any weighted graph (M, M): the distance of
+    every node to the nearest of the nodes ``sources`` (K,), and the index
+    into ``sources`` of that one (-1 and ``inf`` where none is reached)."""
+    n = graph.shape[0]
+    sources = np.asarray(sources, np.int64)
+    if sources.size == 0:
+        return np.full(n, np.inf), np.full(n, -1, np.int64)
+    first, where = np.unique(sources, return_index=True)
+    dist, _, src = dijkstra(graph, directed=True, indices=first, min_only=True, return_predecessors=True)
+    owner = np.full(n, -1, np.int64)
+    hit = src >= 0
+    owner[hit] = where[np.searchsorted(first, src[hit])]
+    return dist, owner
 
 
 def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, int]:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
+from gvgraster.baselines import coarse_factor, geodesic_lloyd, lloyd, through_walls
 from gvgraster.geodesic import Grid, coverage_cost
 from references import PUBLIC, geodesic_cost, plain_geodesic_lloyd, random_hole_map, read_free
 
@@ -152,7 +152,7 @@ def test_nearest_member_of_each_region_by_brute_force():
     owner = rng.integers(-1, 6, grid.n)  # 6 regions (-1: unreached), scattered
     owner[owner == 4] = -1  # region 4 is empty
     points = rng.uniform(-5, 65, (6, 2))  # mostly not on their region's pixels
-    got = _nearest_member(grid, owner, centres, points)
+    got = _nearest_member(grid.nodes_of, owner, centres, points)
     for j in range(6):
         mine = np.flatnonzero(owner == j)
         if not mine.size:
@@ -160,3 +160,104 @@ def test_nearest_member_of_each_region_by_brute_force():
             continue
         d2 = ((centres[mine] - points[j]) ** 2).sum(axis=1)
         assert got[j] == mine[np.flatnonzero(d2 == d2.min())[0]]
+
+
+def test_coarse_factor_by_hand():
+    from gvgraster.baselines import COARSE_ABOVE, COARSE_NODES
+
+    assert coarse_factor(COARSE_ABOVE, 20) == 1  # small grids run on their pixels only
+    assert coarse_factor(36 * COARSE_NODES, 20) == 6  # about COARSE_NODES blocks of 6 x 6 pixels
+    assert coarse_factor(36 * COARSE_NODES, 2304) == 2  # but at least 256 blocks per robot: 36 / 9 = 4 pixels
+    assert coarse_factor(COARSE_ABOVE + 1, 10 ** 6) == 1
+
+
+def test_coarse_pieces_never_join_across_a_wall_and_keep_every_step_between_them():
+    from scipy.sparse.csgraph import connected_components
+
+    from gvgraster.baselines import _coarsen
+
+    rng = np.random.default_rng(3)
+    covered = rng.random((37, 53)) > 0.25
+    covered[:, 20] = False  # a wall one pixel thick, inside blocks of 3 or 4: it must cut them
+    covered[10, 20] = True  # with a one-pixel door
+    labels = np.where(np.arange(53)[None, :] < 40, 1, 2) * np.ones((37, 1), int)  # and a cell boundary
+    for split in (None, labels):
+        grid = Grid.from_mask(covered, labels=split)
+        phi = rng.random(grid.n)
+        for factor in (3, 4):
+            coarse, piece, stand = _coarsen(grid, phi, factor)
+            rows, cols = np.divmod(grid.pixels, grid.shape[1])
+            m = piece.max() + 1
+            for p in range(m):  # a piece: pixels of one block, connected by the grid's own steps
+                mine = np.flatnonzero(piece == p)
+                assert np.unique(rows[mine] // factor).size == np.unique(cols[mine] // factor).size == 1
+                sub = grid.graph[mine][:, mine]
+                assert connected_components(sub, directed=False)[0] == 1
+                assert piece[stand[p]] == p
+            # pieces of one block that a step joins would be one piece
+            tail, head = grid.graph.nonzero()
+            same_block = (rows[tail] // factor == rows[head] // factor) & (cols[tail] // factor == cols[head] // factor)
+            assert (piece[tail][same_block] == piece[head][same_block]).all()
+            # a coarse edge exactly where a step joins two pieces, as long as their standing points are apart
+            want = {(a, b) for a, b in zip(piece[tail], piece[head]) if a != b}
+            got = set(zip(*coarse.graph.nonzero()))
+            assert got == want
+            a, b = coarse.graph.nonzero()
+            np.testing.assert_allclose(np.asarray(coarse.graph[a, b]).ravel(),
+                                       np.hypot(*(coarse.centres[a] - coarse.centres[b]).T))
+            # the coarse graph joins exactly what the pixels join
+            assert connected_components(coarse.graph)[0] == connected_components(grid.graph)[0]
+            np.testing.assert_allclose(coarse.mass, np.bincount(piece, phi))
+
+
+def _coarse_everywhere(monkeypatch):
+    """Make geodesic_lloyd start coarse on the small grids of these tests."""
+    import gvgraster.baselines as baselines
+
+    monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
+    monkeypatch.setattr(baselines, "COARSE_NODES", 16)
+
+
+@pytest.mark.parametrize("name,covered", list(hole_maps())[:3], ids=[m[0] for m in hole_maps()][:3])
+def test_coarse_start_ends_with_true_J_below_the_start(name, covered, monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    from scipy import ndimage as ndi
+
+    lab, _ = ndi.label(covered)
+    covered = lab == np.argmax(np.bincount(lab.ravel())[1:]) + 1
+    grid = Grid.from_mask(covered)
+    phi = np.random.default_rng(0).random(covered.shape)
+    start = random_starts(covered, 3, 0)
+    assert coarse_factor(grid.n, 3) > 1
+    res = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start)
+    # every cost after the coarse steps is J, from the independent Dijkstra
+    for t in [0] + list(range(res.coarse + 1, res.steps + 1)):
+        assert res.cost[t] == pytest.approx(geodesic_cost(covered, phi, res.positions[t])[0], rel=1e-9)
+    assert res.cost[-1] < res.cost[0]
+    assert (grid.nodes_of(res.positions.reshape(-1, 2)) >= 0).all()
+    ref = plain_geodesic_lloyd(covered, phi, start)
+    j_ref, _ = geodesic_cost(covered, phi, [centre(r, c, covered.shape) for r, c in ref])
+    assert res.cost[-1] <= 1.1 * j_ref, (res.cost[-1], j_ref)
+
+
+def test_coarse_start_keeps_every_robot_in_its_label(monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    covered = np.ones((60, 90), bool)
+    labels = 1 + (np.arange(90)[None, :] >= 31) + (np.arange(90)[None, :] >= 62) * np.ones((60, 1), int)
+    grid = Grid.from_mask(covered, labels=labels)
+    start = [[1.5, 1.5], [2.5, 1.5], [40.5, 58.5], [88.5, 0.5], [87.5, 30.5]]
+    res = geodesic_lloyd(grid, np.ones(grid.n), start)
+    assert res.coarse > 0
+    rows, cols, _ = grid.frame.pixel_of(res.positions.reshape(-1, 2))
+    own = labels[rows, cols].reshape(res.positions.shape[:2])
+    assert (own == own[0]).all()
+
+
+def test_a_coarse_start_that_ends_higher_stays_at_the_start(monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    grid = Grid.from_mask(np.ones((64, 64), bool))
+    # the best pixel for one robot on a uniform square is a middle one; blocks of 4 stand elsewhere
+    res = geodesic_lloyd(grid, np.ones(grid.n), [[31.5, 31.5]])
+    assert res.steps == 0 and res.converged
+    np.testing.assert_array_equal(res.positions, [[[31.5, 31.5]]])
+    assert res.cost[0] == pytest.approx(geodesic_cost(np.ones((64, 64), bool), np.ones((64, 64)), [[31.5, 31.5]])[0])

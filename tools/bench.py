@@ -136,6 +136,7 @@ def main(argv=None):
             print("size   gvg seconds per Mpx   / at the smallest size")
             for size, t in per_pixel.items():
                 print(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
+        ratios = {}
         for i, path in enumerate(args.cover):
             print(f"cover {path}:")
             (tmp / f"cover{i}").mkdir()
@@ -143,8 +144,15 @@ def main(argv=None):
                                "cover": lambda out: gvgraster("cover", path, "--out", out, "--no-figures")},
                               args.repeat, tmp / f"cover{i}")
             show(results)
-            print(f"  ratio cover / edt = {results['cover'][0] / results['edt'][0]:5.2f}  "
+            ratios[path] = results["cover"][0] / results["edt"][0], results["cover"][0]
+            print(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
                   "(target <= 5 on 100by100_20, <= 10 on every public map)")
+        if len(ratios) > 1:
+            print(f"cover / edt over {len(ratios)} maps, worst first: median "
+                  f"{np.median([r for r, _ in ratios.values()]):.2f}, "
+                  f"{sum(r > 10 for r, _ in ratios.values())} above 10")
+            for path, (ratio, seconds) in sorted(ratios.items(), key=lambda item: -item[1][0]):
+                print(f"  {ratio:6.2f}  {seconds:7.2f} s  {path}")
 
 
 if __name__ == "__main__":
