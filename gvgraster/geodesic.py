@@ -100,15 +100,23 @@ class Grid:
         for k in range(4, 8):  # a diagonal step needs both pixels beside it: two orthogonal steps
             dr, dc = _STEPS[k]
             ok[k] &= ok[_ORTHOGONAL[(dr, 0)]] & ok[_ORTHOGONAL[(0, dc)]]
-        if labels is not None:
-            flat = np.asarray(labels).ravel()
-            own = flat[pixels]
-            ok &= flat[pixels[np.where(ok, nbr, 0)]] == own[None, :]
         ok, nbr = np.ascontiguousarray(ok.T), np.ascontiguousarray(nbr.T)
         indptr = np.r_[0, np.cumsum(ok.sum(axis=1))]
         data = np.broadcast_to(_LENGTHS * float(resolution), ok.shape)[ok]
         graph = csr_matrix((data, nbr[ok], indptr), shape=(pixels.size, pixels.size))
-        return cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph, float(yaw))
+        grid = cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph, float(yaw))
+        return grid if labels is None else grid.split(labels)
+
+    def split(self, labels: np.ndarray) -> Grid:
+        """The same grid with steps only between pixels of equal ``labels``
+        (H, W) int. O(number of steps), without building the grid anew."""
+        own = np.asarray(labels).ravel()[self.pixels]
+        steps = self.graph
+        keep = np.repeat(own, np.diff(steps.indptr)) == own[steps.indices]
+        graph = csr_matrix((np.where(keep, steps.data, 0.0), steps.indices, steps.indptr), shape=steps.shape,
+                           copy=True)
+        graph.eliminate_zeros()  # in place: on copies of this grid's arrays
+        return Grid(self.shape, self.resolution, self.origin, self.pixels, self.node, graph, self.yaw)
 
     @property
     def n(self):

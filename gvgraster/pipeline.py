@@ -451,7 +451,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     t = time.perf_counter()
     if settings["law"] == "voronoi":
         say("coverage: geodesic Lloyd inside each cell")
-        coverage, order = cover_voronoi(gvg.frame, cells, scene.phi, xy1, cell1, steps=settings["steps"],
+        coverage, order = cover_voronoi(scene.grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
                                         progress=report)
     else:
         say("Frenet frames of the cells")

@@ -21,7 +21,6 @@ import numpy as np
 from gvgraster.baselines import geodesic_lloyd
 from gvgraster.cells import group_curve
 from gvgraster.control import CoverageResult
-from gvgraster.frame import Frame
 from gvgraster.frenet import CellFrame, build_cell_frame
 from gvgraster.geodesic import Grid
 from gvgraster.gvg import GVG
@@ -56,14 +55,15 @@ def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> t
     return np.array(frames_xy), np.array(frames_cell)
 
 
-def cover_voronoi(frame: Frame, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
+def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
                   steps: int, progress: Callable[[int, float], None] | None = None
                   ) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
     Parameters
     ----------
-    frame : gvgraster.frame.Frame
+    grid : gvgraster.geodesic.Grid
+        The covered pixels, cut here along the cell boundaries.
     cells : (H, W) int
         Cell labels, 0 off the covered pixels.
     phi : (H, W) float
@@ -78,8 +78,7 @@ def cover_voronoi(frame: Frame, cells: np.ndarray, phi: np.ndarray, xy: np.ndarr
     order : (K,) int
         The robot id of every column (here the identity).
     """
-    in_cells = Grid.from_mask(cells > 0, resolution=frame.resolution, origin=frame.origin, labels=cells,
-                              yaw=frame.yaw)
+    in_cells = grid.split(cells)
     inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy, steps=steps, progress=progress)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)
