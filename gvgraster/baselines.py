@@ -35,18 +35,20 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
 of steps. On a grid of more than ``COARSE_ABOVE`` nodes it first runs on a
 coarse graph (:func:`_coarsen`): blocks of :func:`coarse_factor` pixels a
 side, each cut into its connected pieces, so that it joins what the pixels
-join and no wall is crossed. The steps there cost 100 times less; their J
+join and no wall is crossed. Its steps are Dijkstra passes over some
+``COARSE_NODES`` nodes instead of millions; their J
 is the coarse graph's, an estimate (about 1.5 % low on 100by100_20), and
 ``LloydResult.coarse`` counts them. From the coarse graph's best
 configuration the iteration goes on over the pixels with a patience of
 ``REFINE_PATIENCE`` steps, and the configurations it compares with the start
 and returns are chosen by J on the pixels: it still never ends above its
-start. On 100by100_20 this takes a geodesic Lloyd from 108 s to 10 s. Its
-final J there is 2.2 % above that of the run over the pixels alone (which
-goes on, slowly, for 72 steps), and within 0.05 % of it on the other public
-maps over ``COARSE_ABOVE`` pixels measured (autolab, rink, the AWS warehouse;
-1.2 % lower on willow-full-0.05). ``coarse=False`` runs every step on the
-pixels.
+start. Measured from cover's random start with 20 robots, against the same
+iteration over the pixels alone: on nav2's 100by100_20 (3.2 million pixels)
+8.5 s instead of 103 s, with a final J 2.2 % higher (the pixels alone go on,
+slowly, for 72 steps); on nav2's warehouse (1.4 million) 4.0 s instead of
+36 s, J 0.3 % higher; on the four other public maps over ``COARSE_ABOVE``
+pixels 1.2x to 4.6x faster, J within 0.05 % (1.2 % lower on Willow Garage at
+0.05 m). ``coarse=False`` runs every step on the pixels.
 
 Run inside the cells of a GVG (the grid split by the cell labels), the
 geodesic iteration is ``law="voronoi"``: each cell's robots split their own

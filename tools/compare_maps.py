@@ -118,7 +118,10 @@ def write_doc(doc, rows, methods, robots, jobs, date):
         f"`gvgraster compare MAP --robots {robots}` with the default settings: uniform density, seed 0, "
         f"the same random start for every method. Numbers are J_final of each method divided by J_final of "
         f"`{BASE}` from the same start (lower is better; below 1 beats it). J is the geodesic coverage cost "
-        "r^2 sum phi d^2 over the covered pixels (README). `gvg-polish` is `cover`'s default. "
+        "r^2 sum phi d^2 over the covered pixels (README). `gvg-polish` is `cover`'s default. On maps of "
+        "more than 2^18 covered pixels every geodesic Lloyd (the polish, law voronoi and `geodesic-lloyd`) "
+        "starts on a coarse graph (`gvgraster.baselines`), which ends up to 2.2 % higher than pixel steps "
+        "alone would (nav2's 100by100_20). "
         f"Run on {date}, {jobs} map(s) at a time; seconds are whole `compare` processes (every method "
         "and the figure).",
         "",
