@@ -3,6 +3,7 @@
     python tools/bench.py                      # gvg at 4096 x 4096, about 400 obstacles
     python tools/bench.py --sizes 1024,2048,4096,8192 --skip-naive   # the linear-cost table
     python tools/bench.py --cover ../shared/maps-public/nav2/100by100_20.yaml   # cover against one EDT
+    python tools/bench.py --sizes "" --repeat 1 --public    # cover on every public map, worst ratio first
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -14,7 +15,9 @@ imports, reading and writing included:
 * ``gvg``: ``gvgraster gvg MAP --no-figures``;
 * ``naive``: the naive chain, that EDT + skimage skeletonize of the free
   space + skimage watershed of -clearance seeded by the skeleton;
-* ``cover``: ``gvgraster cover MAP --no-figures`` (with ``--cover``);
+* ``cover``: ``gvgraster cover MAP --no-figures`` (with ``--cover``, or
+  ``--public`` for every public map as tools/realmaps.py finds them, with
+  their resolution flags);
 
 and the ratios gvg / edt (target <= 2), naive / gvg (target >= 4) and
 cover / edt (target <= 5 on nav2's 100by100_20, <= 10 on every public map),
@@ -33,17 +36,29 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from realmaps import DEFAULT_MAPS, ROOT, find_maps  # noqa: E402
 
 # The reference processes: read the map's image with OpenCV (a ROS YAML's
-# image: key names it) and threshold it, then the primitive.
-_READ = ("import sys, cv2, yaml; from pathlib import Path; p = Path(sys.argv[1]); "
-         "p = p.parent / yaml.safe_load(p.read_text())['image'] if p.suffix == '.yaml' else p; "
-         "free = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127; from scipy import ndimage as ndi; ")
-EDT = _READ + "ndi.distance_transform_edt(free, return_indices=True)"
-NAIVE = (_READ + "from skimage.morphology import skeletonize; from skimage.segmentation import watershed; "
-         "import numpy as np; d = ndi.distance_transform_edt(free, return_indices=True)[0]; "
-         "m = ndi.label(skeletonize(free), structure=np.ones((3, 3)))[0]; watershed(-d, markers=m, mask=free)")
+# image: key names it; a MovingAI .map is text, '.', 'G' and 'S' free) and
+# threshold it, then the primitive.
+_READ = """
+import sys
+from pathlib import Path
+import cv2, numpy as np, yaml
+from scipy import ndimage as ndi
+p = Path(sys.argv[1])
+if p.suffix == '.map':
+    rows = p.read_text().split('map', 1)[1].split()
+    free = np.isin(np.frombuffer(''.join(rows).encode(), np.uint8).reshape(len(rows), -1), list(b'.GS'))
+else:
+    p = p.parent / yaml.safe_load(p.read_text())['image'] if p.suffix == '.yaml' else p
+    free = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127
+"""
+EDT = _READ + "ndi.distance_transform_edt(free, return_indices=True)\n"
+NAIVE = (_READ + "from skimage.morphology import skeletonize; from skimage.segmentation import watershed\n"
+         "d = ndi.distance_transform_edt(free, return_indices=True)[0]\n"
+         "m = ndi.label(skeletonize(free), structure=np.ones((3, 3)))[0]\nwatershed(-d, markers=m, mask=free)\n")
 
 
 def bench_map(size, obstacles, seed=0):
@@ -118,7 +133,10 @@ def main(argv=None):
     parser.add_argument("--skip-naive", action="store_true", help="skip the slow naive chain")
     parser.add_argument("--repeat", type=int, default=5, help="interleaved repetitions (default 5)")
     parser.add_argument("--cover", nargs="*", default=[], metavar="MAP", help="also time cover on these maps")
+    parser.add_argument("--public", nargs="?", const=DEFAULT_MAPS, type=Path, metavar="DIR",
+                        help=f"also time cover on every public map (default folder {DEFAULT_MAPS})")
     args = parser.parse_args(argv)
+    covers = [(Path(path), []) for path in args.cover] + (find_maps(args.public) if args.public else [])
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -137,11 +155,11 @@ def main(argv=None):
             for size, t in per_pixel.items():
                 print(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
         ratios = {}
-        for i, path in enumerate(args.cover):
-            print(f"cover {path}:")
+        for i, (path, extra) in enumerate(covers):
+            print(f"cover {path} {' '.join(extra)}:")
             (tmp / f"cover{i}").mkdir()
             results = medians({"edt": lambda out: [sys.executable, "-c", EDT, str(path)],
-                               "cover": lambda out: gvgraster("cover", path, "--out", out, "--no-figures")},
+                               "cover": lambda out: gvgraster("cover", path, "--out", out, "--no-figures", *extra)},
                               args.repeat, tmp / f"cover{i}")
             show(results)
             ratios[path] = results["cover"][0] / results["edt"][0], results["cover"][0]
