@@ -52,7 +52,9 @@ if p.suffix == '.map':
     rows = p.read_text().split('map', 1)[1].split()
     free = np.isin(np.frombuffer(''.join(rows).encode(), np.uint8).reshape(len(rows), -1), list(b'.GS'))
 else:
-    p = p.parent / yaml.safe_load(p.read_text())['image'] if p.suffix == '.yaml' else p
+    if p.suffix == '.yaml':  # the image it names, or one of its own name (as gvgraster reads it)
+        named = p.parent / yaml.safe_load(p.read_text())['image']
+        p = named if named.exists() else p.with_suffix(named.suffix)
     free = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127
 """
 EDT = _READ + "ndi.distance_transform_edt(free, return_indices=True)\n"
