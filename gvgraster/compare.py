@@ -134,13 +134,13 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
                 straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])
             crossed = sum(_through_walls(p, occupancy) for p in straight)
             if spec["polish"]:  # as cover does it: geodesic Lloyd from the cells' final positions
-                polish = geodesic_lloyd(grid, phi, final, steps=settings["steps"])
+                polish = geodesic_lloyd(grid, phi, final, steps=settings["steps"], coarse=settings["coarse"])
                 final, steps = polish.positions[-1], steps + polish.steps
         elif name == "lloyd":
             res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
             final, steps, crossed = res.positions[-1], res.steps, _through_walls(res.positions, occupancy)
         else:
-            res = geodesic_lloyd(grid, phi, scene.xy0, steps=settings["steps"])
+            res = geodesic_lloyd(grid, phi, scene.xy0, steps=settings["steps"], coarse=settings["coarse"])
             final, steps, crossed = res.positions[-1], res.steps, 0
         seconds = time.perf_counter() - t
         j, unreached = coverage_cost(grid, phi, final)

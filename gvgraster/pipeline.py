@@ -452,7 +452,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     if settings["law"] == "voronoi":
         say("coverage: geodesic Lloyd inside each cell")
         coverage, order = cover_voronoi(scene.grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
-                                        progress=report)
+                                        coarse=settings["coarse"], progress=report)
     else:
         say("Frenet frames of the cells")
         frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
@@ -487,7 +487,8 @@ def _polish(scene, positions, settings, say, seconds):
         if step % 50 == 0:
             say(f"polish step {step}, J = {j:.6g}")
 
-    polish = geodesic_lloyd(scene.grid, scene.phi_nodes, positions, steps=settings["steps"], progress=report)
+    polish = geodesic_lloyd(scene.grid, scene.phi_nodes, positions, steps=settings["steps"],
+                            coarse=settings["coarse"], progress=report)
     seconds["polish"] = time.perf_counter() - t
     return polish, polish.positions[-1]
 

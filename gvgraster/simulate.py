@@ -56,7 +56,7 @@ def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> t
 
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
-                  steps: int, progress: Callable[[int, float], None] | None = None
+                  steps: int, coarse: bool = True, progress: Callable[[int, float], None] | None = None
                   ) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
@@ -70,6 +70,9 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     xy : (K, 2)
         Start positions, each in its cell ``cell_of`` (K,) (1..G).
     steps : int
+    coarse : bool
+        Start on a coarse graph on large grids (see
+        :func:`gvgraster.baselines.geodesic_lloyd`).
     progress : callable(step, cost), optional
 
     Returns
@@ -79,7 +82,8 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
         The robot id of every column (here the identity).
     """
     in_cells = grid.split(cells)
-    inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy, steps=steps, progress=progress)
+    inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy, steps=steps, coarse=coarse,
+                           progress=progress)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)
     return coverage, np.arange(len(xy))

@@ -307,3 +307,34 @@ def test_no_robot_drives_over_a_removed_speck(tmp_path):
     on = specks[np.floor(r + 0.5).astype(int), np.floor(c + 0.5).astype(int)]
     assert not on.any()
     assert (phase == "balance").sum() > 9  # some robots drove
+
+
+def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
+    """With the coarse threshold lowered to this small map, ``coarse`` decides
+    whether law voronoi and the polish start coarse, and compare's baseline too."""
+    import gvgraster
+    import gvgraster.baselines as baselines
+    from gvgraster.compare import compare
+    from gvgraster.occupancy import read_map
+
+    monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
+    monkeypatch.setattr(baselines, "COARSE_NODES", 16)
+    seen = []
+    real = baselines.geodesic_lloyd
+
+    def spy(*args, **kwargs):
+        result = real(*args, **kwargs)
+        seen.append((kwargs["coarse"], result.coarse))
+        return result
+
+    for module in ("gvgraster.simulate", "gvgraster.pipeline", "gvgraster.compare"):
+        monkeypatch.setattr(f"{module}.geodesic_lloyd", spy)
+    for coarse in (True, False):
+        seen.clear()
+        run = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, coarse=coarse)
+        assert [c for c, _ in seen] == [coarse, coarse]  # law voronoi, then the polish
+        assert (run.polish.coarse > 0) == coarse and all((n > 0) <= coarse for _, n in seen)
+        seen.clear()
+        compare(read_map(MAPS / "rooms_doors.png"), {"robots": 6, "coarse": coarse},
+                methods=("gvg-polish", "geodesic-lloyd"))
+        assert [c for c, _ in seen] == [coarse] * 3

@@ -36,8 +36,8 @@ SAMPLES = {
     "unknown": "free", "max_pixels": 10_000_000, "resolution": 0.5, "origin": (2.0, -3.0), "gvg": "strict",
     "min_obstacle_area": 0.5, "spur_length": 2.0, "robot_radius": 0.3, "component": "all", "robots": 9,
     "density": "x + 1", "density_image": "phi.png", "start": "start.csv", "seed": 3, "merge": False,
-    "method": "paper", "rounds": 10, "law": "centroid", "polish": False, "steps": 3, "gain": 0.2, "dt": 0.5,
-    "out": "elsewhere", "figures": True, "animate": "gif",
+    "method": "paper", "rounds": 10, "law": "centroid", "polish": False, "coarse": False, "steps": 3, "gain": 0.2,
+    "dt": 0.5, "out": "elsewhere", "figures": True, "animate": "gif",
 }
 PATHS = ("density_image", "start", "out")
 
@@ -130,8 +130,8 @@ BAD = {
     "unknown": "maybe", "max_pixels": 0, "resolution": -1.0, "origin": (1.0, float("inf")), "gvg": "loose",
     "min_obstacle_area": -1.0, "spur_length": -0.5, "robot_radius": -2.0, "component": "some", "robots": 0,
     "density": "x +", "density_image": "missing.png", "start": "missing.csv", "seed": -1, "merge": "yes",
-    "method": "best", "rounds": 0, "law": "fast", "polish": 1, "steps": -3, "gain": 0.0, "dt": -1.0,
-    "out": "", "figures": "no", "animate": "avi",
+    "method": "best", "rounds": 0, "law": "fast", "polish": 1, "coarse": "no", "steps": -3, "gain": 0.0,
+    "dt": -1.0, "out": "", "figures": "no", "animate": "avi",
 }
 
 
