@@ -203,8 +203,9 @@ def coarse_factor(n: int, k: int) -> int:
 
 
 def _coarsen(grid, phi, factor):
-    """The coarse graph of ``factor`` x ``factor`` blocks, and the coarse node
-    of every pixel node (N,).
+    """The coarse graph (a :class:`_Graph`) of ``factor`` x ``factor``
+    blocks, the coarse node of every pixel node (N,), and the pixel node on
+    which a robot on each coarse node stands (M,).
 
     A coarse node is a connected piece of the covered pixels of one block
     (a block that a wall or a cell boundary cuts gives several), so the
@@ -239,8 +240,7 @@ def _coarsen(grid, phi, factor):
     joins.sum_duplicates()
     a = np.repeat(np.arange(m), np.diff(joins.indptr))
     joins.data = np.hypot(*(centres[stand[a]] - centres[stand[joins.indices]]).T)
-    graph = joins
-    coarse = _Graph(grid, graph, centres[stand], mass, mass_centres,
+    coarse = _Graph(grid, joins, centres[stand], mass, mass_centres,
                     lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
     return coarse, piece, stand
 

@@ -23,7 +23,7 @@ Shapes: (H, W) the image; N covered pixels; K robots.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -116,7 +116,7 @@ class Grid:
         graph = csr_matrix((np.where(keep, steps.data, 0.0), steps.indices, steps.indptr), shape=steps.shape,
                            copy=True)
         graph.eliminate_zeros()  # in place: on copies of this grid's arrays
-        return Grid(self.shape, self.resolution, self.origin, self.pixels, self.node, graph, self.yaw)
+        return replace(self, graph=graph)
 
     @property
     def n(self):
