@@ -202,10 +202,11 @@ def coarse_factor(n: int, k: int) -> int:
     return max(1, int(np.sqrt(n / max(COARSE_NODES, 256 * k))))
 
 
-def _coarsen(grid, phi, factor):
+def _coarsen(pixels, factor):
     """The coarse graph (a :class:`_Graph`) of ``factor`` x ``factor``
-    blocks, the coarse node of every pixel node (N,), and the pixel node on
-    which a robot on each coarse node stands (M,).
+    blocks of ``pixels`` (the :class:`_Graph` of a grid's pixels), the
+    coarse node of every pixel node (N,), and the pixel node on which a
+    robot on each coarse node stands (M,).
 
     A coarse node is a connected piece of the covered pixels of one block
     (a block that a wall or a cell boundary cuts gives several), so the
@@ -214,6 +215,7 @@ def _coarsen(grid, phi, factor):
     with a step between their pixels are joined by the distance between those
     standing points.
     """
+    grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
     n, width = grid.n, grid.shape[1]
     rows, cols = np.divmod(grid.pixels, width)
     block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.int32)
@@ -224,7 +226,6 @@ def _coarsen(grid, phi, factor):
     # the graph is symmetric: its strong components are its components, found without a transpose
     m, piece = connected_components(within, directed=True, connection="strong")
     piece = piece.astype(np.int64)
-    centres = grid.centres()
     count = np.bincount(piece, minlength=m)
     centroid = np.stack([np.bincount(piece, centres[:, i], m) / count for i in (0, 1)], axis=1)
     mass = np.bincount(piece, phi, m)
@@ -326,7 +327,7 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     if factor == 1:
         history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
         return _result(pixels, xy, history, costs, converged)
-    graph, piece, stand = _coarsen(grid, phi, factor)
+    graph, piece, stand = _coarsen(pixels, factor)
     start = pixels.nearest(nodes)[0]
     rough, rough_costs, _ = _iterate(graph, piece[nodes], steps=steps, **options)
     fine, fine_costs, converged = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1,

@@ -174,7 +174,7 @@ def test_coarse_factor_by_hand():
 def test_coarse_pieces_never_join_across_a_wall_and_keep_every_step_between_them():
     from scipy.sparse.csgraph import connected_components
 
-    from gvgraster.baselines import _coarsen
+    from gvgraster.baselines import _coarsen, _Graph
 
     rng = np.random.default_rng(3)
     covered = rng.random((37, 53)) > 0.25
@@ -185,7 +185,7 @@ def test_coarse_pieces_never_join_across_a_wall_and_keep_every_step_between_them
         grid = Grid.from_mask(covered, labels=split)
         phi = rng.random(grid.n)
         for factor in (3, 4):
-            coarse, piece, stand = _coarsen(grid, phi, factor)
+            coarse, piece, stand = _coarsen(_Graph.of_pixels(grid, phi), factor)
             rows, cols = np.divmod(grid.pixels, grid.shape[1])
             m = piece.max() + 1
             for p in range(m):  # a piece: pixels of one block, connected by the grid's own steps
