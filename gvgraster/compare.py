@@ -127,7 +127,7 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
                 runs[key] = run, time.perf_counter() - t
             run, seconds = runs[key]
             t = time.perf_counter() - seconds  # the run's own seconds count for every method that uses it
-            final = run.final
+            final, (j, unreached) = run.final, (run.J["final"], run.J["unreached_pixels"])
             steps = run.trajectory().shape[0] - 1
             straight = [run.balance_positions]
             if spec["law"] != "voronoi":
@@ -136,15 +136,17 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
             if spec["polish"]:  # as cover does it: geodesic Lloyd from the cells' final positions
                 polish = geodesic_lloyd(grid, phi, final, steps=settings["steps"], coarse=settings["coarse"])
                 final, steps = polish.positions[-1], steps + polish.steps
+                j, unreached = polish.cost[-1], polish.unreached
         elif name == "lloyd":
             res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
             final, steps, crossed = res.positions[-1], res.steps, _through_walls(res.positions, occupancy)
+            j, unreached = coverage_cost(grid, phi, final)
         else:
             res = geodesic_lloyd(grid, phi, scene.xy0, steps=settings["steps"], coarse=settings["coarse"])
             final, steps, crossed = res.positions[-1], res.steps, 0
+            j, unreached = res.cost[-1], res.unreached  # J where it ended, measured on the same grid
         seconds = time.perf_counter() - t
-        j, unreached = coverage_cost(grid, phi, final)
-        rows.append(MethodResult(name, start, j, int(steps), seconds, int(crossed), final, unreached))
+        rows.append(MethodResult(name, start, float(j), int(steps), seconds, int(crossed), final, int(unreached)))
     return Comparison(settings, scene, rows)
 
 
