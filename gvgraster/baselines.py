@@ -226,12 +226,9 @@ def _coarsen(pixels, factor):
     # the graph is symmetric: its strong components are its components, found without a transpose
     m, piece = connected_components(within, directed=True, connection="strong")
     piece = piece.astype(np.int64)
-    count = np.bincount(piece, minlength=m)
-    centroid = np.stack([np.bincount(piece, centres[:, i], m) / count for i in (0, 1)], axis=1)
-    mass = np.bincount(piece, phi, m)
-    safe = np.where(mass > 0, mass, 1.0)
-    mass_centres = np.where((mass > 0)[:, None], np.stack(
-        [np.bincount(piece, phi * centres[:, i], m) / safe for i in (0, 1)], axis=1), centroid)
+    _, centroid = _centres_of(piece, np.ones(n), centres, m)
+    mass, mass_centres = _centres_of(piece, phi, centres, m)
+    mass_centres = np.where((mass > 0)[:, None], mass_centres, centroid)
     d2 = ((centres - centroid[piece]) ** 2).sum(axis=1)
     order = np.lexsort((d2, piece))  # stable: ties to the lower node
     stand = order[np.r_[0, np.flatnonzero(np.diff(piece[order])) + 1]]  # (M,) pixel node of each piece
