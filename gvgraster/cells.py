@@ -291,8 +291,8 @@ def _fill_pockets(cells, idx, sq, free):
     src, dst = [], []
     for dr, dc in RING[:4]:  # each 8-adjacent pair once
         nb = idx + dr * width + dc
-        pos = np.minimum(np.searchsorted(idx, nb), idx.size - 1)
-        hit = idx[pos] == nb
+        pos = lookup(idx, nb)
+        hit = pos >= 0
         src.append(np.flatnonzero(hit))
         dst.append(pos[hit])
     src, dst = np.concatenate(src), np.concatenate(dst)
