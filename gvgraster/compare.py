@@ -128,7 +128,7 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
             run, seconds = runs[key]
             t = time.perf_counter() - seconds  # the run's own seconds count for every method that uses it
             final, (j, unreached) = run.final, (run.J["final"], run.J["unreached_pixels"])
-            steps = run.trajectory().shape[0] - 1
+            steps = run.steps
             straight = [run.balance_positions]
             if spec["law"] != "voronoi":
                 straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])

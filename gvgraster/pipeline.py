@@ -384,6 +384,12 @@ class CoverRun:
         return np.concatenate(parts)
 
     @property
+    def steps(self):
+        """T, the steps of :meth:`trajectory`, without building it."""
+        polish = 0 if self.polish is None else self.polish.steps
+        return len(self.balance_positions) + len(self.coverage.positions) + polish - 1
+
+    @property
     def final(self):
         """(K, 2) final positions, by robot id."""
         if self.polish is not None:

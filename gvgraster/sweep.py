@@ -208,7 +208,7 @@ def _cover(task, settings, run_dir, figures):
     a, cost = run.allocation, run.coverage.cost
     return {"J_start": run.J["start"], "J_final": run.J["final"], "H_start": float(cost[0]),
             "H_final": float(cost[-1]), "S_final": float(a.S_final), "S_ideal": float(a.S_ideal),
-            "cells": int(run.group.max()), "steps": int(run.trajectory().shape[0] - 1)}
+            "cells": int(run.group.max()), "steps": run.steps}
 
 
 def _baseline(task, settings):

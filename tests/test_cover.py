@@ -333,8 +333,11 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
         seen.clear()
         run = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, coarse=coarse)
         assert [c for c, _ in seen] == [coarse, coarse]  # law voronoi, then the polish
+        assert run.steps == run.trajectory().shape[0] - 1
         assert (run.polish.coarse > 0) == coarse and all((n > 0) <= coarse for _, n in seen)
         seen.clear()
         compare(read_map(MAPS / "rooms_doors.png"), {"robots": 6, "coarse": coarse},
                 methods=("gvg-polish", "geodesic-lloyd"))
         assert [c for c, _ in seen] == [coarse] * 3
+    unpolished = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, polish=False)
+    assert unpolished.steps == unpolished.trajectory().shape[0] - 1
