@@ -287,6 +287,16 @@ class Scene:
         return self.phi.ravel()[self.grid.pixels]
 
     @cached_property
+    def adjacency(self):
+        """The cells' adjacency graph (:func:`gvgraster.cells.cell_adjacency`)."""
+        return cell_adjacency(self.map_gvg.gvg.graph)
+
+    @cached_property
+    def moments(self):
+        """(E, 3) the cells' area moments (:func:`gvgraster.cells.cell_moments`)."""
+        return cell_moments(self.map_gvg.cells, self.map_gvg.gvg.n_edges)
+
+    @cached_property
     def J_start(self):
         """(J, unreached pixels) of the initial positions."""
         return coverage_cost(self.grid, self.phi_nodes, self.xy0)
@@ -425,10 +435,10 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     gvg, edge_cells, xy0 = scene.map_gvg.gvg, scene.map_gvg.cells, scene.xy0
 
     t = time.perf_counter()
-    adjacency = cell_adjacency(gvg.graph)
+    adjacency = scene.adjacency  # shared by the runs of one scene (compare's methods)
     rows, cols, _ = gvg.frame.pixel_of(xy0)
     robots, uncovered = _robot_components(scene, edge_cells[rows, cols])
-    moments = cell_moments(edge_cells, gvg.n_edges) if settings["merge"] else None
+    moments = scene.moments if settings["merge"] else None
     group, parts = merge_components(adjacency, scene.edge_masses, scene.component_of, robots, moments=moments,
                                     merge=settings["merge"])
     n_cells = int(group.max())
