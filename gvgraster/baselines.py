@@ -65,9 +65,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from gvgraster import _kernels
 from gvgraster.frame import Frame
 from gvgraster.geodesic import Grid, nearest_sources, reached_cost
 
@@ -172,6 +172,8 @@ class _Graph:
     ``centres[i]``; the node holds density mass ``mass[i]`` with mass centre
     ``mass_centres[i]``; ``locate(points)`` gives the node of each point (-1
     off the graph). J is ``r^2 sum mass d^2`` (r the pixels' resolution).
+    ``bounds`` (shortest, longest) bound the step lengths (see
+    :func:`~gvgraster.geodesic.nearest_sources`).
     """
 
     grid: Grid
@@ -180,15 +182,16 @@ class _Graph:
     mass: np.ndarray
     mass_centres: np.ndarray
     locate: Callable[[np.ndarray], np.ndarray]
+    bounds: tuple[float, float] | None = None
 
     @classmethod
     def of_pixels(cls, grid, phi):
         centres = grid.centres()
-        return cls(grid, grid.graph, centres, phi, centres, grid.nodes_of)
+        return cls(grid, grid.graph, centres, phi, centres, grid.nodes_of, grid.bounds)
 
     def nearest(self, nodes):
         """(J, unreached) of robots on ``nodes``, and every node's robot."""
-        dist, owner = nearest_sources(self.graph, nodes)
+        dist, owner = nearest_sources(self.graph, nodes, self.bounds)
         return reached_cost(self.grid, self.mass, dist), owner
 
 
@@ -218,26 +221,21 @@ def _coarsen(pixels, factor):
     grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
     n, width = grid.n, grid.shape[1]
     rows, cols = np.divmod(grid.pixels, width)
-    block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.int32)
-    steps = grid.graph
-    inside = np.repeat(block, np.diff(steps.indptr)) == block[steps.indices]
-    within = csr_matrix((inside.view(np.int8), steps.indices, steps.indptr), shape=(n, n), copy=True)
-    within.eliminate_zeros()  # in place: on copies of the grid's arrays
-    # the graph is symmetric: its strong components are its components, found without a transpose
-    m, piece = connected_components(within, directed=True, connection="strong")
-    piece = piece.astype(np.int64)
+    block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.intc)
+    piece, pairs = _kernels.block_pieces(grid.graph.indptr, grid.graph.indices, block)
+    m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, np.ones(n), centres, m)
     mass, mass_centres = _centres_of(piece, phi, centres, m)
     mass_centres = np.where((mass > 0)[:, None], mass_centres, centroid)
     d2 = ((centres - centroid[piece]) ** 2).sum(axis=1)
-    order = np.lexsort((d2, piece))  # stable: ties to the lower node
-    stand = order[np.r_[0, np.flatnonzero(np.diff(piece[order])) + 1]]  # (M,) pixel node of each piece
-    between = np.flatnonzero(~inside)
-    tail = np.searchsorted(steps.indptr, between, side="right") - 1
-    joins = csr_matrix((np.ones(between.size), (piece[tail], piece[steps.indices[between]])), shape=(m, m))
-    joins.sum_duplicates()
-    a = np.repeat(np.arange(m), np.diff(joins.indptr))
-    joins.data = np.hypot(*(centres[stand[a]] - centres[stand[joins.indices]]).T)
+    order = np.argsort(piece, kind="stable")  # piece by piece, each in node order
+    firsts = np.searchsorted(piece[order], np.arange(m))
+    d2 = d2[order]
+    least = np.flatnonzero(d2 == np.minimum.reduceat(d2, firsts)[piece[order]])
+    stand = order[least[np.searchsorted(least, firsts)]]  # (M,) pixel node of each piece; ties to the lower
+    a, b = np.divmod(np.unique(pairs[:, 0] * m + pairs[:, 1]), max(m, 1))
+    length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)
+    joins = csr_matrix((np.r_[length, length], (np.r_[a, b], np.r_[b, a])), shape=(m, m))
     coarse = _Graph(grid, joins, centres[stand], mass, mass_centres,
                     lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
     return coarse, piece, stand

@@ -11,8 +11,9 @@ The geodesic coverage cost of robot positions P (DESIGN item 9) is
 
 over the covered pixels q that some robot can reach, with d(q) the length of
 the shortest path from q to the nearest robot. One evaluation is one
-multi-source Dijkstra pass (``scipy.sparse.csgraph.dijkstra`` with
-``min_only=True``): O(N log N) for N covered pixels, no Python loop over them.
+multi-source Dijkstra pass, O(N) for N covered pixels: the compiled kernel
+of :mod:`gvgraster._kernels`, whose bucket queue makes use of the two step
+lengths.
 
 A grid may also be *split* by a label image: steps then join only pixels of
 the same label, so every label is a graph of its own (the cells, for the
@@ -28,9 +29,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from gvgraster.frame import Frame
+
+try:
+    from gvgraster import _kernels
+except ImportError as error:  # a checkout that pip did not build in place
+    raise ImportError("gvgraster's compiled kernels are not built beside this source: in a checkout, install "
+                      "it with `pip install -e .`") from error
 
 __all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost"]
 
@@ -128,6 +134,11 @@ class Grid:
         """The image's :class:`~gvgraster.frame.Frame`."""
         return Frame(self.shape, self.resolution, self.origin, self.yaw)
 
+    @property
+    def bounds(self):
+        """(shortest, longest) step: r and r sqrt(2)."""
+        return self.resolution, self.resolution * _LENGTHS[-1]
+
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre."""
         return self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
@@ -149,26 +160,33 @@ class Grid:
         dist : (N,) float
             ``inf`` where no source can be reached.
         owner : (N,) int64
-            Index into ``sources`` of the nearest one (ties: any shortest),
+            Index into ``sources`` of the nearest one (of equals, the lowest),
             -1 where none is reached.
         """
-        return nearest_sources(self.graph, sources)
+        return nearest_sources(self.graph, sources, self.bounds)
 
 
-def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`Grid.nearest` on any weighted graph (M, M): the distance of
-    every node to the nearest of the nodes ``sources`` (K,), and the index
-    into ``sources`` of that one (-1 and ``inf`` where none is reached)."""
+def nearest_sources(graph: csr_matrix, sources: ArrayLike,
+                    bounds: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Grid.nearest` on any graph (M, M) of positive weights: the
+    distance of every node to the nearest of the nodes ``sources`` (K,), and
+    the index into ``sources`` of that one, the lowest of equals (-1 and
+    ``inf`` where none is reached).
+
+    ``bounds`` (shortest, longest), when given, bound the weights from
+    below and above (the kernel's buckets are made from them); by default
+    they are the weights' least and greatest.
+    """
     n = graph.shape[0]
     sources = np.asarray(sources, np.int64)
-    if sources.size == 0:
-        return np.full(n, np.inf), np.full(n, -1, np.int64)
-    first, where = np.unique(sources, return_index=True)
-    dist, _, src = dijkstra(graph, directed=True, indices=first, min_only=True, return_predecessors=True)
-    owner = np.full(n, -1, np.int64)
-    hit = src >= 0
-    owner[hit] = where[np.searchsorted(first, src[hit])]
-    return dist, owner
+    if sources.size and not (0 <= sources.min() and sources.max() < n):
+        raise ValueError(f"sources must be nodes 0..{n - 1}")
+    if sources.size == 0 or graph.nnz == 0:
+        return _kernels.nearest(graph.indptr, graph.indices, graph.data, sources, 1.0, 1.0)
+    shortest, longest = (graph.data.min(), graph.data.max()) if bounds is None else bounds
+    if not shortest > 0:
+        raise ValueError("the graph's weights must be positive")
+    return _kernels.nearest(graph.indptr, graph.indices, graph.data, sources, float(shortest), float(longest))
 
 
 def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, int]:

@@ -1,0 +1,132 @@
+"""The compiled kernels (gvgraster/_kernels.pyx), against references written
+here: heapq Dijkstra from every source alone, and components by scipy."""
+
+import heapq
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix, random as sparse_random
+from scipy.sparse.csgraph import connected_components
+
+from gvgraster import _kernels
+from gvgraster.geodesic import Grid, nearest_sources
+from references import geodesic_distances, random_hole_map
+
+
+def single_source(graph, source):
+    """Shortest-path lengths from one node, summed along the path as Dijkstra
+    sums them (so equal as floats to any correct Dijkstra's)."""
+    dist = np.full(graph.shape[0], np.inf)
+    dist[source] = 0.0
+    heap = [(0.0, source)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        for e in range(graph.indptr[u], graph.indptr[u + 1]):
+            v, nd = graph.indices[e], d + graph.data[e]
+            if nd < dist[v]:
+                dist[v] = nd
+                heapq.heappush(heap, (nd, v))
+    return dist
+
+
+def reference_nearest(graph, sources):
+    """Distance to the nearest source and the lowest index of those nearest."""
+    each = np.array([single_source(graph, s) for s in sources])
+    dist = each.min(axis=0)
+    owner = np.where(np.isfinite(dist), np.argmax(each == dist, axis=0), -1)
+    return dist, owner
+
+
+def random_graph(rng, n, density, low, high):
+    upper = sparse_random(n, n, density=density, random_state=rng, data_rvs=lambda k: rng.uniform(low, high, k))
+    return csr_matrix(upper + upper.T)
+
+
+@pytest.mark.parametrize("low,high", [(1.0, 1.0), (1.0, 2 ** 0.5), (0.01, 100.0), (3.0, 3.5)])
+def test_nearest_is_the_nearest_source_and_the_lowest_of_equals(low, high):
+    rng = np.random.default_rng(int(low * 100))
+    for _ in range(5):
+        graph = random_graph(rng, 120, 0.03, low, high)
+        # integer weights, as on a grid, make many exact ties
+        graph.data = np.round(graph.data) if low >= 1 else graph.data
+        sources = rng.choice(120, 6, replace=False)
+        got = nearest_sources(graph, sources)
+        want = reference_nearest(graph, sources)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_looser_bounds_give_the_same_answer():
+    rng = np.random.default_rng(1)
+    graph = random_graph(rng, 200, 0.02, 0.5, 2.0)
+    sources = rng.choice(200, 4, replace=False)
+    want = nearest_sources(graph, sources)
+    low, high = graph.data.min(), graph.data.max()
+    for bounds in [(low / 5, high), (low, 20 * high), (low / 100, 100 * high)]:
+        got = nearest_sources(graph, sources, bounds)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_a_repeated_source_keeps_its_first_index_and_no_source_reaches_nothing():
+    graph = csr_matrix(np.array([[0, 1.0, 0], [1.0, 0, 0], [0, 0, 0]]))
+    dist, owner = nearest_sources(graph, [1, 1, 0])
+    np.testing.assert_array_equal(dist, [0.0, 0.0, np.inf])
+    np.testing.assert_array_equal(owner, [2, 0, -1])
+    dist, owner = nearest_sources(graph, [])
+    assert np.isinf(dist).all() and (owner == -1).all()
+
+
+def test_bad_sources_and_weights_are_refused():
+    graph = csr_matrix(np.array([[0, 1.0], [1.0, 0]]))
+    with pytest.raises(ValueError, match="sources must be nodes 0..1"):
+        nearest_sources(graph, [2])
+    with pytest.raises(ValueError, match="sources must be nodes"):
+        nearest_sources(graph, [-1])
+    zero = csr_matrix((np.array([0.0, 0.0]), np.array([1, 0]), np.array([0, 1, 2])), shape=(2, 2))
+    with pytest.raises(ValueError, match="positive"):
+        nearest_sources(zero, [0])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_grid_distances_equal_the_tests_own_grid_dijkstra(seed):
+    """On a pixel grid, with the tests' Dijkstra over the image (corner rule
+    and all) as the reference, every source alone."""
+    rng = np.random.default_rng(seed)
+    covered = random_hole_map(rng, shape=(60, 80), holes=3, gap=6)[0] & (rng.random((60, 80)) > 0.1)
+    grid = Grid.from_mask(covered, resolution=0.05)
+    sources = rng.choice(grid.n, 5, replace=False)
+    rc = [divmod(int(grid.pixels[s]), covered.shape[1]) for s in sources]
+    each = np.array([geodesic_distances(covered, [p], 0.05)[0].ravel()[grid.pixels] for p in rc])
+    dist, owner = grid.nearest(sources)
+    # the same floats: each distance is a sum of the same steps, in path order
+    np.testing.assert_array_equal(dist, each.min(axis=0))
+    reached = np.isfinite(dist)
+    np.testing.assert_array_equal(owner[reached], np.argmax(each == dist, axis=0)[reached])
+    assert (owner[~reached] == -1).all()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_block_pieces_are_the_components_inside_blocks(seed):
+    rng = np.random.default_rng(seed)
+    graph = random_graph(rng, 300, 0.01, 1.0, 1.0)
+    block = rng.integers(0, 12, 300).astype(np.intc)
+    piece, pairs = _kernels.block_pieces(graph.indptr, graph.indices, block)
+    rows = np.repeat(np.arange(300), np.diff(graph.indptr))
+    inside = block[rows] == block[graph.indices]
+    within = csr_matrix((np.ones(inside.sum()), (rows[inside], graph.indices[inside])), shape=graph.shape)
+    m, want = connected_components(within, directed=False)
+    assert piece.max() + 1 == m
+    # the same partition, numbered in the order of each piece's lowest node
+    firsts = np.unique(want, return_index=True)[1]
+    relabel = np.empty(m, np.int64)
+    relabel[np.argsort(np.argsort(firsts))] = np.arange(m)
+    np.testing.assert_array_equal(piece, relabel[want])
+    # a pair for exactly the pieces that an edge between blocks joins
+    across = ~inside
+    a, b = piece[rows[across]], piece[graph.indices[across]]
+    want_pairs = {(min(x, y), max(x, y)) for x, y in zip(a.tolist(), b.tolist())}
+    assert set(map(tuple, pairs.tolist())) == want_pairs
+    assert (pairs[:, 0] < pairs[:, 1]).all()
