@@ -24,7 +24,7 @@ in. The owner is defined without ties: of the sources nearest a node, the one
 of lowest index.
 """
 
-from libc.math cimport floor
+from libc.math cimport floor, sqrt
 from libc.stdlib cimport free, malloc, realloc
 
 import numpy as np
@@ -190,3 +190,70 @@ def block_pieces(const index_t[::1] indptr, const index_t[::1] indices, const in
                         pairs[count, 1] = last_b = b
                         count += 1
     return piece_, pairs_[:count]
+
+
+def grid_steps(const int[:, ::1] node, const long long[::1] pixels, double resolution):
+    """The CSR arrays (weights, indices, indptr), in scipy's order, of the steps of a pixel grid
+    (see :class:`gvgraster.geodesic.Grid`).
+
+    ``node`` (H + 2, W + 2) is the node of every pixel of the image padded
+    by one pixel, -1 where not covered; ``pixels`` (N,) the flat index in the
+    unpadded image of every node. A node's steps are listed in the order
+    right, down, left, up, then the diagonals down-right, down-left,
+    up-right, up-left; a diagonal only when both pixels beside it are covered.
+    """
+    cdef Py_ssize_t n = pixels.shape[0], width = node.shape[1] - 2, i, k, count = 0, r, c
+    cdef int[8] dr = [0, 1, 0, -1, 1, 1, -1, -1]
+    cdef int[8] dc = [1, 0, -1, 0, 1, -1, 1, -1]
+    cdef double[2] length = [resolution, resolution * sqrt(2.0)]
+    indptr_ = np.empty(n + 1, np.intc)
+    cdef int[::1] indptr = indptr_
+    with nogil:
+        indptr[0] = 0
+        for i in range(n):
+            r, c = pixels[i] // width + 1, pixels[i] % width + 1
+            for k in range(8):
+                if node[r + dr[k], c + dc[k]] >= 0 and (k < 4 or (node[r + dr[k], c] >= 0 and node[r, c + dc[k]] >= 0)):
+                    count += 1
+            indptr[i + 1] = <int>count
+    indices_ = np.empty(count, np.intc)
+    weights_ = np.empty(count, np.float64)
+    cdef int[::1] indices = indices_
+    cdef double[::1] weights = weights_
+    count = 0
+    with nogil:
+        for i in range(n):
+            r, c = pixels[i] // width + 1, pixels[i] % width + 1
+            for k in range(8):
+                if node[r + dr[k], c + dc[k]] >= 0 and (k < 4 or (node[r + dr[k], c] >= 0 and node[r, c + dc[k]] >= 0)):
+                    indices[count] = node[r + dr[k], c + dc[k]]
+                    weights[count] = length[k >= 4]
+                    count += 1
+    return weights_, indices_, indptr_
+
+
+def keep_equal(const int[::1] indptr, const int[::1] indices, const double[::1] weights, const long long[::1] own):
+    """The CSR arrays (weights, indices, indptr) of the edges (u, v) of a
+    graph with ``own[u] == own[v]``, in their order."""
+    cdef Py_ssize_t n = indptr.shape[0] - 1, u, e, count = 0
+    new_indptr_ = np.empty(n + 1, np.intc)
+    cdef int[::1] new_indptr = new_indptr_
+    with nogil:
+        new_indptr[0] = 0
+        for u in range(n):
+            for e in range(indptr[u], indptr[u + 1]):
+                count += own[indices[e]] == own[u]
+            new_indptr[u + 1] = <int>count
+    new_indices_ = np.empty(count, np.intc)
+    new_weights_ = np.empty(count, np.float64)
+    cdef int[::1] new_indices = new_indices_
+    cdef double[::1] new_weights = new_weights_
+    count = 0
+    with nogil:
+        for u in range(n):
+            for e in range(indptr[u], indptr[u + 1]):
+                if own[indices[e]] == own[u]:
+                    new_indices[count] = indices[e]
+                    new_weights[count] = weights[e]
+                    count += 1
+    return new_weights_, new_indices_, new_indptr_

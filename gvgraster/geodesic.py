@@ -40,13 +40,6 @@ except ImportError as error:  # a checkout that pip did not build in place
 
 __all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost"]
 
-# The 8 steps (row, col), each with its length in pixels; the first four
-# are orthogonal.
-_STEPS = np.array([(0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)])
-_LENGTHS = np.r_[np.ones(4), np.full(4, np.sqrt(2.0))]
-_ORTHOGONAL = {(int(dr), int(dc)): k for k, (dr, dc) in enumerate(_STEPS[:4])}
-
-
 @dataclass(frozen=True, eq=False)
 class Grid:
     """The covered pixels of an image as a weighted graph.
@@ -86,42 +79,26 @@ class Grid:
 
         Notes
         -----
-        O(N): the neighbours of every node are listed in node order, so the
-        CSR arrays are built without sorting.
+        O(N): the steps are listed node by node (in the order of
+        :func:`gvgraster._kernels.grid_steps`), so the CSR arrays are built
+        without sorting.
         """
         covered = np.asarray(covered, bool)
         height, width = covered.shape
         pixels = np.flatnonzero(covered)
         node = np.full(covered.size, -1, np.int64)
         node[pixels] = np.arange(pixels.size)
-        # the neighbours as 8 contiguous rows of int32 (gathered far faster than
-        # the columns of an (N, 8) array), then read node by node, step by step
-        pad = np.pad(node.reshape(covered.shape).astype(np.int32), 1, constant_values=-1).ravel()
-        rows, cols = np.divmod(pixels, width)
-        here = (rows + 1) * (width + 2) + cols + 1  # flat index in the padded image
-        nbr = np.empty((8, pixels.size), np.int32)
-        for k, (dr, dc) in enumerate(_STEPS):
-            np.take(pad, here + (dr * (width + 2) + dc), out=nbr[k])
-        ok = nbr >= 0
-        for k in range(4, 8):  # a diagonal step needs both pixels beside it: two orthogonal steps
-            dr, dc = _STEPS[k]
-            ok[k] &= ok[_ORTHOGONAL[(dr, 0)]] & ok[_ORTHOGONAL[(0, dc)]]
-        ok, nbr = np.ascontiguousarray(ok.T), np.ascontiguousarray(nbr.T)
-        indptr = np.r_[0, np.cumsum(ok.sum(axis=1))]
-        data = np.broadcast_to(_LENGTHS * float(resolution), ok.shape)[ok]
-        graph = csr_matrix((data, nbr[ok], indptr), shape=(pixels.size, pixels.size))
+        pad = np.pad(node.reshape(covered.shape).astype(np.intc), 1, constant_values=-1)
+        graph = csr_matrix(_kernels.grid_steps(pad, pixels, float(resolution)), shape=(pixels.size, pixels.size))
         grid = cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph, float(yaw))
         return grid if labels is None else grid.split(labels)
 
     def split(self, labels: np.ndarray) -> Grid:
         """The same grid with steps only between pixels of equal ``labels``
         (H, W) int. O(number of steps), without building the grid anew."""
-        own = np.asarray(labels).ravel()[self.pixels]
+        own = np.asarray(labels).ravel()[self.pixels].astype(np.int64)
         steps = self.graph
-        keep = np.repeat(own, np.diff(steps.indptr)) == own[steps.indices]
-        graph = csr_matrix((np.where(keep, steps.data, 0.0), steps.indices, steps.indptr), shape=steps.shape,
-                           copy=True)
-        graph.eliminate_zeros()  # in place: on copies of this grid's arrays
+        graph = csr_matrix(_kernels.keep_equal(steps.indptr, steps.indices, steps.data, own), shape=steps.shape)
         return replace(self, graph=graph)
 
     @property
@@ -137,7 +114,7 @@ class Grid:
     @property
     def bounds(self):
         """(shortest, longest) step: r and r sqrt(2)."""
-        return self.resolution, self.resolution * _LENGTHS[-1]
+        return self.resolution, self.resolution * np.sqrt(2.0)
 
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre."""

@@ -186,7 +186,7 @@ def random_hole_map(rng, *, shape=(160, 220), holes=4, gap=10, tries=400):
     return img > 127, len(placed)
 
 
-def _steps_of(covered, r, c):
+def steps_of(covered, r, c):
     """The grid steps from pixel (r, c) and their lengths in pixels: the
     8 neighbours that are covered, a diagonal only if both pixels beside it
     are covered too."""
@@ -216,7 +216,7 @@ def geodesic_distances(covered, sources, resolution=1.0):
         d, k, r, c = heapq.heappop(heap)
         if d > dist[r, c]:
             continue
-        for rr, cc, step in _steps_of(covered, r, c):
+        for rr, cc, step in steps_of(covered, r, c):
             nd = d + step * resolution
             if nd < dist[rr, cc]:
                 dist[rr, cc] = nd

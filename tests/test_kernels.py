@@ -10,7 +10,7 @@ from scipy.sparse.csgraph import connected_components
 
 from gvgraster import _kernels
 from gvgraster.geodesic import Grid, nearest_sources
-from references import geodesic_distances, random_hole_map
+from references import geodesic_distances, random_hole_map, steps_of
 
 
 def single_source(graph, source):
@@ -130,3 +130,30 @@ def test_block_pieces_are_the_components_inside_blocks(seed):
     want_pairs = {(min(x, y), max(x, y)) for x, y in zip(a.tolist(), b.tolist())}
     assert set(map(tuple, pairs.tolist())) == want_pairs
     assert (pairs[:, 0] < pairs[:, 1]).all()
+
+
+def test_grid_steps_are_the_tests_own_steps():
+    rng = np.random.default_rng(5)
+    covered = rng.random((23, 31)) > 0.3  # many diagonal gaps
+    grid = Grid.from_mask(covered, resolution=0.5)
+    width = covered.shape[1]
+    for i, pixel in enumerate(grid.pixels):
+        r, c = divmod(int(pixel), width)
+        row = slice(grid.graph.indptr[i], grid.graph.indptr[i + 1])
+        got = sorted(zip(grid.graph.indices[row].tolist(), grid.graph.data[row].tolist()))
+        want = sorted((int(grid.node[rr * width + cc]), 0.5 * step) for rr, cc, step in steps_of(covered, r, c))
+        assert got == want
+
+
+def test_split_keeps_exactly_the_steps_between_equal_labels():
+    rng = np.random.default_rng(6)
+    covered = rng.random((20, 25)) > 0.2
+    labels = rng.integers(0, 3, covered.shape)
+    grid = Grid.from_mask(covered)
+    split = grid.split(labels)
+    own = labels.ravel()[grid.pixels]
+    full = grid.graph.tocoo()
+    keep = own[full.row] == own[full.col]
+    want = csr_matrix((full.data[keep], (full.row[keep], full.col[keep])), shape=full.shape)
+    assert (split.graph != want).nnz == 0
+    assert split.graph.nnz == keep.sum()
