@@ -40,6 +40,7 @@ except ImportError as error:  # a checkout that pip did not build in place
 
 __all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost"]
 
+
 @dataclass(frozen=True, eq=False)
 class Grid:
     """The covered pixels of an image as a weighted graph.
