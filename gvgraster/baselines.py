@@ -129,14 +129,19 @@ class LloydResult:
     coarse: int = 0
 
 
-def _centres_of(owner, weight, centres, k):
-    """Mass and mass centre (K, 2) of each robot's region."""
-    mine = owner >= 0
-    o, w = owner[mine], weight[mine]
-    mass = np.bincount(o, weights=w, minlength=k)
+def _moments(weight, centres):
+    """(2, N) the weight of every node times its (x, y)."""
+    return np.stack([weight * centres[:, 0], weight * centres[:, 1]])
+
+
+def _centres_of(owner, weight, moments, k):
+    """Mass and mass centre (K, 2) of the region of each of K robots, from
+    every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) and
+    :func:`_moments` (2, N)."""
+    at = owner + 1  # bin 0 holds the nodes of no robot
+    mass = np.bincount(at, weights=weight, minlength=k + 1)[1:]
     safe = np.where(mass > 0, mass, 1.0)
-    centre = np.stack([np.bincount(o, weights=w * centres[mine, i], minlength=k) / safe
-                       for i in (0, 1)], axis=1)
+    centre = np.stack([np.bincount(at, weights=m, minlength=k + 1)[1:] / safe for m in moments], axis=1)
     return mass, centre
 
 
@@ -169,8 +174,8 @@ class _Graph:
     :class:`~gvgraster.geodesic.Grid`, or the coarse graph of :func:`_coarsen`.
 
     ``graph`` (M, M) holds the step lengths; a robot on node ``i`` stands at
-    ``centres[i]``; the node holds density mass ``mass[i]`` with mass centre
-    ``mass_centres[i]``; ``locate(points)`` gives the node of each point (-1
+    ``centres[i]``; the node holds density mass ``mass[i]`` with
+    :func:`_moments` ``moments[:, i]``; ``locate(points)`` gives the node of each point (-1
     off the graph). J is ``r^2 sum mass d^2`` (r the pixels' resolution).
     ``bounds`` (shortest, longest) bound the step lengths (see
     :func:`~gvgraster.geodesic.nearest_sources`).
@@ -180,14 +185,14 @@ class _Graph:
     graph: csr_matrix
     centres: np.ndarray
     mass: np.ndarray
-    mass_centres: np.ndarray
+    moments: np.ndarray
     locate: Callable[[np.ndarray], np.ndarray]
     bounds: tuple[float, float] | None = None
 
     @classmethod
     def of_pixels(cls, grid, phi):
         centres = grid.centres()
-        return cls(grid, grid.graph, centres, phi, centres, grid.nodes_of, grid.bounds)
+        return cls(grid, grid.graph, centres, phi, _moments(phi, centres), grid.nodes_of, grid.bounds)
 
     def nearest(self, nodes):
         """(J, unreached) of robots on ``nodes``, and every node's robot."""
@@ -224,9 +229,8 @@ def _coarsen(pixels, factor):
     block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.intc)
     piece, pairs = _kernels.block_pieces(grid.graph.indptr, grid.graph.indices, block)
     m = int(piece.max()) + 1 if n else 0
-    _, centroid = _centres_of(piece, np.ones(n), centres, m)
-    mass, mass_centres = _centres_of(piece, phi, centres, m)
-    mass_centres = np.where((mass > 0)[:, None], mass_centres, centroid)
+    _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
+    mass, mass_centres = _centres_of(piece, phi, pixels.moments, m)
     d2 = ((centres - centroid[piece]) ** 2).sum(axis=1)
     order = np.argsort(piece, kind="stable")  # piece by piece, each in node order
     firsts = np.searchsorted(piece[order], np.arange(m))
@@ -236,7 +240,7 @@ def _coarsen(pixels, factor):
     a, b = np.divmod(np.unique(pairs[:, 0] * m + pairs[:, 1]), max(m, 1))
     length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)
     joins = csr_matrix((np.r_[length, length], (np.r_[a, b], np.r_[b, a])), shape=(m, m))
-    coarse = _Graph(grid, joins, centres[stand], mass, mass_centres,
+    coarse = _Graph(grid, joins, centres[stand], mass, _moments(mass, mass_centres),
                     lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
     return coarse, piece, stand
 
@@ -253,7 +257,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
         progress(first_step, cost[0])
     converged = False
     for t in range(1, steps + 1):
-        mass, centre = _centres_of(owner, graph.mass, graph.mass_centres, k)
+        mass, centre = _centres_of(owner, graph.mass, graph.moments, k)
         here = graph.centres[nodes]
         target = _nearest_member(graph.locate, owner, graph.centres, here + relax * (centre - here))
         move = (target >= 0) & (mass > 0) & (target != nodes)
@@ -402,12 +406,13 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
     k = len(xy)
     tol = 0.1 * grid.resolution if tol is None else float(tol)
     centres = grid.centres()
+    moments = _moments(phi, centres)
     blocks = _blocks(grid, TILE)
     history = [xy]
     converged = False
     for t in range(1, steps + 1):
         owner = _euclidean_owner(blocks, centres, xy)
-        mass, centre = _centres_of(owner, phi, centres, k)
+        mass, centre = _centres_of(owner, phi, moments, k)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
         nearest = _nearest_member(grid.nodes_of, owner, centres, centre)
