@@ -1,22 +1,32 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False, cdivision=True
-"""The compiled kernels of gvgraster: passes over a CSR graph of millions
-of nodes that numpy and scipy can only make with whole-graph temporaries.
+"""The compiled kernels of gvgraster: passes over graphs of millions of
+nodes that numpy and scipy could only make through edge-sized temporaries.
 
-:func:`nearest`
+A *pixel grid* (:class:`gvgraster.geodesic.Grid`) is passed as it is stored,
+with no edge list: ``node`` (H + 2, W + 2) int32, the node of every pixel of
+the image padded by one pixel (-1 where not covered); ``pixels`` (N,) the
+flat index in the unpadded image of every node; ``labels`` (N,) or None; and
+the resolution r. A node's steps go to its 8 neighbours, right, down, left,
+up, then down-right, down-left, up-right, up-left: an orthogonal step of
+length r, a diagonal of r sqrt(2) only when both pixels beside it are covered
+too, and with ``labels`` only between nodes of equal label.
+
+:func:`nearest` (a CSR graph) and :func:`nearest_grid` (a pixel grid)
     Multi-source Dijkstra (:func:`gvgraster.geodesic.nearest_sources`).
+:func:`grid_steps`
+    The CSR arrays of a pixel grid's steps.
 :func:`block_pieces`
-    The connected pieces of blocks of nodes, and the pairs of pieces that
-    an edge joins (the coarse graph of :func:`gvgraster.baselines._coarsen`).
+    The connected pieces of blocks of a pixel grid's nodes, and the pairs of
+    pieces that a step joins (the coarse graph of
+    :func:`gvgraster.baselines._coarsen`).
 
-Every geodesic quantity (J, the regions of geodesic Lloyd) is one pass of
-:func:`nearest` over the pixel grid, whose steps have two lengths (r and
-r sqrt(2)). So the queue is a ring of buckets of width ``delta``, just below
-the shortest step (Dinitz's refinement of Dial's algorithm): a node taken
-from the current bucket can only put nodes into later buckets, so every node
-in the current bucket is already settled, and nodes are queued and taken in
-O(1) instead of through a heap. On the 3.2 million pixels of nav2's
-100by100_20 it is several times faster than scipy's ``dijkstra`` with
-``min_only=True`` (``tools/bench.py --kernel`` prints the ratio).
+Every geodesic quantity (J, the regions of geodesic Lloyd) is one Dijkstra
+pass. Its queue is a ring of buckets of width ``delta``, just below the
+shortest step (Dinitz's refinement of Dial's algorithm): a node taken from
+the current bucket can only put nodes into later buckets, so every node in
+the current bucket is already settled, and nodes are queued and taken in
+O(1) instead of through a heap. ``tools/bench.py --kernel`` compares it with
+scipy's ``dijkstra(min_only=True)``.
 
 The distances are the same floats as scipy's: a node's distance is the least
 of ``dist[u] + w`` over its in-neighbours u, whatever order they are taken
@@ -24,18 +34,61 @@ in. The owner is defined without ties: of the sources nearest a node, the one
 of lowest index.
 """
 
-from libc.math cimport floor, sqrt
+from libc.math cimport sqrt
 from libc.stdlib cimport free, malloc, realloc
 
 import numpy as np
 
-ctypedef fused index_t:
-    int
-    long long
+# The bucket width is the shortest step times this, so that rounding never
+# puts a node into the bucket of the node it was reached from.
+cdef double SHRINK = 1.0 - 1e-6
 
-#: The bucket width is the shortest step times this, so that rounding never
-#: puts a node into the bucket of the node it was reached from.
-DEF SHRINK = 1.0 - 1e-6
+# The 8 steps (row, col) of a pixel grid, orthogonal first.
+cdef int DR[8]
+cdef int DC[8]
+DR[:] = [0, 1, 0, -1, 1, 1, -1, -1]
+DC[:] = [1, 0, -1, 0, 1, -1, 1, -1]
+
+
+cdef struct PixelGrid:
+    const int* node
+    Py_ssize_t stride  # W + 2
+    Py_ssize_t width  # W
+    const long long* pixels
+    const long long* labels  # NULL: steps between any labels
+    double[2] length  # orthogonal, diagonal
+
+
+cdef PixelGrid _pixel_grid(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+                           double resolution):
+    cdef PixelGrid g
+    g.node = &node[0, 0]
+    g.stride = node.shape[1]
+    g.width = node.shape[1] - 2
+    g.pixels = &pixels[0]
+    g.labels = &labels[0] if labels is not None else NULL
+    g.length[0] = resolution
+    g.length[1] = resolution * sqrt(2.0)
+    return g
+
+
+cdef inline int _steps(const PixelGrid* g, Py_ssize_t u, int* to, double* length) noexcept nogil:
+    """The steps from node ``u``: their nodes and lengths, and how many."""
+    cdef long long p = g.pixels[u]
+    cdef Py_ssize_t here = (p // g.width + 1) * g.stride + p % g.width + 1
+    cdef int k, v, count = 0
+    for k in range(8):
+        v = g.node[here + DR[k] * g.stride + DC[k]]
+        if v < 0:
+            continue
+        if k >= 4 and (g.node[here + DR[k] * g.stride] < 0 or g.node[here + DC[k]] < 0):
+            continue
+        if g.labels != NULL and g.labels[v] != g.labels[u]:
+            continue
+        to[count] = v
+        length[count] = g.length[k >= 4]
+        count += 1
+    return count
 
 
 cdef struct Bucket:
@@ -58,76 +111,143 @@ cdef int _push(Bucket* b, int node) noexcept nogil:
     return 0
 
 
-def nearest(const index_t[::1] indptr, const index_t[::1] indices, const double[::1] weights,
-            const long long[::1] sources, double shortest, double longest):
-    """Distance of every node of a graph (CSR arrays) to the nearest of the
-    nodes ``sources`` (K,), and the index into ``sources`` of that one (the
-    lowest of equals); ``inf`` and -1 where none is reached.
+cdef struct Search:
+    double* dist
+    long long* owner
+    unsigned char* settled
+    Bucket* buckets
+    Py_ssize_t mask  # the ring has mask + 1 buckets, a power of 2
+    double per_bucket  # 1 / the bucket width
+    Py_ssize_t queued
+    int failed
 
-    ``shortest`` > 0 and ``longest`` bound the weights. The caller checks
-    the sources and the bounds.
-    """
-    cdef Py_ssize_t n = indptr.shape[0] - 1, s, e, i
-    cdef double delta = shortest * SHRINK
-    cdef Py_ssize_t ring = <Py_ssize_t>(longest / delta) + 2
+
+cdef inline void _relax(Search* s, int v, double d, long long o) noexcept nogil:
+    if s.settled[v]:
+        return
+    if d < s.dist[v]:
+        s.dist[v] = d
+        s.owner[v] = o
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], v)
+        s.queued += 1
+    elif d == s.dist[v] and o < s.owner[v]:
+        s.owner[v] = o
+
+
+cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int* indices, const double* weights,
+               const long long[::1] sources, double shortest, double longest):
+    """The Dijkstra pass over a pixel grid, or (``grid`` NULL) a CSR graph."""
     dist_ = np.full(n, np.inf)
     owner_ = np.full(n, -1, np.int64)
     settled_ = np.zeros(n, np.uint8)
     cdef double[::1] dist = dist_
     cdef long long[::1] owner = owner_
     cdef unsigned char[::1] settled = settled_
-    cdef Bucket* buckets = <Bucket*>malloc(ring * sizeof(Bucket))
-    if buckets == NULL:
+    cdef Search s
+    s.dist, s.owner, s.settled = &dist[0], &owner[0], &settled[0]
+    s.per_bucket = 1.0 / (shortest * SHRINK)
+    cdef Py_ssize_t ring = 1, i, j, e, current = 0
+    while ring < <Py_ssize_t>(longest * s.per_bucket) + 2:
+        ring *= 2
+    s.mask = ring - 1
+    s.queued = s.failed = 0
+    s.buckets = <Bucket*>malloc(ring * sizeof(Bucket))
+    if s.buckets == NULL:
         raise MemoryError()
     for i in range(ring):
-        buckets[i].nodes = NULL
-        buckets[i].size = buckets[i].capacity = 0
-    cdef Py_ssize_t queued = 0, current = 0
-    cdef int u, v, failed = 0
-    cdef double d
-    cdef long long o
+        s.buckets[i].nodes = NULL
+        s.buckets[i].size = s.buckets[i].capacity = 0
+    cdef int u, count
+    cdef int[8] to
+    cdef double[8] length
     cdef Bucket* b
     try:
         with nogil:
-            for s in range(sources.shape[0]):
-                u = <int>sources[s]
-                if owner[u] == -1:  # a repeated source keeps its first index
-                    dist[u] = 0.0
-                    owner[u] = s
-                    failed |= _push(&buckets[0], u)
-                    queued += 1
-            while queued > 0 and not failed:
-                b = &buckets[current % ring]
+            for i in range(sources.shape[0]):
+                u = <int>sources[i]
+                if s.owner[u] == -1:  # a repeated source keeps its first index
+                    s.dist[u] = 0.0
+                    s.owner[u] = i
+                    s.failed |= _push(&s.buckets[0], u)
+                    s.queued += 1
+            while s.queued > 0 and not s.failed:
+                b = &s.buckets[current & s.mask]
                 i = 0
-                while i < b.size:  # the bucket does not grow while it is read
+                while i < b.size:  # no node goes into the bucket that is being read
                     u = b.nodes[i]
                     i += 1
-                    if settled[u]:
+                    if s.settled[u]:
                         continue
-                    settled[u] = 1
-                    o = owner[u]
-                    for e in range(indptr[u], indptr[u + 1]):
-                        v = <int>indices[e]
-                        if settled[v]:
-                            continue
-                        d = dist[u] + weights[e]
-                        if d < dist[v]:
-                            dist[v] = d
-                            owner[v] = o
-                            failed |= _push(&buckets[<Py_ssize_t>floor(d / delta) % ring], v)
-                            queued += 1
-                        elif d == dist[v] and o < owner[v]:
-                            owner[v] = o
-                queued -= b.size
+                    s.settled[u] = 1
+                    if grid != NULL:
+                        count = _steps(grid, u, to, length)
+                        for j in range(count):
+                            _relax(&s, to[j], s.dist[u] + length[j], s.owner[u])
+                    else:
+                        for e in range(indptr[u], indptr[u + 1]):
+                            _relax(&s, indices[e], s.dist[u] + weights[e], s.owner[u])
+                s.queued -= b.size
                 b.size = 0
                 current += 1
     finally:
         for i in range(ring):
-            free(buckets[i].nodes)
-        free(buckets)
-    if failed:
+            free(s.buckets[i].nodes)
+        free(s.buckets)
+    if s.failed:
         raise MemoryError()
     return dist_, owner_
+
+
+def nearest(const int[::1] indptr, const int[::1] indices, const double[::1] weights,
+            const long long[::1] sources, double shortest, double longest):
+    """Distance of every node of a CSR graph to the nearest of the nodes
+    ``sources`` (K,), and the index into ``sources`` of that one (the lowest
+    of equals); ``inf`` and -1 where none is reached.
+
+    ``shortest`` > 0 and ``longest`` bound the weights. The caller checks
+    the sources and the bounds.
+    """
+    cdef Py_ssize_t n = indptr.shape[0] - 1
+    if indices.shape[0] == 0:
+        return _dijkstra(n, NULL, &indptr[0], NULL, NULL, sources, 1.0, 1.0)
+    return _dijkstra(n, NULL, &indptr[0], &indices[0], &weights[0], sources, shortest, longest)
+
+
+def nearest_grid(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+                 double resolution, const long long[::1] sources):
+    """:func:`nearest` on a pixel grid (see the module notes), N > 0."""
+    cdef PixelGrid g = _pixel_grid(node, pixels, labels, resolution)
+    return _dijkstra(pixels.shape[0], &g, NULL, NULL, NULL, sources, resolution, resolution * sqrt(2.0))
+
+
+def grid_steps(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+               double resolution):
+    """The CSR arrays (weights, indices, indptr), in scipy's order, of the
+    steps of a pixel grid (see the module notes), N > 0; a node's steps in
+    the order of the module notes."""
+    cdef PixelGrid g = _pixel_grid(node, pixels, labels, resolution)
+    cdef Py_ssize_t n = pixels.shape[0], u, count = 0
+    cdef int j, k
+    cdef int[8] to
+    cdef double[8] length
+    indptr_ = np.empty(n + 1, np.intc)
+    cdef int[::1] indptr = indptr_
+    with nogil:
+        indptr[0] = 0
+        for u in range(n):
+            count += _steps(&g, u, to, length)
+            indptr[u + 1] = <int>count
+    indices_ = np.empty(count, np.intc)
+    weights_ = np.empty(count, np.float64)
+    cdef int[::1] indices = indices_
+    cdef double[::1] weights = weights_
+    with nogil:
+        for u in range(n):
+            k = _steps(&g, u, to, length)
+            for j in range(k):
+                indices[indptr[u] + j] = to[j]
+                weights[indptr[u] + j] = length[j]
+    return weights_, indices_, indptr_
 
 
 cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
@@ -137,52 +257,58 @@ cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
     return u
 
 
-def block_pieces(const index_t[::1] indptr, const index_t[::1] indices, const int[::1] block):
-    """The connected pieces of every block of a symmetric graph's nodes.
+def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+                 const int[::1] block):
+    """The connected pieces of every block of a pixel grid's nodes (N > 0).
 
-    Two nodes are in one piece when a path of edges inside their block joins
-    them. Pieces are numbered in the order of their lowest nodes.
+    Two nodes are in one piece when a path of steps inside their block
+    (``block`` (N,)) joins them. Pieces are numbered in the order of their
+    lowest nodes.
 
     Returns
     -------
     piece : (N,) int64
         Every node's piece.
     pairs : (P, 2) int64
-        The pairs (a, b), a < b, of pieces that an edge joins (each pair at
+        The pairs (a, b), a < b, of pieces that a step joins (each pair at
         least once, some more than once).
     """
-    cdef Py_ssize_t n = indptr.shape[0] - 1, u, v, e, a, b, m = 0, count = 0
+    cdef PixelGrid g = _pixel_grid(node, pixels, labels, 1.0)
+    cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0
+    cdef int j, k, v
+    cdef int[8] to
+    cdef double[8] length
     piece_ = np.arange(n, dtype=np.int64)
     cdef long long[::1] piece = piece_
     cdef long long last_a, last_b
     with nogil:
         for u in range(n):  # union-find; a root is the lowest node of its tree
-            for e in range(indptr[u], indptr[u + 1]):
-                v = indices[e]
+            k = _steps(&g, u, to, length)
+            for j in range(k):
+                v = to[j]
                 if v > u and block[v] == block[u]:
                     a, b = _root(&piece[0], u), _root(&piece[0], v)
                     if a < b:
                         piece[b] = a
                     elif b < a:
                         piece[a] = b
+                elif v > u:
+                    count += 1
         for u in range(n):  # a root comes before the rest of its piece
             if piece[u] == u:
                 piece[u] = m
                 m += 1
             else:
                 piece[u] = piece[piece[u]]  # its parent, a lower node, holds its piece by now
-        for u in range(n):
-            for e in range(indptr[u], indptr[u + 1]):
-                if indices[e] > u and block[indices[e]] != block[u]:
-                    count += 1
     pairs_ = np.empty((count, 2), np.int64)
     cdef long long[:, ::1] pairs = pairs_
     count = 0
     last_a = last_b = -1
     with nogil:
         for u in range(n):
-            for e in range(indptr[u], indptr[u + 1]):
-                v = indices[e]
+            k = _steps(&g, u, to, length)
+            for j in range(k):
+                v = to[j]
                 if v > u and block[v] != block[u]:
                     a, b = min(piece[u], piece[v]), max(piece[u], piece[v])
                     if a != last_a or b != last_b:  # the same pair again, as along a block's side
@@ -190,70 +316,3 @@ def block_pieces(const index_t[::1] indptr, const index_t[::1] indices, const in
                         pairs[count, 1] = last_b = b
                         count += 1
     return piece_, pairs_[:count]
-
-
-def grid_steps(const int[:, ::1] node, const long long[::1] pixels, double resolution):
-    """The CSR arrays (weights, indices, indptr), in scipy's order, of the steps of a pixel grid
-    (see :class:`gvgraster.geodesic.Grid`).
-
-    ``node`` (H + 2, W + 2) is the node of every pixel of the image padded
-    by one pixel, -1 where not covered; ``pixels`` (N,) the flat index in the
-    unpadded image of every node. A node's steps are listed in the order
-    right, down, left, up, then the diagonals down-right, down-left,
-    up-right, up-left; a diagonal only when both pixels beside it are covered.
-    """
-    cdef Py_ssize_t n = pixels.shape[0], width = node.shape[1] - 2, i, k, count = 0, r, c
-    cdef int[8] dr = [0, 1, 0, -1, 1, 1, -1, -1]
-    cdef int[8] dc = [1, 0, -1, 0, 1, -1, 1, -1]
-    cdef double[2] length = [resolution, resolution * sqrt(2.0)]
-    indptr_ = np.empty(n + 1, np.intc)
-    cdef int[::1] indptr = indptr_
-    with nogil:
-        indptr[0] = 0
-        for i in range(n):
-            r, c = pixels[i] // width + 1, pixels[i] % width + 1
-            for k in range(8):
-                if node[r + dr[k], c + dc[k]] >= 0 and (k < 4 or (node[r + dr[k], c] >= 0 and node[r, c + dc[k]] >= 0)):
-                    count += 1
-            indptr[i + 1] = <int>count
-    indices_ = np.empty(count, np.intc)
-    weights_ = np.empty(count, np.float64)
-    cdef int[::1] indices = indices_
-    cdef double[::1] weights = weights_
-    count = 0
-    with nogil:
-        for i in range(n):
-            r, c = pixels[i] // width + 1, pixels[i] % width + 1
-            for k in range(8):
-                if node[r + dr[k], c + dc[k]] >= 0 and (k < 4 or (node[r + dr[k], c] >= 0 and node[r, c + dc[k]] >= 0)):
-                    indices[count] = node[r + dr[k], c + dc[k]]
-                    weights[count] = length[k >= 4]
-                    count += 1
-    return weights_, indices_, indptr_
-
-
-def keep_equal(const int[::1] indptr, const int[::1] indices, const double[::1] weights, const long long[::1] own):
-    """The CSR arrays (weights, indices, indptr) of the edges (u, v) of a
-    graph with ``own[u] == own[v]``, in their order."""
-    cdef Py_ssize_t n = indptr.shape[0] - 1, u, e, count = 0
-    new_indptr_ = np.empty(n + 1, np.intc)
-    cdef int[::1] new_indptr = new_indptr_
-    with nogil:
-        new_indptr[0] = 0
-        for u in range(n):
-            for e in range(indptr[u], indptr[u + 1]):
-                count += own[indices[e]] == own[u]
-            new_indptr[u + 1] = <int>count
-    new_indices_ = np.empty(count, np.intc)
-    new_weights_ = np.empty(count, np.float64)
-    cdef int[::1] new_indices = new_indices_
-    cdef double[::1] new_weights = new_weights_
-    count = 0
-    with nogil:
-        for u in range(n):
-            for e in range(indptr[u], indptr[u + 1]):
-                if own[indices[e]] == own[u]:
-                    new_indices[count] = indices[e]
-                    new_weights[count] = weights[e]
-                    count += 1
-    return new_weights_, new_indices_, new_indptr_

@@ -173,30 +173,29 @@ class _Graph:
     """What Lloyd's iteration needs of the graph it runs on: the pixels of a
     :class:`~gvgraster.geodesic.Grid`, or the coarse graph of :func:`_coarsen`.
 
-    ``graph`` (M, M) holds the step lengths; a robot on node ``i`` stands at
-    ``centres[i]``; the node holds density mass ``mass[i]`` with
-    :func:`_moments` ``moments[:, i]``; ``locate(points)`` gives the node of each point (-1
-    off the graph). J is ``r^2 sum mass d^2`` (r the pixels' resolution).
-    ``bounds`` (shortest, longest) bound the step lengths (see
-    :func:`~gvgraster.geodesic.nearest_sources`).
+    ``graph`` (M, M) holds the step lengths (None on the pixels, whose
+    passes go through the grid itself); a robot on node ``i`` stands at
+    ``centres[i]``; the node holds density mass ``mass[i]`` with moments
+    ``moments[:, i]`` (:func:`_moments`); ``locate(points)`` gives the node
+    of each point (-1 off the graph). J is ``r^2 sum mass d^2`` (r the
+    pixels' resolution).
     """
 
     grid: Grid
-    graph: csr_matrix
+    graph: csr_matrix | None
     centres: np.ndarray
     mass: np.ndarray
     moments: np.ndarray
     locate: Callable[[np.ndarray], np.ndarray]
-    bounds: tuple[float, float] | None = None
 
     @classmethod
     def of_pixels(cls, grid, phi):
         centres = grid.centres()
-        return cls(grid, grid.graph, centres, phi, _moments(phi, centres), grid.nodes_of, grid.bounds)
+        return cls(grid, None, centres, phi, _moments(phi, centres), grid.nodes_of)
 
     def nearest(self, nodes):
         """(J, unreached) of robots on ``nodes``, and every node's robot."""
-        dist, owner = nearest_sources(self.graph, nodes, self.bounds)
+        dist, owner = self.grid.nearest(nodes) if self.graph is None else nearest_sources(self.graph, nodes)
         return reached_cost(self.grid, self.mass, dist), owner
 
 
@@ -227,7 +226,7 @@ def _coarsen(pixels, factor):
     n, width = grid.n, grid.shape[1]
     rows, cols = np.divmod(grid.pixels, width)
     block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.intc)
-    piece, pairs = _kernels.block_pieces(grid.graph.indptr, grid.graph.indices, block)
+    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, block)
     m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
     mass, mass_centres = _centres_of(piece, phi, pixels.moments, m)

@@ -25,6 +25,7 @@ Shapes: (H, W) the image; N covered pixels; K robots.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,6 +46,10 @@ __all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost"]
 class Grid:
     """The covered pixels of an image as a weighted graph.
 
+    The steps are not stored: the compiled kernels (:mod:`gvgraster._kernels`)
+    find them in the padded image of nodes, so a grid of N pixels holds
+    O(N) integers, not an edge list of 8 N.
+
     Attributes
     ----------
     shape : (int, int)
@@ -58,10 +63,10 @@ class Grid:
         ``pixels[i]``.
     node : (H W,) int64
         Node of every pixel, -1 where it is not covered.
-    graph : scipy.sparse.csr_matrix, (N, N)
-        Step lengths in world units (both directions).
     yaw : float
         The image's rotation about its origin (see :mod:`gvgraster.frame`).
+    labels : (N,) int64 or None
+        With labels, steps join only nodes of equal label.
     """
 
     shape: tuple
@@ -69,38 +74,44 @@ class Grid:
     origin: tuple
     pixels: np.ndarray
     node: np.ndarray
-    graph: csr_matrix
     yaw: float = 0.0
+    labels: np.ndarray | None = None
 
     @classmethod
     def from_mask(cls, covered: np.ndarray, *, resolution: float = 1.0, origin: tuple[float, float] = (0.0, 0.0),
                   labels: np.ndarray | None = None, yaw: float = 0.0) -> Grid:
         """The grid of ``covered`` (H, W) bool; with ``labels`` (H, W) int,
-        steps join only pixels of equal label.
-
-        Notes
-        -----
-        O(N): the steps are listed node by node (in the order of
-        :func:`gvgraster._kernels.grid_steps`), so the CSR arrays are built
-        without sorting.
-        """
+        steps join only pixels of equal label."""
         covered = np.asarray(covered, bool)
-        height, width = covered.shape
         pixels = np.flatnonzero(covered)
         node = np.full(covered.size, -1, np.int64)
         node[pixels] = np.arange(pixels.size)
-        pad = np.pad(node.reshape(covered.shape).astype(np.intc), 1, constant_values=-1)
-        graph = csr_matrix(_kernels.grid_steps(pad, pixels, float(resolution)), shape=(pixels.size, pixels.size))
-        grid = cls((height, width), float(resolution), tuple(map(float, origin)), pixels, node, graph, float(yaw))
+        grid = cls(covered.shape, float(resolution), tuple(map(float, origin)), pixels, node, float(yaw))
         return grid if labels is None else grid.split(labels)
 
     def split(self, labels: np.ndarray) -> Grid:
         """The same grid with steps only between pixels of equal ``labels``
-        (H, W) int. O(number of steps), without building the grid anew."""
+        (H, W) int (and of equal labels before, on a grid already split)."""
         own = np.asarray(labels).ravel()[self.pixels].astype(np.int64)
-        steps = self.graph
-        graph = csr_matrix(_kernels.keep_equal(steps.indptr, steps.indices, steps.data, own), shape=steps.shape)
-        return replace(self, graph=graph)
+        if self.labels is not None:
+            own = np.unique(np.stack([self.labels, own]), axis=1, return_inverse=True)[1].ravel()
+        return replace(self, labels=own)
+
+    @cached_property
+    def padded(self) -> np.ndarray:
+        """(H + 2, W + 2) int32: the node of every pixel of the image padded
+        by one pixel, -1 where not covered (the kernels' view of the grid)."""
+        return np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
+
+    @cached_property
+    def graph(self) -> csr_matrix:
+        """(N, N) the step lengths in world units (both directions), as a
+        sparse matrix: built on first use (about 12 bytes a step), for
+        scipy's graph routines; the grid's own passes do without it."""
+        if self.n == 0:
+            return csr_matrix((0, 0))
+        steps = _kernels.grid_steps(self.padded, self.pixels, self.labels, self.resolution)
+        return csr_matrix(steps, shape=(self.n, self.n))
 
     @property
     def n(self):
@@ -111,11 +122,6 @@ class Grid:
     def frame(self):
         """The image's :class:`~gvgraster.frame.Frame`."""
         return Frame(self.shape, self.resolution, self.origin, self.yaw)
-
-    @property
-    def bounds(self):
-        """(shortest, longest) step: r and r sqrt(2)."""
-        return self.resolution, self.resolution * np.sqrt(2.0)
 
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre."""
@@ -141,7 +147,18 @@ class Grid:
             Index into ``sources`` of the nearest one (of equals, the lowest),
             -1 where none is reached.
         """
-        return nearest_sources(self.graph, sources, self.bounds)
+        sources = _checked(sources, self.n)
+        if self.n == 0:
+            return np.empty(0), np.empty(0, np.int64)
+        return _kernels.nearest_grid(self.padded, self.pixels, self.labels, self.resolution, sources)
+
+
+def _checked(sources, n):
+    """``sources`` as int64 nodes of a graph of ``n``, or a ValueError."""
+    sources = np.asarray(sources, np.int64).ravel()
+    if sources.size and not (0 <= sources.min() and sources.max() < n):
+        raise ValueError(f"sources must be nodes 0..{n - 1}")
+    return sources
 
 
 def nearest_sources(graph: csr_matrix, sources: ArrayLike,
@@ -155,16 +172,16 @@ def nearest_sources(graph: csr_matrix, sources: ArrayLike,
     below and above (the kernel's buckets are made from them); by default
     they are the weights' least and greatest.
     """
-    n = graph.shape[0]
-    sources = np.asarray(sources, np.int64)
-    if sources.size and not (0 <= sources.min() and sources.max() < n):
-        raise ValueError(f"sources must be nodes 0..{n - 1}")
-    if sources.size == 0 or graph.nnz == 0:
-        return _kernels.nearest(graph.indptr, graph.indices, graph.data, sources, 1.0, 1.0)
+    sources = _checked(sources, graph.shape[0])
+    graph = csr_matrix(graph)
+    indptr, indices = graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False)
+    if graph.nnz == 0:
+        return _kernels.nearest(indptr, indices, graph.data, sources, 1.0, 1.0)
     shortest, longest = (graph.data.min(), graph.data.max()) if bounds is None else bounds
     if not shortest > 0:
         raise ValueError("the graph's weights must be positive")
-    return _kernels.nearest(graph.indptr, graph.indices, graph.data, sources, float(shortest), float(longest))
+    return _kernels.nearest(indptr, indices, graph.data.astype(float, copy=False), sources, float(shortest),
+                            float(longest))
 
 
 def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, int]:

@@ -90,33 +90,42 @@ def test_bad_sources_and_weights_are_refused():
         nearest_sources(zero, [0])
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_grid_distances_equal_the_tests_own_grid_dijkstra(seed):
+@pytest.mark.parametrize("seed,split", [(0, False), (1, False), (2, True)])
+def test_grid_distances_equal_the_tests_own_grid_dijkstra(seed, split):
     """On a pixel grid, with the tests' Dijkstra over the image (corner rule
-    and all) as the reference, every source alone."""
+    and all) as the reference, every source alone; on a grid split into a
+    left and a right part (where no diagonal step has a side in the other
+    part), every source over the pixels of its own part."""
     rng = np.random.default_rng(seed)
     covered = random_hole_map(rng, shape=(60, 80), holes=3, gap=6)[0] & (rng.random((60, 80)) > 0.1)
-    grid = Grid.from_mask(covered, resolution=0.05)
+    labels = np.broadcast_to(np.arange(80) >= (37 if split else 80), covered.shape)
+    grid = Grid.from_mask(covered, resolution=0.05, labels=labels if split else None)
     sources = rng.choice(grid.n, 5, replace=False)
     rc = [divmod(int(grid.pixels[s]), covered.shape[1]) for s in sources]
-    each = np.array([geodesic_distances(covered, [p], 0.05)[0].ravel()[grid.pixels] for p in rc])
+    each = np.array([geodesic_distances(covered & (labels == labels[p]), [p], 0.05)[0].ravel()[grid.pixels]
+                     for p in rc])
     dist, owner = grid.nearest(sources)
     # the same floats: each distance is a sum of the same steps, in path order
     np.testing.assert_array_equal(dist, each.min(axis=0))
     reached = np.isfinite(dist)
     np.testing.assert_array_equal(owner[reached], np.argmax(each == dist, axis=0)[reached])
     assert (owner[~reached] == -1).all()
+    # and the pass over the grid's sparse matrix gives the same
+    for got, want in zip(nearest_sources(grid.graph, sources), (dist, owner)):
+        np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_block_pieces_are_the_components_inside_blocks(seed):
+@pytest.mark.parametrize("seed,split", [(0, False), (1, False), (2, True), (3, True)])
+def test_block_pieces_are_the_components_inside_blocks(seed, split):
     rng = np.random.default_rng(seed)
-    graph = random_graph(rng, 300, 0.01, 1.0, 1.0)
-    block = rng.integers(0, 12, 300).astype(np.intc)
-    piece, pairs = _kernels.block_pieces(graph.indptr, graph.indices, block)
-    rows = np.repeat(np.arange(300), np.diff(graph.indptr))
-    inside = block[rows] == block[graph.indices]
-    within = csr_matrix((np.ones(inside.sum()), (rows[inside], graph.indices[inside])), shape=graph.shape)
+    covered = rng.random((30, 41)) > 0.3
+    grid = Grid.from_mask(covered, labels=rng.integers(0, 2, covered.shape) if split else None)
+    rows, cols = np.divmod(grid.pixels, covered.shape[1])
+    block = ((rows // 4) * 11 + cols // 5).astype(np.intc)
+    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, block)
+    steps = grid.graph.tocoo()  # its steps are checked in test_grid_steps_are_the_tests_own_steps
+    inside = block[steps.row] == block[steps.col]
+    within = csr_matrix((steps.data[inside], (steps.row[inside], steps.col[inside])), shape=steps.shape)
     m, want = connected_components(within, directed=False)
     assert piece.max() + 1 == m
     # the same partition, numbered in the order of each piece's lowest node
@@ -124,9 +133,8 @@ def test_block_pieces_are_the_components_inside_blocks(seed):
     relabel = np.empty(m, np.int64)
     relabel[np.argsort(np.argsort(firsts))] = np.arange(m)
     np.testing.assert_array_equal(piece, relabel[want])
-    # a pair for exactly the pieces that an edge between blocks joins
-    across = ~inside
-    a, b = piece[rows[across]], piece[graph.indices[across]]
+    # a pair for exactly the pieces that a step between blocks joins
+    a, b = piece[steps.row[~inside]], piece[steps.col[~inside]]
     want_pairs = {(min(x, y), max(x, y)) for x, y in zip(a.tolist(), b.tolist())}
     assert set(map(tuple, pairs.tolist())) == want_pairs
     assert (pairs[:, 0] < pairs[:, 1]).all()
