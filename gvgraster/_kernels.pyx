@@ -72,13 +72,20 @@ cdef PixelGrid _pixel_grid(const int[:, ::1] node, const long long[::1] pixels, 
     return g
 
 
-cdef inline int _steps(const PixelGrid* g, Py_ssize_t u, int* to, double* length) noexcept nogil:
-    """The steps from node ``u``: their nodes and lengths, and how many."""
+cdef inline Py_ssize_t _place(const PixelGrid* g, Py_ssize_t u) noexcept nogil:
+    """The flat index of node ``u`` in the padded image."""
     cdef long long p = g.pixels[u]
-    cdef Py_ssize_t here = (p // g.width + 1) * g.stride + p % g.width + 1
-    cdef int k, v, count = 0
+    return (p // g.width + 1) * g.stride + p % g.width + 1
+
+
+cdef inline int _steps(const PixelGrid* g, Py_ssize_t here, int* to, int* at, double* length) noexcept nogil:
+    """The steps from the node at ``here`` in the padded image: their nodes,
+    their places there and their lengths, and how many."""
+    cdef int k, v, u = g.node[here], count = 0
+    cdef Py_ssize_t there
     for k in range(8):
-        v = g.node[here + DR[k] * g.stride + DC[k]]
+        there = here + DR[k] * g.stride + DC[k]
+        v = g.node[there]
         if v < 0:
             continue
         if k >= 4 and (g.node[here + DR[k] * g.stride] < 0 or g.node[here + DC[k]] < 0):
@@ -86,6 +93,7 @@ cdef inline int _steps(const PixelGrid* g, Py_ssize_t u, int* to, double* length
         if g.labels != NULL and g.labels[v] != g.labels[u]:
             continue
         to[count] = v
+        at[count] = <int>there
         length[count] = g.length[k >= 4]
         count += 1
     return count
@@ -122,13 +130,14 @@ cdef struct Search:
     int failed
 
 
-cdef inline void _relax(Search* s, int v, double d, long long o) noexcept nogil:
+cdef inline void _relax(Search* s, int v, int item, double d, long long o) noexcept nogil:
+    """Reach node ``v`` (queued as ``item``) at distance ``d`` from source ``o``."""
     if s.settled[v]:
         return
     if d < s.dist[v]:
         s.dist[v] = d
         s.owner[v] = o
-        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], v)
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], item)
         s.queued += 1
     elif d == s.dist[v] and o < s.owner[v]:
         s.owner[v] = o
@@ -136,7 +145,9 @@ cdef inline void _relax(Search* s, int v, double d, long long o) noexcept nogil:
 
 cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int* indices, const double* weights,
                const long long[::1] sources, double shortest, double longest):
-    """The Dijkstra pass over a pixel grid, or (``grid`` NULL) a CSR graph."""
+    """The Dijkstra pass over a pixel grid, or (``grid`` NULL) a CSR graph.
+    The buckets hold nodes of the graph, places in the padded image of the
+    grid's (which spares a division per node)."""
     dist_ = np.full(n, np.inf)
     owner_ = np.full(n, -1, np.int64)
     settled_ = np.zeros(n, np.uint8)
@@ -157,8 +168,9 @@ cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int
     for i in range(ring):
         s.buckets[i].nodes = NULL
         s.buckets[i].size = s.buckets[i].capacity = 0
-    cdef int u, count
+    cdef int u, item, count
     cdef int[8] to
+    cdef int[8] at
     cdef double[8] length
     cdef Bucket* b
     try:
@@ -168,24 +180,25 @@ cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int
                 if s.owner[u] == -1:  # a repeated source keeps its first index
                     s.dist[u] = 0.0
                     s.owner[u] = i
-                    s.failed |= _push(&s.buckets[0], u)
+                    s.failed |= _push(&s.buckets[0], <int>_place(grid, u) if grid != NULL else u)
                     s.queued += 1
             while s.queued > 0 and not s.failed:
                 b = &s.buckets[current & s.mask]
                 i = 0
                 while i < b.size:  # no node goes into the bucket that is being read
-                    u = b.nodes[i]
+                    item = b.nodes[i]
                     i += 1
+                    u = grid.node[item] if grid != NULL else item
                     if s.settled[u]:
                         continue
                     s.settled[u] = 1
                     if grid != NULL:
-                        count = _steps(grid, u, to, length)
+                        count = _steps(grid, item, to, at, length)
                         for j in range(count):
-                            _relax(&s, to[j], s.dist[u] + length[j], s.owner[u])
+                            _relax(&s, to[j], at[j], s.dist[u] + length[j], s.owner[u])
                     else:
                         for e in range(indptr[u], indptr[u + 1]):
-                            _relax(&s, indices[e], s.dist[u] + weights[e], s.owner[u])
+                            _relax(&s, indices[e], indices[e], s.dist[u] + weights[e], s.owner[u])
                 s.queued -= b.size
                 b.size = 0
                 current += 1
@@ -229,13 +242,14 @@ def grid_steps(const int[:, ::1] node, const long long[::1] pixels, const long l
     cdef Py_ssize_t n = pixels.shape[0], u, count = 0
     cdef int j, k
     cdef int[8] to
+    cdef int[8] at
     cdef double[8] length
     indptr_ = np.empty(n + 1, np.intc)
     cdef int[::1] indptr = indptr_
     with nogil:
         indptr[0] = 0
         for u in range(n):
-            count += _steps(&g, u, to, length)
+            count += _steps(&g, _place(&g, u), to, at, length)
             indptr[u + 1] = <int>count
     indices_ = np.empty(count, np.intc)
     weights_ = np.empty(count, np.float64)
@@ -243,7 +257,7 @@ def grid_steps(const int[:, ::1] node, const long long[::1] pixels, const long l
     cdef double[::1] weights = weights_
     with nogil:
         for u in range(n):
-            k = _steps(&g, u, to, length)
+            k = _steps(&g, _place(&g, u), to, at, length)
             for j in range(k):
                 indices[indptr[u] + j] = to[j]
                 weights[indptr[u] + j] = length[j]
@@ -277,13 +291,14 @@ def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long
     cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0
     cdef int j, k, v
     cdef int[8] to
+    cdef int[8] at
     cdef double[8] length
     piece_ = np.arange(n, dtype=np.int64)
     cdef long long[::1] piece = piece_
     cdef long long last_a, last_b
     with nogil:
         for u in range(n):  # union-find; a root is the lowest node of its tree
-            k = _steps(&g, u, to, length)
+            k = _steps(&g, _place(&g, u), to, at, length)
             for j in range(k):
                 v = to[j]
                 if v > u and block[v] == block[u]:
@@ -306,7 +321,7 @@ def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long
     last_a = last_b = -1
     with nogil:
         for u in range(n):
-            k = _steps(&g, u, to, length)
+            k = _steps(&g, _place(&g, u), to, at, length)
             for j in range(k):
                 v = to[j]
                 if v > u and block[v] != block[u]:
