@@ -4,6 +4,7 @@
     python tools/bench.py --sizes 1024,2048,4096,8192 --skip-naive   # the linear-cost table
     python tools/bench.py --cover ../shared/maps-public/nav2/100by100_20.yaml   # cover against one EDT
     python tools/bench.py --sizes "" --repeat 1 --public    # cover on every public map, worst ratio first
+    python tools/bench.py --sizes "" --kernel ../shared/maps-public/nav2/100by100_20.yaml   # one Dijkstra pass
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -23,6 +24,13 @@ and the ratios gvg / edt (target <= 2), naive / gvg (target >= 4) and
 cover / edt (target <= 5 on nav2's 100by100_20, <= 10 on every public map),
 the peak memory of each gvg process (target <= 2.5 GB at 8192^2) and, with
 several sizes, the time per pixel against the smallest size's.
+
+``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
+the map's free pixels from 1, 20 and 200 random sources: scipy's
+``dijkstra(min_only=True)`` on the grid's sparse matrix against
+gvgraster's kernel on that matrix and on the grid itself (the pass J and
+geodesic Lloyd make), checks that the distances are equal and prints the
+ratios.
 """
 
 import argparse
@@ -128,6 +136,39 @@ def bench_gvg(path, repeat, naive, tmp):
     return results
 
 
+def bench_kernel(path, repeat):
+    """Seconds of one Dijkstra pass: scipy, gvgraster's kernel on the CSR
+    matrix and on the grid, from 1, 20 and 200 sources."""
+    from scipy.sparse.csgraph import dijkstra
+
+    sys.path.insert(0, str(ROOT))  # this checkout's gvgraster, as the processes run it
+    from gvgraster.geodesic import Grid, nearest_sources
+    from gvgraster.occupancy import read_map
+
+    occ = read_map(path)
+    grid = Grid.from_mask(occ.free, resolution=occ.resolution)
+    graph = grid.graph
+    rng = np.random.default_rng(0)
+    print(f"one Dijkstra pass over the {grid.n} free pixels of {path}, medians of {repeat}:")
+    for k in (1, 20, 200):
+        sources = rng.choice(grid.n, k, replace=False)
+        passes = {"scipy": lambda: dijkstra(graph, directed=True, indices=sources, min_only=True),
+                  "csr": lambda: nearest_sources(graph, sources)[0],
+                  "grid": lambda: grid.nearest(sources)[0]}
+        seconds, dists = {}, {}
+        for name, one in passes.items():
+            times = []
+            for _ in range(repeat):
+                t = time.perf_counter()
+                dists[name] = one()
+                times.append(time.perf_counter() - t)
+            seconds[name] = float(np.median(times))
+        same = all(np.array_equal(dists["scipy"], d) for d in dists.values())
+        print(f"  {k:3d} sources: scipy {seconds['scipy']:.3f} s, kernel on the CSR {seconds['csr']:.3f} s "
+              f"({seconds['scipy'] / seconds['csr']:.2f}x), on the grid {seconds['grid']:.3f} s "
+              f"({seconds['scipy'] / seconds['grid']:.2f}x); equal distances: {same}")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="4096", help="comma-separated map sizes (default 4096)")
@@ -137,7 +178,10 @@ def main(argv=None):
     parser.add_argument("--cover", nargs="*", default=[], metavar="MAP", help="also time cover on these maps")
     parser.add_argument("--public", nargs="?", const=DEFAULT_MAPS, type=Path, metavar="DIR",
                         help=f"also time cover on every public map (default folder {DEFAULT_MAPS})")
+    parser.add_argument("--kernel", type=Path, metavar="MAP", help="time one Dijkstra pass on this map")
     args = parser.parse_args(argv)
+    if args.kernel:
+        bench_kernel(args.kernel, args.repeat)
     covers = [(Path(path), []) for path in args.cover] + (find_maps(args.public) if args.public else [])
 
     with tempfile.TemporaryDirectory() as tmp:
