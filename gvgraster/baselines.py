@@ -236,7 +236,8 @@ def _coarsen(pixels, factor):
     d2 = d2[order]
     least = np.flatnonzero(d2 == np.minimum.reduceat(d2, firsts)[piece[order]])
     stand = order[least[np.searchsorted(least, firsts)]]  # (M,) pixel node of each piece; ties to the lower
-    a, b = np.divmod(np.unique(pairs[:, 0] * m + pairs[:, 1]), max(m, 1))
+    keys = np.sort(pairs[:, 0] * m + pairs[:, 1])  # (np.unique hashes, 80x slower here)
+    a, b = np.divmod(keys[np.diff(keys, prepend=-1) != 0], max(m, 1))
     length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)
     joins = csr_matrix((np.r_[length, length], (np.r_[a, b], np.r_[b, a])), shape=(m, m))
     coarse = _Graph(grid, joins, centres[stand], mass, _moments(mass, mass_centres),

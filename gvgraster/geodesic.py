@@ -95,7 +95,10 @@ class Grid:
         own = np.asarray(labels).ravel()[self.pixels].astype(np.int64)
         if self.labels is not None:
             own = np.unique(np.stack([self.labels, own]), axis=1, return_inverse=True)[1].ravel()
-        return replace(self, labels=own)
+        split = replace(self, labels=own)
+        # what does not depend on the labels is made once, for both grids
+        split.__dict__.update(padded=self.padded, _centres=self._centres)
+        return split
 
     @cached_property
     def padded(self) -> np.ndarray:
@@ -124,8 +127,15 @@ class Grid:
         return Frame(self.shape, self.resolution, self.origin, self.yaw)
 
     def centres(self):
-        """(N, 2) world (x, y) of every node's pixel centre."""
-        return self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
+        """(N, 2) world (x, y) of every node's pixel centre (read-only,
+        computed once per grid and shared with its splits)."""
+        return self._centres
+
+    @cached_property
+    def _centres(self):
+        centres = self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
+        centres.flags.writeable = False
+        return centres
 
     def nodes_of(self, xy):
         """(K,) node of the pixel whose square contains each world point
