@@ -9,6 +9,8 @@ point of the route is on a free pixel of cell i or h, or on a GVG pixel.
 Shapes: K robots; P points of a route.
 """
 
+from collections import defaultdict
+
 import networkx as nx
 import numpy as np
 
@@ -84,10 +86,17 @@ def _edges_of(gvg, group, cell):
 
 
 def _shared(gvg, group, src, dst):
-    """(node, edge of src, edge of dst) for every node where the cells meet."""
+    """(node, edge of src, edge of dst) for every node where the cells meet,
+    by edge of src, then edge of dst, then node."""
+    theirs = _edges_of(gvg, group, dst)
+    at = defaultdict(set)  # node: the edges of dst that end there
+    for j, (u2, v2, _) in enumerate(theirs):
+        at[u2].add(j)
+        at[v2].add(j)
     out = []
     for u1, v1, e1 in _edges_of(gvg, group, src):
-        for u2, v2, e2 in _edges_of(gvg, group, dst):
+        for j in sorted(at[u1] | at[v1]):
+            u2, v2, e2 = theirs[j]
             for node in sorted({u1, v1} & {u2, v2}):
                 out.append((node, (u1, v1, e1), (u2, v2, e2)))
     return out
