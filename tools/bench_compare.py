@@ -25,6 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench import bench_map  # noqa: E402
+from realmaps import ROOT  # noqa: E402
+
+sys.path.insert(0, str(ROOT))  # this checkout's gvgraster, in this process as in the processes it runs
 
 FIVE = "gvg-paper,gvg-ideal,gvg-voronoi,lloyd,geodesic-lloyd"
 
@@ -33,7 +36,7 @@ def run_compare(png, out, methods, robots):
     t = time.perf_counter()
     subprocess.run([sys.executable, "-m", "gvgraster", "compare", str(png), "--out", str(out), "--quiet",
                     "--no-figures", "--robots", str(robots), "--methods", methods], check=True,
-                   stdout=subprocess.DEVNULL)
+                   stdout=subprocess.DEVNULL, cwd=ROOT)
     return time.perf_counter() - t, json.loads((out / "compare.json").read_text())
 
 
