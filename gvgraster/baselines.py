@@ -31,8 +31,8 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     to 1.4x worse on room-like maps (MovingAI room-64-64-8).
 
 **Coarse start.** One step costs a Dijkstra pass over every covered pixel
-(1.4 s on the 3.2 million of nav2's 100by100_20), and the iteration takes tens
-of steps. On a grid of more than ``COARSE_ABOVE`` nodes it first runs on a
+(0.3 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
+and the iteration takes tens of steps. On a grid of more than ``COARSE_ABOVE`` nodes it first runs on a
 coarse graph (:func:`_coarsen`): blocks of :func:`coarse_factor` pixels a
 side, each cut into its connected pieces, so that it joins what the pixels
 join and no wall is crossed. Its steps are Dijkstra passes over some
@@ -43,7 +43,8 @@ configuration the iteration goes on over the pixels with a patience of
 ``REFINE_PATIENCE`` steps, and the configurations it compares with the start
 and returns are chosen by J on the pixels: it still never ends above its
 start. Measured from cover's random start with 20 robots, against the same
-iteration over the pixels alone: on nav2's 100by100_20 (3.2 million pixels)
+iteration over the pixels alone (both with scipy's Dijkstra pass, 3x slower
+than the kernel's): on nav2's 100by100_20 (3.2 million pixels)
 8.5 s instead of 103 s, with a final J 2.2 % higher (the pixels alone go on,
 slowly, for 72 steps); on nav2's warehouse (1.4 million) 4.0 s instead of
 36 s, J 0.3 % higher; on the four other public maps over ``COARSE_ABOVE``
@@ -60,6 +61,7 @@ Shapes: N covered pixels; K robots; T steps taken.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -159,7 +161,9 @@ def _nearest_member(locate, owner, centres, centre):
     out = np.where((at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k)), at, -1)
     fail = np.flatnonzero(out < 0)
     if fail.size:  # one pass over the nodes, then only the regions of these robots
-        mine = np.flatnonzero(np.isin(owner, fail))
+        failed = np.zeros(k + 1, bool)
+        failed[fail + 1] = True
+        mine = np.flatnonzero(failed[owner + 1])  # the nodes of those regions (owner -1: none)
         o = owner[mine]
         d2 = ((centres[mine] - centre[o]) ** 2).sum(axis=1)
         order = np.lexsort((mine, d2, o))  # by robot, then distance, then node
@@ -314,7 +318,7 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
 
     Notes
     -----
-    A step costs one multi-source Dijkstra pass, O(N log N) on the pixels.
+    A step costs one multi-source Dijkstra pass, O(N) on the pixels.
     """
     xy = np.asarray(xy, float).reshape(-1, 2)
     nodes = grid.nodes_of(xy)
@@ -326,9 +330,13 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     if factor == 1:
         history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
         return _result(pixels, xy, history, costs, converged)
-    graph, piece, stand = _coarsen(pixels, factor)
-    start = pixels.nearest(nodes)[0]
-    rough, rough_costs, _ = _iterate(graph, piece[nodes], steps=steps, **options)
+    # J at the start is a pass over the pixels that needs nothing of the coarse
+    # graph: on a second core (the kernel lets go of the GIL) while it is built
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        start_pass = pool.submit(pixels.nearest, nodes)
+        graph, piece, stand = _coarsen(pixels, factor)
+        rough, rough_costs, _ = _iterate(graph, piece[nodes], steps=steps, **options)
+        start = start_pass.result()[0]
     fine, fine_costs, converged = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1,
                                            first_step=len(rough) - 1,
                                            **{**options, "patience": min(patience, REFINE_PATIENCE)})

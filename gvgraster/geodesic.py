@@ -198,8 +198,11 @@ def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, 
     """``(r^2 sum phi d^2`` over the nodes of finite distance ``dist``, and how
     many nodes are unreached)."""
     reached = np.isfinite(dist)
+    unreached = int(reached.size - np.count_nonzero(reached))
+    if unreached:
+        phi, dist = phi[reached], dist[reached]
     # numpy's own (pairwise) sum, not BLAS's dot, whose result depends on its thread count
-    return float(grid.resolution ** 2 * np.sum(phi[reached] * dist[reached] ** 2)), int((~reached).sum())
+    return float(grid.resolution ** 2 * np.sum(phi * dist ** 2)), unreached
 
 
 def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, int]:

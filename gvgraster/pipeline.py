@@ -20,6 +20,7 @@ from __future__ import annotations
 import inspect
 import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 import textwrap
 import time
 import warnings
@@ -464,26 +465,33 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
         if step % 50 == 0:
             say(f"coverage step {step}/{settings['steps']}, H = {cost:.6g}")
 
-    t = time.perf_counter()
-    if settings["law"] == "voronoi":
-        say("coverage: geodesic Lloyd inside each cell")
-        coverage, order = cover_voronoi(scene.grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
-                                        coarse=settings["coarse"], progress=report)
-    else:
-        say("Frenet frames of the cells")
-        frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
-        seconds["frames"] = time.perf_counter() - t
+    grid, phi_nodes = scene.grid, scene.phi_nodes
+    # J at the start and after the balancing: passes over the pixels that the
+    # coverage does not need, made meanwhile on a second core (the kernel lets
+    # go of the GIL); seconds["J"] is the wait for them at the end
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        early = pool.submit(lambda: (scene.J_start, coverage_cost(grid, phi_nodes, balance_xy[-1])))
         t = time.perf_counter()
-        coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"], steps=settings["steps"],
-                                inside=insides, progress=report, law=settings["law"])
-    seconds["coverage"] = time.perf_counter() - t
+        if settings["law"] == "voronoi":
+            say("coverage: geodesic Lloyd inside each cell")
+            coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
+                                            coarse=settings["coarse"], progress=report)
+        else:
+            say("Frenet frames of the cells")
+            frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
+            seconds["frames"] = time.perf_counter() - t
+            t = time.perf_counter()
+            coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"],
+                                    steps=settings["steps"], inside=insides, progress=report, law=settings["law"])
+        seconds["coverage"] = time.perf_counter() - t
 
-    polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
-    t = time.perf_counter()
-    J = {"start": scene.J_start, "balanced": coverage_cost(scene.grid, scene.phi_nodes, balance_xy[-1]),
+        polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
+        t = time.perf_counter()
+        start, balanced = early.result()
+    J = {"start": start, "balanced": balanced,
          # the polish ends where it measured J (on the same grid): no pass more
          "final": (float(polish.cost[-1]), polish.unreached) if polish is not None
-         else coverage_cost(scene.grid, scene.phi_nodes, final)}
+         else coverage_cost(grid, phi_nodes, final)}
     seconds["J"] = time.perf_counter() - t
     return CoverRun(settings, scene.map_gvg, scene.phi, masses, alloc, routes, balance_xy, balance_cells,
                     coverage, order, group, cells, seconds, uncovered,
