@@ -331,3 +331,25 @@ def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long
                         pairs[count, 1] = last_b = b
                         count += 1
     return piece_, pairs_[:count]
+
+
+def nearest_to_centroids(const long long[::1] piece, const double[:, ::1] centres, const double[:, ::1] centroid):
+    """For every piece, its node nearest its centroid (the lowest of equals):
+    ``piece`` (N,) the piece of every node, ``centres`` (N, 2) the nodes'
+    points, ``centroid`` (M, 2) the pieces'. A piece without nodes gets -1."""
+    cdef Py_ssize_t n = piece.shape[0], m = centroid.shape[0], u, p
+    best_ = np.full(m, -1, np.int64)
+    least_ = np.full(m, np.inf)
+    cdef long long[::1] best = best_
+    cdef double[::1] least = least_
+    cdef double dx, dy, d2
+    with nogil:
+        for u in range(n):  # in node order, so that an equal distance keeps the lower node
+            p = piece[u]
+            dx = centres[u, 0] - centroid[p, 0]
+            dy = centres[u, 1] - centroid[p, 1]
+            d2 = dx * dx + dy * dy
+            if d2 < least[p]:
+                least[p] = d2
+                best[p] = u
+    return best_

@@ -234,12 +234,7 @@ def _coarsen(pixels, factor):
     m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
     mass, mass_centres = _centres_of(piece, phi, pixels.moments, m)
-    d2 = ((centres - centroid[piece]) ** 2).sum(axis=1)
-    order = np.argsort(piece, kind="stable")  # piece by piece, each in node order
-    firsts = np.searchsorted(piece[order], np.arange(m))
-    d2 = d2[order]
-    least = np.flatnonzero(d2 == np.minimum.reduceat(d2, firsts)[piece[order]])
-    stand = order[least[np.searchsorted(least, firsts)]]  # (M,) pixel node of each piece; ties to the lower
+    stand = _kernels.nearest_to_centroids(piece, centres, centroid)  # (M,) pixel node of each piece
     keys = np.sort(pairs[:, 0] * m + pairs[:, 1])  # (np.unique hashes, 80x slower here)
     a, b = np.divmod(keys[np.diff(keys, prepend=-1) != 0], max(m, 1))
     length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)
