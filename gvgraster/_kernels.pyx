@@ -353,3 +353,20 @@ def nearest_to_centroids(const long long[::1] piece, const double[:, ::1] centre
                 least[p] = d2
                 best[p] = u
     return best_
+
+
+def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, ::1] moments, Py_ssize_t k):
+    """The sums of ``weight`` (N,) and of the two rows of ``moments`` (2, N)
+    over the nodes of each of ``k`` regions (``owner`` (N,), -1 for none), in
+    node order, as ``np.bincount`` sums them: (3, k)."""
+    sums_ = np.zeros((3, k))
+    cdef double[:, ::1] sums = sums_
+    cdef Py_ssize_t u, o
+    with nogil:
+        for u in range(owner.shape[0]):
+            o = owner[u]
+            if o >= 0:
+                sums[0, o] += weight[u]
+                sums[1, o] += moments[0, u]
+                sums[2, o] += moments[1, u]
+    return sums_

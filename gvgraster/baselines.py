@@ -140,11 +140,10 @@ def _centres_of(owner, weight, moments, k):
     """Mass and mass centre (K, 2) of the region of each of K robots, from
     every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) and
     :func:`_moments` (2, N)."""
-    at = owner + 1  # bin 0 holds the nodes of no robot
-    mass = np.bincount(at, weights=weight, minlength=k + 1)[1:]
+    mass, *moment = _kernels.region_sums(np.ascontiguousarray(owner, np.int64), np.ascontiguousarray(weight, float),
+                                         np.ascontiguousarray(moments, float), k)
     safe = np.where(mass > 0, mass, 1.0)
-    centre = np.stack([np.bincount(at, weights=m, minlength=k + 1)[1:] / safe for m in moments], axis=1)
-    return mass, centre
+    return mass, np.stack([m / safe for m in moment], axis=1)
 
 
 def _nearest_member(locate, owner, centres, centre):

@@ -165,3 +165,30 @@ def test_split_keeps_exactly_the_steps_between_equal_labels():
     want = csr_matrix((full.data[keep], (full.row[keep], full.col[keep])), shape=full.shape)
     assert (split.graph != want).nnz == 0
     assert split.graph.nnz == keep.sum()
+
+
+def test_region_sums_are_bincounts_to_the_last_bit():
+    rng = np.random.default_rng(7)
+    owner = rng.integers(-1, 6, 5000)
+    weight = rng.random(5000) * 10 ** rng.uniform(-3, 3, 5000)  # sums whose order shows in the last bits
+    moments = rng.normal(size=(2, 5000)) * 1e4
+    got = _kernels.region_sums(owner, weight, moments, 7)
+    mine = owner >= 0
+    for row, values in zip(got, [weight, *moments]):
+        np.testing.assert_array_equal(row, np.bincount(owner[mine], weights=values[mine], minlength=7))
+    assert (got[:, 6] == 0).all()  # a region without nodes
+
+
+def test_nearest_to_centroids_is_the_lowest_of_the_nearest():
+    rng = np.random.default_rng(8)
+    piece = rng.integers(0, 5, 400)
+    centres = rng.integers(0, 4, (400, 2)).astype(float)  # on a lattice: many equal distances
+    centroid = rng.integers(0, 4, (6, 2)).astype(float) + 0.5
+    got = _kernels.nearest_to_centroids(piece, centres, centroid)
+    for p in range(6):
+        nodes = np.flatnonzero(piece == p)
+        if nodes.size == 0:
+            assert got[p] == -1
+            continue
+        d2 = ((centres[nodes] - centroid[p]) ** 2).sum(axis=1)
+        assert got[p] == nodes[np.flatnonzero(d2 == d2.min())[0]]
