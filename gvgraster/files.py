@@ -12,6 +12,7 @@ whole or not at all (:mod:`gvgraster._output`).
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import importlib.util
 import os
 import platform
@@ -106,7 +107,6 @@ def gvg_summary(result: MapGVG, name: str) -> str:
 
 def _versions():
     import cv2
-    import matplotlib
     import networkx
     import scipy
     import skimage
@@ -116,7 +116,8 @@ def _versions():
     return {"gvgraster": __version__, "python": platform.python_version(), "numpy": np.__version__,
             "scipy": scipy.__version__, "scikit-image": skimage.__version__,
             "opencv": cv2.__version__, "networkx": networkx.__version__,
-            "matplotlib": matplotlib.__version__}
+            # from its metadata: importing it for this alone took 0.2 s of a --no-figures run
+            "matplotlib": importlib.metadata.version("matplotlib")}
 
 
 def _write_trajectory(path, run):
