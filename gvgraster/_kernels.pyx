@@ -19,6 +19,9 @@ too, and with ``labels`` only between nodes of equal label.
     The connected pieces of blocks of a pixel grid's nodes, and the pairs of
     pieces that a step joins (the coarse graph of
     :func:`gvgraster.baselines._coarsen`).
+:func:`nearest_members` and :func:`region_sums`
+    Per group of nodes (a Lloyd region, a coarse piece): the node nearest a
+    point, and the sums of mass and moments.
 
 Every geodesic quantity (J, the regions of geodesic Lloyd) is one Dijkstra
 pass. Its queue is a ring of buckets of width ``delta``, just below the
@@ -333,11 +336,12 @@ def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long
     return piece_, pairs_[:count]
 
 
-def nearest_to_centroids(const long long[::1] piece, const double[:, ::1] centres, const double[:, ::1] centroid):
-    """For every piece, its node nearest its centroid (the lowest of equals):
-    ``piece`` (N,) the piece of every node, ``centres`` (N, 2) the nodes'
-    points, ``centroid`` (M, 2) the pieces'. A piece without nodes gets -1."""
-    cdef Py_ssize_t n = piece.shape[0], m = centroid.shape[0], u, p
+def nearest_members(const long long[::1] group, const double[:, ::1] points, const double[:, ::1] targets):
+    """For every group, its node nearest the group's target point (the
+    lowest of equals): ``group`` (N,) the group of every node (-1 for none),
+    ``points`` (N, 2) the nodes' points, ``targets`` (M, 2) the groups'. A
+    group without nodes gets -1."""
+    cdef Py_ssize_t n = group.shape[0], m = targets.shape[0], u, g
     best_ = np.full(m, -1, np.int64)
     least_ = np.full(m, np.inf)
     cdef long long[::1] best = best_
@@ -345,13 +349,15 @@ def nearest_to_centroids(const long long[::1] piece, const double[:, ::1] centre
     cdef double dx, dy, d2
     with nogil:
         for u in range(n):  # in node order, so that an equal distance keeps the lower node
-            p = piece[u]
-            dx = centres[u, 0] - centroid[p, 0]
-            dy = centres[u, 1] - centroid[p, 1]
+            g = group[u]
+            if g < 0:
+                continue
+            dx = points[u, 0] - targets[g, 0]
+            dy = points[u, 1] - targets[g, 1]
             d2 = dx * dx + dy * dy
-            if d2 < least[p]:
-                least[p] = d2
-                best[p] = u
+            if d2 < least[g]:
+                least[g] = d2
+                best[g] = u
     return best_
 
 

@@ -152,22 +152,15 @@ def _nearest_member(locate, owner, centres, centre):
     gives the node whose pixel contains each point (-1 off the graph).
 
     The pixel that contains a point holds the pixel centre nearest it, so
-    where that pixel is in the region it is the answer; only the other
-    regions are searched (together, in one pass and a sort of their nodes).
+    where that pixel is in the region it is the answer; only for the other
+    regions is a pass over the nodes made.
     """
     k = len(centre)
     at = locate(centre)
     out = np.where((at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k)), at, -1)
     fail = np.flatnonzero(out < 0)
-    if fail.size:  # one pass over the nodes, then only the regions of these robots
-        failed = np.zeros(k + 1, bool)
-        failed[fail + 1] = True
-        mine = np.flatnonzero(failed[owner + 1])  # the nodes of those regions (owner -1: none)
-        o = owner[mine]
-        d2 = ((centres[mine] - centre[o]) ** 2).sum(axis=1)
-        order = np.lexsort((mine, d2, o))  # by robot, then distance, then node
-        first = order[np.r_[0, np.flatnonzero(np.diff(o[order])) + 1]] if order.size else order
-        out[o[first]] = mine[first]
+    if fail.size:  # one pass over the nodes, for all robots (ties to the lower node)
+        out[fail] = _kernels.nearest_members(owner, centres, np.ascontiguousarray(centre, float))[fail]
     return out
 
 
@@ -233,7 +226,7 @@ def _coarsen(pixels, factor):
     m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
     mass, mass_centres = _centres_of(piece, phi, pixels.moments, m)
-    stand = _kernels.nearest_to_centroids(piece, centres, centroid)  # (M,) pixel node of each piece
+    stand = _kernels.nearest_members(piece, centres, centroid)  # (M,) pixel node of each piece
     keys = np.sort(pairs[:, 0] * m + pairs[:, 1])  # (np.unique hashes, 80x slower here)
     a, b = np.divmod(keys[np.diff(keys, prepend=-1) != 0], max(m, 1))
     length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)

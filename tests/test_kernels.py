@@ -179,12 +179,12 @@ def test_region_sums_are_bincounts_to_the_last_bit():
     assert (got[:, 6] == 0).all()  # a region without nodes
 
 
-def test_nearest_to_centroids_is_the_lowest_of_the_nearest():
+def test_nearest_members_is_the_lowest_of_the_nearest():
     rng = np.random.default_rng(8)
-    piece = rng.integers(0, 5, 400)
+    piece = rng.integers(-1, 5, 400)  # -1: in no group
     centres = rng.integers(0, 4, (400, 2)).astype(float)  # on a lattice: many equal distances
     centroid = rng.integers(0, 4, (6, 2)).astype(float) + 0.5
-    got = _kernels.nearest_to_centroids(piece, centres, centroid)
+    got = _kernels.nearest_members(piece, centres, centroid)
     for p in range(6):
         nodes = np.flatnonzero(piece == p)
         if nodes.size == 0:
