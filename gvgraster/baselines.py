@@ -32,8 +32,9 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
 
 **Coarse start.** One step costs a Dijkstra pass over every covered pixel
 (0.3 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
-and the iteration takes tens of steps. On a grid of more than ``COARSE_ABOVE`` nodes it first runs on a
-coarse graph (:func:`_coarsen`): blocks of :func:`coarse_factor` pixels a
+and the iteration takes tens of steps. On a grid of more than
+``COARSE_ABOVE`` nodes it first runs on a coarse graph (:func:`_coarsen`):
+blocks of :func:`coarse_factor` pixels a
 side, each cut into its connected pieces, so that it joins what the pixels
 join and no wall is crossed. Its steps are Dijkstra passes over some
 ``COARSE_NODES`` nodes instead of millions; their J

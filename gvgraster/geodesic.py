@@ -171,23 +171,17 @@ def _checked(sources, n):
     return sources
 
 
-def nearest_sources(graph: csr_matrix, sources: ArrayLike,
-                    bounds: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """:meth:`Grid.nearest` on any graph (M, M) of positive weights: the
     distance of every node to the nearest of the nodes ``sources`` (K,), and
     the index into ``sources`` of that one, the lowest of equals (-1 and
-    ``inf`` where none is reached).
-
-    ``bounds`` (shortest, longest), when given, bound the weights from
-    below and above (the kernel's buckets are made from them); by default
-    they are the weights' least and greatest.
-    """
+    ``inf`` where none is reached)."""
     sources = _checked(sources, graph.shape[0])
     graph = csr_matrix(graph)
     indptr, indices = graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False)
     if graph.nnz == 0:
         return _kernels.nearest(indptr, indices, graph.data, sources, 1.0, 1.0)
-    shortest, longest = (graph.data.min(), graph.data.max()) if bounds is None else bounds
+    shortest, longest = graph.data.min(), graph.data.max()  # the kernel's buckets are made from them
     if not shortest > 0:
         raise ValueError("the graph's weights must be positive")
     return _kernels.nearest(indptr, indices, graph.data.astype(float, copy=False), sources, float(shortest),

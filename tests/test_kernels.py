@@ -59,13 +59,15 @@ def test_nearest_is_the_nearest_source_and_the_lowest_of_equals(low, high):
 
 
 def test_looser_bounds_give_the_same_answer():
+    """The kernel's ring of buckets, made from bounds on the weights, works
+    with any bounds that hold, not only the tightest."""
     rng = np.random.default_rng(1)
     graph = random_graph(rng, 200, 0.02, 0.5, 2.0)
-    sources = rng.choice(200, 4, replace=False)
-    want = nearest_sources(graph, sources)
+    sources = rng.choice(200, 4, replace=False).astype(np.int64)
+    want = reference_nearest(graph, sources)
     low, high = graph.data.min(), graph.data.max()
-    for bounds in [(low / 5, high), (low, 20 * high), (low / 100, 100 * high)]:
-        got = nearest_sources(graph, sources, bounds)
+    for bounds in [(low, high), (low / 5, high), (low, 20 * high), (low / 100, 100 * high)]:
+        got = _kernels.nearest(graph.indptr, graph.indices, graph.data, sources, *bounds)
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
 
