@@ -104,6 +104,10 @@ class Grid:
     def padded(self) -> np.ndarray:
         """(H + 2, W + 2) int32: the node of every pixel of the image padded
         by one pixel, -1 where not covered (the kernels' view of the grid)."""
+        height, width = self.shape
+        if (height + 2) * (width + 2) > np.iinfo(np.intc).max:
+            raise ValueError(f"an image of {height} x {width} pixels is too large for the geodesic passes, whose "
+                             "kernels index it with 32-bit integers; crop or downsample the map")
         return np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
 
     @cached_property

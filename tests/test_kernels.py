@@ -194,3 +194,10 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
             continue
         d2 = ((centres[nodes] - centroid[p]) ** 2).sum(axis=1)
         assert got[p] == nodes[np.flatnonzero(d2 == d2.min())[0]]
+
+
+def test_an_image_too_large_for_32_bit_places_is_refused():
+    node = np.lib.stride_tricks.as_strided(np.array([-1], np.int64), shape=(50_000 * 50_000,), strides=(0,))
+    grid = Grid((50_000, 50_000), 1.0, (0.0, 0.0), np.array([0]), node)
+    with pytest.raises(ValueError, match="50000 x 50000 pixels is too large"):
+        grid.nearest([0])
