@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.sparse import csr_matrix
 
+from gvgraster.exceptions import MapError
 from gvgraster.frame import Frame
 
 try:
@@ -106,8 +107,8 @@ class Grid:
         by one pixel, -1 where not covered (the kernels' view of the grid)."""
         height, width = self.shape
         if (height + 2) * (width + 2) > np.iinfo(np.intc).max:
-            raise ValueError(f"an image of {height} x {width} pixels is too large for the geodesic passes, whose "
-                             "kernels index it with 32-bit integers; crop or downsample the map")
+            raise MapError(f"an image of {height} x {width} pixels is too large for the geodesic passes, whose "
+                           "kernels index it with 32-bit integers; crop or downsample the map")
         return np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
 
     @cached_property

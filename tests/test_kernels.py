@@ -9,6 +9,7 @@ from scipy.sparse import csr_matrix, random as sparse_random
 from scipy.sparse.csgraph import connected_components
 
 from gvgraster import _kernels
+from gvgraster.exceptions import MapError
 from gvgraster.geodesic import Grid, nearest_sources
 from references import geodesic_distances, random_hole_map, steps_of
 
@@ -199,5 +200,5 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
 def test_an_image_too_large_for_32_bit_places_is_refused():
     node = np.lib.stride_tricks.as_strided(np.array([-1], np.int64), shape=(50_000 * 50_000,), strides=(0,))
     grid = Grid((50_000, 50_000), 1.0, (0.0, 0.0), np.array([0]), node)
-    with pytest.raises(ValueError, match="50000 x 50000 pixels is too large"):
+    with pytest.raises(MapError, match="50000 x 50000 pixels is too large"):
         grid.nearest([0])
