@@ -197,8 +197,8 @@ SETTINGS = (
     Setting("polish", "bool", True, "after the cells' coverage, geodesic Lloyd over all covered pixels, robots "
             "free to change cells (the paper's method has none)", commands=_COVER),
     Setting("coarse", "bool", True, "on maps of more than 2^18 covered pixels, start every geodesic Lloyd (law "
-            "voronoi, the polish) on a coarse graph of pixel blocks: 12x faster on nav2's 100by100_20, final J "
-            "up to 2.2 % higher; without, every step is on the pixels", commands=_COVER),
+            "voronoi, the polish) on a coarse graph of pixel blocks: cover 3x faster on nav2's 100by100_20, "
+            "final J up to 2.2 % higher; without, every step is on the pixels", commands=_COVER),
     Setting("steps", "int", 400, "most coverage steps", rule="positive", commands=_COVER),
     Setting("gain", "float", 0.1, "controller gain k_g (the paper's 0.1)", rule="positive", commands=_COVER),
     Setting("dt", "float", 1.0, "time step of the controller", rule="positive", commands=_COVER),
