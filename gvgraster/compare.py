@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gvgraster.baselines import geodesic_lloyd, lloyd, through_walls
+from gvgraster.baselines import lloyd, through_walls
 from gvgraster.geodesic import coverage_cost
 from gvgraster.occupancy import OccupancyMap
 from gvgraster.pipeline import Scene, prepare, run_cover, run_settings
@@ -134,7 +134,7 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
                 straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])
             crossed = sum(_through_walls(p, occupancy) for p in straight)
             if spec["polish"]:  # as cover does it: geodesic Lloyd from the cells' final positions
-                polish = geodesic_lloyd(grid, phi, final, steps=settings["steps"], coarse=settings["coarse"])
+                polish = scene.geodesic_lloyd(final, settings)
                 final, steps = polish.positions[-1], steps + polish.steps
                 j, unreached = polish.cost[-1], polish.unreached
         elif name == "lloyd":
@@ -142,7 +142,7 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
             final, steps, crossed = res.positions[-1], res.steps, _through_walls(res.positions, occupancy)
             j, unreached = coverage_cost(grid, phi, final)
         else:
-            res = geodesic_lloyd(grid, phi, scene.xy0, steps=settings["steps"], coarse=settings["coarse"])
+            res = scene.geodesic_lloyd(scene.xy0, settings)
             final, steps, crossed = res.positions[-1], res.steps, 0
             j, unreached = res.cost[-1], res.unreached  # J where it ended, measured on the same grid
         seconds = time.perf_counter() - t

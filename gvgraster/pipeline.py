@@ -297,6 +297,13 @@ class Scene:
         """(E, 3) the cells' area moments (:func:`gvgraster.cells.cell_moments`)."""
         return cell_moments(self.map_gvg.cells, self.map_gvg.gvg.n_edges)
 
+    def geodesic_lloyd(self, positions, settings, progress=None) -> LloydResult:
+        """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2)
+        with a run's ``steps`` and ``coarse`` settings: cover's polish, and
+        compare's baseline."""
+        return geodesic_lloyd(self.grid, self.phi_nodes, positions, steps=settings["steps"],
+                              coarse=settings["coarse"], progress=progress)
+
     @cached_property
     def J_start(self):
         """(J, unreached pixels) of the initial positions."""
@@ -511,8 +518,7 @@ def _polish(scene, positions, settings, say, seconds):
         if step % 50 == 0:
             say(f"polish step {step}, J = {j:.6g}")
 
-    polish = geodesic_lloyd(scene.grid, scene.phi_nodes, positions, steps=settings["steps"],
-                            coarse=settings["coarse"], progress=report)
+    polish = scene.geodesic_lloyd(positions, settings, progress=report)
     seconds["polish"] = time.perf_counter() - t
     return polish, polish.positions[-1]
 

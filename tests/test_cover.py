@@ -327,7 +327,7 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
         seen.append((kwargs["coarse"], result.coarse))
         return result
 
-    for module in ("gvgraster.simulate", "gvgraster.pipeline", "gvgraster.compare"):
+    for module in ("gvgraster.simulate", "gvgraster.pipeline"):  # compare's go through Scene.geodesic_lloyd
         monkeypatch.setattr(f"{module}.geodesic_lloyd", spy)
     for coarse in (True, False):
         seen.clear()
