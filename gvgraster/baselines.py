@@ -196,6 +196,13 @@ class _Graph:
         return reached_cost(self.grid, self.mass, dist), owner
 
 
+def _block_of(grid, side):
+    """The ``side`` x ``side`` block of the image (numbered row by row) of
+    every node, and the nodes' rows and columns."""
+    rows, cols = np.divmod(grid.pixels, grid.shape[1])
+    return (rows // side) * (-(-grid.shape[1] // side)) + cols // side, rows, cols
+
+
 def coarse_factor(n: int, k: int) -> int:
     """The block side in pixels of the coarse graph on which
     :func:`geodesic_lloyd` starts, for N nodes and K robots: 1 (no coarse
@@ -220,9 +227,8 @@ def _coarsen(pixels, factor):
     standing points.
     """
     grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
-    n, width = grid.n, grid.shape[1]
-    rows, cols = np.divmod(grid.pixels, width)
-    block = ((rows // factor) * (-(-width // factor)) + cols // factor).astype(np.intc)
+    n = grid.n
+    block = _block_of(grid, factor)[0].astype(np.intc)
     piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, block)
     m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
@@ -343,8 +349,7 @@ def _result(pixels, xy, history, costs, converged, coarse=0):
 def _blocks(grid, tile):
     """The ``tile`` x ``tile`` block of every node, and the world positions
     of every block's four corner pixel centres (n_blocks, 4, 2)."""
-    rows, cols = np.divmod(grid.pixels, grid.shape[1])
-    block = (rows // tile) * (-(-grid.shape[1] // tile)) + cols // tile
+    block, rows, cols = _block_of(grid, tile)
     _, first, which = np.unique(block, return_index=True, return_inverse=True)
     r0, c0 = rows[first] - rows[first] % tile, cols[first] - cols[first] % tile
     dr, dc = np.array([0, 0, tile - 1, tile - 1]), np.array([0, tile - 1, 0, tile - 1])

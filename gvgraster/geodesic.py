@@ -183,14 +183,12 @@ def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, 
     ``inf`` where none is reached)."""
     sources = _checked(sources, graph.shape[0])
     graph = csr_matrix(graph)
-    indptr, indices = graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False)
-    if graph.nnz == 0:
-        return _kernels.nearest(indptr, indices, graph.data, sources, 1.0, 1.0)
-    shortest, longest = graph.data.min(), graph.data.max()  # the kernel's buckets are made from them
+    # the kernel's buckets are made from the least and greatest weights
+    shortest, longest = (graph.data.min(), graph.data.max()) if graph.nnz else (1.0, 1.0)
     if not shortest > 0:
         raise ValueError("the graph's weights must be positive")
-    return _kernels.nearest(indptr, indices, graph.data.astype(float, copy=False), sources, float(shortest),
-                            float(longest))
+    return _kernels.nearest(graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False),
+                            graph.data.astype(float, copy=False), sources, float(shortest), float(longest))
 
 
 def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, int]:
