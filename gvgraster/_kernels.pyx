@@ -149,8 +149,8 @@ cdef inline void _relax(Search* s, int v, int item, double d, long long o) noexc
 cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int* indices, const double* weights,
                const long long[::1] sources, double shortest, double longest):
     """The Dijkstra pass over a pixel grid, or (``grid`` NULL) a CSR graph.
-    The buckets hold nodes of the graph, places in the padded image of the
-    grid's (which spares a division per node)."""
+    The buckets hold a CSR graph's nodes, or a grid's places in its padded
+    image (which spares a division per node)."""
     dist_ = np.full(n, np.inf)
     owner_ = np.full(n, -1, np.int64)
     settled_ = np.zeros(n, np.uint8)
