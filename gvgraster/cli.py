@@ -67,9 +67,11 @@ def _type(setting):
 
 
 def _help(setting, command):
+    """The flag's help: the table's words (argparse formats them, so a % is
+    doubled) and the command's default."""
     default = setting.default_for(command)
     if default is None:
-        return setting.help
+        return setting.help.replace("%", "%%")
     if setting.kind == "bool":
         shown = "on" if default else "off"
     elif isinstance(default, (int, float)):
@@ -77,17 +79,19 @@ def _help(setting, command):
         shown += f" {setting.unit}" if setting.unit else ""
     else:
         shown = default
-    return f"{setting.help} (default {shown})"
+    return f"{setting.help} (default {shown})".replace("%", "%%")
 
 
 def _setting_flags(p, command, *, skip=()):
     """A flag for every setting of ``command`` in the table (but ``skip``);
     a flag left out is None, so that the config and the defaults apply."""
-    groups = {name: p.add_mutually_exclusive_group() for group in table.EXCLUSIVE for name in group[:1]}
-    exclusive = {name: groups[group[0]] for group in table.EXCLUSIVE for name in group}
-    for s in table.SETTINGS:
-        if command not in s.commands or s.name in skip:
-            continue
+    shown = [s for s in table.SETTINGS if command in s.commands and s.name not in skip]
+    names = {s.name for s in shown}
+    exclusive = {}
+    for group in table.EXCLUSIVE:  # a group only where the command has its flags (argparse fails on an empty one)
+        if names.intersection(group):
+            exclusive |= dict.fromkeys(group, p.add_mutually_exclusive_group())
+    for s in shown:
         kwargs = {"default": None, "help": _help(s, command)}
         if s.kind == "bool":
             kwargs["action"] = argparse.BooleanOptionalAction

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from gvgraster import settings as table
 from gvgraster.cli import main
 from references import MAPS
 
@@ -120,6 +121,17 @@ def test_usage_errors(argv, fragment, capsys):
     code, _, err = run(argv, capsys)
     assert code == 2
     assert fragment in one_error_line(err)
+
+
+@pytest.mark.parametrize("command", ["gvg", "balance", "cover", "compare", "sweep"])
+def test_help_of_every_command(command):
+    # Through a process, as a user runs it: argparse formats the help late, so
+    # a % in a setting's words or an empty flag group fails only here.
+    done = subprocess.run([sys.executable, "-m", "gvgraster", command, "--help"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert done.stdout.startswith(f"usage: gvgraster {command} ")
+    if command == "cover":
+        assert all(s.flag in done.stdout for s in table.SETTINGS if "cover" in s.commands)
 
 
 def test_oversized_image_refused_before_decoding(tmp_path, capsys):
