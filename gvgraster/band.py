@@ -30,6 +30,7 @@ Each criterion returns an (H, W) bool band.
 import cv2
 import numpy as np
 
+from gvgraster import _kernels
 from gvgraster._raster import CHUNK
 
 __all__ = ["principal_axis", "ridge_band", "strict_band"]
@@ -104,20 +105,10 @@ def ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio):
     walls of one obstacle around a hole).
     """
     contour, arc, lengths = _boundary_arcs(obstacles_p)
-    cid = contour[feature_flat]
-    pos = arc[feature_flat]
-    clearance = np.sqrt(sqdist, dtype=np.float32)
-    length = lengths.astype(np.float32)
-    band = np.zeros_like(free_p)
-    for a, b in _PAIRS:
-        same = cid[a] == cid[b]
-        gap = np.abs(pos[a] - pos[b])
-        gap = np.minimum(gap, length[np.maximum(cid[a], 0)] - gap)
-        width = np.where(free_p[a], clearance[a], clearance[b])
-        wide = ~same | (gap > ratio * np.maximum(width, 1.0))
-        band[a] |= wide & free_p[a]
-        band[b] |= wide & free_p[b]
-    return band
+    # the gaps and the clearances in float32, in one pass over the pairs
+    band = _kernels.ridge_band(free_p.view(np.uint8), feature_flat, sqdist, contour, arc,
+                               lengths.astype(np.float32), ratio)
+    return band.view(bool)
 
 
 def principal_axis(free_p):

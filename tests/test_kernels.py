@@ -9,8 +9,11 @@ from scipy.sparse import csr_matrix, random as sparse_random
 from scipy.sparse.csgraph import connected_components
 
 from gvgraster import _kernels
+from gvgraster.band import _boundary_arcs, ridge_band
 from gvgraster.exceptions import MapError
 from gvgraster.geodesic import Grid, nearest_sources
+from gvgraster.gvg import _nearest
+from gvgraster.labels import padded_obstacles
 from references import geodesic_distances, random_hole_map, steps_of
 
 
@@ -202,3 +205,38 @@ def test_an_image_too_large_for_32_bit_places_is_refused():
     grid = Grid((50_000, 50_000), 1.0, (0.0, 0.0), np.array([0]), node)
     with pytest.raises(MapError, match="50000 x 50000 pixels is too large"):
         grid.nearest([0])
+
+
+def ridge_band_by_arrays(free_p, obstacles_p, feature_flat, sqdist, ratio):
+    """The ridge band as whole-image array work over the two 4-neighbour
+    pairs, in float32 (the formula of gvgraster.band.ridge_band)."""
+    contour, arc, lengths = _boundary_arcs(obstacles_p)
+    cid, pos = contour[feature_flat], arc[feature_flat]
+    clearance = np.sqrt(sqdist, dtype=np.float32)
+    length = lengths.astype(np.float32)
+    band = np.zeros_like(free_p)
+    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+        gap = np.abs(pos[a] - pos[b])
+        gap = np.minimum(gap, length[np.maximum(cid[a], 0)] - gap)
+        width = np.where(free_p[a], clearance[a], clearance[b])
+        wide = (cid[a] != cid[b]) | (gap > np.float32(ratio) * np.maximum(width, np.float32(1.0)))
+        band[a] |= wide & free_p[a]
+        band[b] |= wide & free_p[b]
+    return band
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("ratio", [0.5, 3.0, 7.25])
+def test_ridge_band_equals_the_array_formula(seed, ratio):
+    free = random_hole_map(seed, shape=(90, 130), holes=3)[0]
+    if seed % 2:  # an obstacle touching the frame, and a hole in a hole: contours of several kinds
+        free[:30, :8] = False
+        free[60:64, 60:64] = True
+    free_p, obstacles_p = np.pad(free, 1), padded_obstacles(free)
+    feature_flat, sqdist, _ = _nearest(free_p, obstacles_p)
+    band = ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio)
+    assert band.dtype == bool and band.shape == free_p.shape
+    expected = ridge_band_by_arrays(free_p, obstacles_p, feature_flat, sqdist, ratio)
+    assert expected.any() and not expected.all()
+    np.testing.assert_array_equal(band, expected)
