@@ -54,7 +54,13 @@ pixels 1.2x to 4.6x faster, J within 0.05 % (1.2 % lower on Willow Garage at
 
 Run inside the cells of a GVG (the grid split by the cell labels), the
 geodesic iteration is ``law="voronoi"``: each cell's robots split their own
-cell into geodesic Voronoi regions and never leave it.
+cell into geodesic Voronoi regions and never leave it. When cover's polish
+follows, that run stops at its coarse graph's best configuration
+(``refine=False``): the polish starts on a coarse graph of its own, where
+the in-cell steps on the pixels were lost. Measured on the seven public maps
+over ``COARSE_ABOVE`` pixels, cover's final J is the same on five, 0.02 %
+lower on Stage's autolab and 0.01 % higher on Stage's rink, and the in-cell
+stage takes 1.6 s instead of 2.8 s on 100by100_20.
 
 Shapes: N covered pixels; K robots; T steps taken.
 """
@@ -277,7 +283,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
 
 
 def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
-                   relax: float = RELAX, coarse: bool = True,
+                   relax: float = RELAX, coarse: bool = True, refine: bool = True,
                    progress: Callable[[int, float], None] | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
@@ -302,6 +308,12 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         On a grid of more than ``COARSE_ABOVE`` nodes, start on the coarse
         graph of :func:`coarse_factor` (see the module notes); False runs
         every step on the pixels.
+    refine : bool
+        After a coarse start, go on over the pixels; False stops at the
+        coarse graph's best configuration (J measured there on the pixels,
+        and kept only if lower than at the start), for a run that another
+        geodesic Lloyd goes on from (cover's in-cell coverage before its
+        polish).
     progress : callable(step, J), optional
 
     Returns
@@ -329,11 +341,12 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     with ThreadPoolExecutor(max_workers=1) as pool:
         start_pass = pool.submit(pixels.nearest, nodes)
         graph, piece, stand = _coarsen(pixels, factor)
-        rough, rough_costs, _ = _iterate(graph, piece[nodes], steps=steps, **options)
+        rough, rough_costs, converged = _iterate(graph, piece[nodes], steps=steps, **options)
         start = start_pass.result()[0]
-    fine, fine_costs, converged = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1,
-                                           first_step=len(rough) - 1,
-                                           **{**options, "patience": min(patience, REFINE_PATIENCE)})
+    fine, fine_costs, refined = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1 if refine else 0,
+                                         first_step=len(rough) - 1,
+                                         **{**options, "patience": min(patience, REFINE_PATIENCE)})
+    converged = refined if refine else converged
     if fine_costs[-1][0] >= start[0]:  # the whole run ends no lower than it started: stay
         return _result(pixels, xy, [nodes], [start], True)
     return _result(pixels, xy, [nodes] + [stand[p] for p in rough[1:-1]] + fine,

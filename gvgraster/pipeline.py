@@ -481,8 +481,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
         t = time.perf_counter()
         if settings["law"] == "voronoi":
             say("coverage: geodesic Lloyd inside each cell")
+            # before a polish, which starts on a coarse graph of its own, the
+            # in-cell pixel steps would be lost (baselines' module notes)
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
-                                            coarse=settings["coarse"], progress=report)
+                                            coarse=settings["coarse"], refine=not settings["polish"],
+                                            progress=report)
         else:
             say("Frenet frames of the cells")
             frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)

@@ -56,8 +56,8 @@ def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> t
 
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
-                  steps: int, coarse: bool = True, progress: Callable[[int, float], None] | None = None
-                  ) -> tuple[CoverageResult, np.ndarray]:
+                  steps: int, coarse: bool = True, refine: bool = True,
+                  progress: Callable[[int, float], None] | None = None) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
     Parameters
@@ -73,6 +73,9 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     coarse : bool
         Start on a coarse graph on large grids (see
         :func:`gvgraster.baselines.geodesic_lloyd`).
+    refine : bool
+        After a coarse start, go on over the pixels (False when cover's
+        polish goes on from here, on a coarse graph of its own).
     progress : callable(step, cost), optional
 
     Returns
@@ -83,7 +86,7 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     """
     in_cells = grid.split(cells)
     inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy, steps=steps, coarse=coarse,
-                           progress=progress)
+                           refine=refine, progress=progress)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)
     return coverage, np.arange(len(xy))

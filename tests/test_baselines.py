@@ -240,6 +240,23 @@ def test_coarse_start_ends_with_true_J_below_the_start(name, covered, monkeypatc
     assert res.cost[-1] <= 1.1 * j_ref, (res.cost[-1], j_ref)
 
 
+def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    covered = np.ones((80, 140), bool)
+    covered[20:60, 40:48] = covered[:50, 90:96] = False
+    grid = Grid.from_mask(covered)
+    phi = np.random.default_rng(1).random(covered.shape)
+    start = random_starts(covered, 3, 2)
+    assert coarse_factor(grid.n, 3) > 1
+    res = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start, refine=False)
+    refined = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start)
+    assert res.coarse > 0 and res.steps == res.coarse + 1  # no step on the pixels after the coarse ones
+    np.testing.assert_array_equal(res.positions, refined.positions[:res.steps + 1])  # the same coarse steps
+    for t in (0, res.steps):  # J on the pixels, from the independent Dijkstra
+        assert res.cost[t] == pytest.approx(geodesic_cost(covered, phi, res.positions[t])[0], rel=1e-9)
+    assert res.cost[-1] < res.cost[0] and refined.cost[-1] <= res.cost[-1]
+
+
 def test_coarse_start_keeps_every_robot_in_its_label(monkeypatch):
     _coarse_everywhere(monkeypatch)
     covered = np.ones((60, 90), bool)
