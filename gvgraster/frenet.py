@@ -35,12 +35,15 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import BSpline, splprep
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 from gvgraster._validate import positive_number
 
@@ -248,6 +251,8 @@ def _as_points(a, name):
 
 def _linear_spline(u, pts, periodic):
     """Degree-1 B-spline through ``pts`` at parameters ``u`` (both (m, ...))."""
+    from scipy.interpolate import BSpline  # here: 0.1 s of imports that only the Frenet laws need
+
     t = np.concatenate([[u[0]], u, [u[-1]]])
     return BSpline(t, pts, 1, extrapolate="periodic" if periodic else True)
 
@@ -277,6 +282,8 @@ def _dedupe(pts, tol):
 
 def _fit_spline(pts, closed, sigma, tol):
     """Interpolating B-spline through the smoothed polyline ``pts`` (P, 2)."""
+    from scipy.interpolate import BSpline, splprep
+
     sm = _dedupe(_presmooth(pts, closed, sigma), tol)
     if closed:
         while len(sm) > 1 and np.abs(sm[-1] - sm[0]).max() <= tol:
