@@ -22,6 +22,9 @@ too, and with ``labels`` only between nodes of equal label.
 :func:`nearest_members` and :func:`region_sums`
     Per group of nodes (a Lloyd region, a coarse piece): the node nearest a
     point, and the sums of mass and moments.
+:func:`label_moments`
+    The pixel count and the sums of rows and columns of every label of an
+    image, in one pass and no temporaries.
 :func:`ridge_band`
     The GVG band of :func:`gvgraster.band.ridge_band`, in one pass over the
     4-neighbour pairs of an image instead of a dozen image-sized temporaries.
@@ -278,12 +281,12 @@ cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
 
 
 def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
-                 const int[::1] block):
+                 Py_ssize_t side):
     """The connected pieces of every block of a pixel grid's nodes (N > 0).
 
-    Two nodes are in one piece when a path of steps inside their block
-    (``block`` (N,)) joins them. Pieces are numbered in the order of their
-    lowest nodes.
+    The blocks are the ``side`` x ``side`` squares of the image. Two nodes
+    are in one piece when a path of steps inside their block joins them.
+    Pieces are numbered in the order of their lowest nodes.
 
     Returns
     -------
@@ -301,8 +304,14 @@ def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long
     cdef double[8] length
     piece_ = np.arange(n, dtype=np.int64)
     cdef long long[::1] piece = piece_
-    cdef long long last_a, last_b
+    block_ = np.empty(n, np.intc)
+    cdef int[::1] block = block_
+    cdef long long last_a, last_b, p
+    cdef Py_ssize_t across = (g.width + side - 1) // side  # blocks in a row
     with nogil:
+        for u in range(n):
+            p = g.pixels[u]
+            block[u] = <int>((p // g.width // side) * across + p % g.width // side)
         for u in range(n):  # union-find; a root is the lowest node of its tree
             k = _steps(&g, _place(&g, u), to, at, length)
             for j in range(k):
@@ -364,10 +373,11 @@ def nearest_members(const long long[::1] group, const double[:, ::1] points, con
     return best_
 
 
-def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, ::1] moments, Py_ssize_t k):
+def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, :] moments, Py_ssize_t k):
     """The sums of ``weight`` (N,) and of the two rows of ``moments`` (2, N)
-    over the nodes of each of ``k`` regions (``owner`` (N,), -1 for none), in
-    node order, as ``np.bincount`` sums them: (3, k)."""
+    (any strides: the transpose of points (N, 2) is not copied) over the
+    nodes of each of ``k`` regions (``owner`` (N,), -1 for none), in node
+    order, as ``np.bincount`` sums them: (3, k)."""
     sums_ = np.zeros((3, k))
     cdef double[:, ::1] sums = sums_
     cdef Py_ssize_t u, o
@@ -418,3 +428,22 @@ def ridge_band(const unsigned char[:, ::1] free, const int[:, ::1] feature, cons
                         band[i, j] |= free[i, j]
                         band[i + di[k], j + dj[k]] |= free[i + di[k], j + dj[k]]
     return band_
+
+
+def label_moments(const int[:, ::1] labels, Py_ssize_t k):
+    """(k, 3) the pixel count and the sums of the rows and of the columns of
+    each label 1..k of ``labels`` (H, W) (row 0 for label 1; 0 and labels
+    above k left out), summed in raster order as ``np.bincount`` sums them."""
+    out_ = np.zeros((k + 1, 3))
+    cdef double[:, ::1] out = out_
+    cdef Py_ssize_t i, j
+    cdef int c
+    with nogil:
+        for i in range(labels.shape[0]):
+            for j in range(labels.shape[1]):
+                c = labels[i, j]
+                if 0 < c <= k:
+                    out[c, 0] += 1.0
+                    out[c, 1] += i
+                    out[c, 2] += j
+    return out_[1:]

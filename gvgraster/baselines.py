@@ -140,7 +140,10 @@ class LloydResult:
 
 def _moments(weight, centres):
     """(2, N) the weight of every node times its (x, y)."""
-    return np.stack([weight * centres[:, 0], weight * centres[:, 1]])
+    out = np.empty((2, len(weight)))
+    for axis in range(2):  # into the rows of one array: this runs over every pixel
+        np.multiply(weight, centres[:, axis], out=out[axis])
+    return out
 
 
 def _centres_of(owner, weight, moments, k):
@@ -148,7 +151,7 @@ def _centres_of(owner, weight, moments, k):
     every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) and
     :func:`_moments` (2, N)."""
     mass, *moment = _kernels.region_sums(np.ascontiguousarray(owner, np.int64), np.ascontiguousarray(weight, float),
-                                         np.ascontiguousarray(moments, float), k)
+                                         np.asarray(moments, float), k)
     safe = np.where(mass > 0, mass, 1.0)
     return mass, np.stack([m / safe for m in moment], axis=1)
 
@@ -202,13 +205,6 @@ class _Graph:
         return reached_cost(self.grid, self.mass, dist), owner
 
 
-def _block_of(grid, side):
-    """The ``side`` x ``side`` block of the image (numbered row by row) of
-    every node, and the nodes' rows and columns."""
-    rows, cols = np.divmod(grid.pixels, grid.shape[1])
-    return (rows // side) * (-(-grid.shape[1] // side)) + cols // side, rows, cols
-
-
 def coarse_factor(n: int, k: int) -> int:
     """The block side in pixels of the coarse graph on which
     :func:`geodesic_lloyd` starts, for N nodes and K robots: 1 (no coarse
@@ -234,8 +230,7 @@ def _coarsen(pixels, factor):
     """
     grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
     n = grid.n
-    block = _block_of(grid, factor)[0].astype(np.intc)
-    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, block)
+    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, factor)
     m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
     mass, mass_centres = _centres_of(piece, phi, pixels.moments, m)
@@ -362,7 +357,8 @@ def _result(pixels, xy, history, costs, converged, coarse=0):
 def _blocks(grid, tile):
     """The ``tile`` x ``tile`` block of every node, and the world positions
     of every block's four corner pixel centres (n_blocks, 4, 2)."""
-    block, rows, cols = _block_of(grid, tile)
+    rows, cols = np.divmod(grid.pixels, grid.shape[1])
+    block = (rows // tile) * (-(-grid.shape[1] // tile)) + cols // tile  # numbered row by row
     _, first, which = np.unique(block, return_index=True, return_inverse=True)
     r0, c0 = rows[first] - rows[first] % tile, cols[first] - cols[first] % tile
     dr, dc = np.array([0, 0, tile - 1, tile - 1]), np.array([0, tile - 1, 0, tile - 1])

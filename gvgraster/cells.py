@@ -28,6 +28,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
+from gvgraster import _kernels
 from gvgraster._raster import CHUNK, RING, lookup
 from gvgraster.exceptions import BalanceError
 
@@ -335,12 +336,9 @@ def cell_areas(cells, n_cells, *, pixel_area=1.0):
 def cell_moments(cells, n_cells):
     """Area moments of every cell in pixel units: (E, 3) float of the pixel
     count and the sums of row and col (index 0 is cell 1). One pass over
-    the image."""
-    flat = cells.ravel()
-    idx = np.flatnonzero(flat > 0)
-    rows, cols = np.divmod(idx, cells.shape[1])
-    out = [np.bincount(flat[idx], weights=w, minlength=n_cells + 1)[1:] for w in (None, rows, cols)]
-    return np.stack(out, axis=1)
+    the image (compiled: numpy's took 0.4 s of image-sized temporaries on a
+    2000 x 2000 map)."""
+    return _kernels.label_moments(np.ascontiguousarray(cells, np.intc), int(n_cells))
 
 
 def merge_cells(adjacency, masses, robots, *, moments=None):

@@ -167,9 +167,16 @@ def pixel_to_world(rows, cols, *, height, resolution, origin, yaw=0.0):
     (array([-0.975, -0.825]), array([-1.975, -1.525]))
     """
     height, resolution, (x0, y0) = _check_frame(height, resolution, origin)
-    rows, cols = np.broadcast_arrays(_as_float(rows, "rows"), _as_float(cols, "cols"))
-    x = x0 + (cols + 0.5) * resolution
-    y = y0 + (height - rows - 0.5) * resolution
+    rows, cols = np.broadcast_arrays(_numbers(rows, "rows"), _numbers(cols, "cols"))
+    # x0 + (col + 0.5) r and y0 + (H - row - 0.5) r in float64, each in one
+    # array (they run over every pixel of a map)
+    x = np.add(cols, 0.5, dtype=np.float64)
+    x *= resolution
+    x += x0
+    y = np.subtract(height, rows, dtype=np.float64)
+    y -= 0.5
+    y *= resolution
+    y += y0
     x, y = _turn(x, y, (x0, y0), check_yaw(yaw))
     return _unwrap(x), _unwrap(y)
 
@@ -263,11 +270,15 @@ def _check_frame(height, resolution, origin):
     return _check_size(height, "height"), check_resolution(resolution), check_origin(origin)
 
 
-def _as_float(value, name):
+def _numbers(value, name):
     array = np.asarray(value)
     if array.dtype.kind not in "biuf":
         raise TypeError(f"{name} must be numbers; got an array of {array.dtype}")
-    return array.astype(np.float64, copy=False)
+    return array
+
+
+def _as_float(value, name):
+    return _numbers(value, name).astype(np.float64, copy=False)
 
 
 def _unwrap(array):

@@ -127,8 +127,8 @@ def test_block_pieces_are_the_components_inside_blocks(seed, split):
     covered = rng.random((30, 41)) > 0.3
     grid = Grid.from_mask(covered, labels=rng.integers(0, 2, covered.shape) if split else None)
     rows, cols = np.divmod(grid.pixels, covered.shape[1])
-    block = ((rows // 4) * 11 + cols // 5).astype(np.intc)
-    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, block)
+    block = (rows // 4) * 11 + cols // 4  # 11 blocks of 4 x 4 pixels a row, the last one cut
+    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, 4)
     steps = grid.graph.tocoo()  # its steps are checked in test_grid_steps_are_the_tests_own_steps
     inside = block[steps.row] == block[steps.col]
     within = csr_matrix((steps.data[inside], (steps.row[inside], steps.col[inside])), shape=steps.shape)
@@ -240,3 +240,16 @@ def test_ridge_band_equals_the_array_formula(seed, ratio):
     expected = ridge_band_by_arrays(free_p, obstacles_p, feature_flat, sqdist, ratio)
     assert expected.any() and not expected.all()
     np.testing.assert_array_equal(band, expected)
+
+
+def test_label_moments_by_hand_and_against_bincount():
+    labels = np.array([[0, 1, 1],
+                       [2, 0, 1],
+                       [2, 7, 3]], np.int32)
+    # label 1 at (0, 1), (0, 2), (1, 2); label 2 at (1, 0), (2, 0); label 3 at (2, 2); 7 > k is left out
+    np.testing.assert_array_equal(_kernels.label_moments(labels, 3), [[3, 1, 5], [2, 3, 0], [1, 2, 2]])
+    labels = np.random.default_rng(5).integers(0, 40, (123, 77)).astype(np.int32)
+    rows, cols = np.indices(labels.shape)
+    expected = np.stack([np.bincount(labels.ravel(), weights=w, minlength=40)[1:]
+                         for w in (None, rows.ravel(), cols.ravel())], axis=1)
+    np.testing.assert_array_equal(_kernels.label_moments(labels, 39), expected)
