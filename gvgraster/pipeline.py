@@ -33,7 +33,7 @@ import numpy as np
 from gvgraster import settings as _settings
 from gvgraster.balance import Allocation, allocate_parts, split_robots
 from gvgraster.baselines import LloydResult, geodesic_lloyd
-from gvgraster.cells import cell_adjacency, cell_moments, gvg_cells, merge_components, merged_graph
+from gvgraster.cells import cell_adjacency, cell_areas, cell_moments, gvg_cells, merge_components, merged_graph
 from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
@@ -345,7 +345,10 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str]
     say("density and cell masses")
     phi = density_map(gvg.frame, edge_cells > 0, density=settings["density"],
                       density_image=settings["density_image"])
-    edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
+    if settings["density"] is None and settings["density_image"] is None:  # uniform: the masses are the areas
+        edge_masses = cell_areas(edge_cells, gvg.n_edges, pixel_area=gvg.resolution ** 2)
+    else:
+        edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
     seconds["density"] = time.perf_counter() - t
     labels = map_gvg.components  # with component="all"
     if labels is not None:

@@ -8,6 +8,7 @@ from PIL import Image
 
 from gvgraster import density as den
 from gvgraster.exceptions import DensityError
+from references import MAPS
 
 X, Y = np.meshgrid(np.linspace(-7.5, 9.0, 13), np.linspace(-3.0, 4.0, 7))
 
@@ -273,3 +274,15 @@ def test_cell_masses_zero_total():
 def test_cell_masses_bad_arguments(cells, phi, area, n, match):
     with pytest.raises(ValueError, match=match):
         den.cell_masses(cells, phi, area, n)
+
+
+@pytest.mark.parametrize("density", [None, "1 + x"])
+def test_a_run_gets_the_cells_masses_as_the_sum_of_phi(density):
+    # the uniform density's masses are the cells' areas, without a pass over phi: the same floats
+    from gvgraster.occupancy import read_map
+    from gvgraster.pipeline import prepare
+
+    scene = prepare(read_map(MAPS / "rooms_doors.png", resolution=0.25), {"density": density, "robots": 4})
+    cells = scene.map_gvg.cells
+    assert np.isin(scene.phi[cells > 0], 1.0).all() == (density is None)
+    np.testing.assert_array_equal(scene.edge_masses, den.cell_masses(cells, scene.phi, 0.0625, int(cells.max())))
