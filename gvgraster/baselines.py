@@ -80,8 +80,8 @@ from gvgraster import _kernels
 from gvgraster.frame import Frame
 from gvgraster.geodesic import Grid, nearest_sources, reached_cost
 
-__all__ = ["COARSE_ABOVE", "COARSE_NODES", "PATIENCE", "RELAX", "LloydResult", "coarse_factor", "lloyd",
-           "geodesic_lloyd", "through_walls"]
+__all__ = ["COARSE_ABOVE", "COARSE_NODES", "PATIENCE", "RELAX", "CoarseGraph", "LloydResult", "coarse_factor",
+           "coarse_graph", "lloyd", "geodesic_lloyd", "through_walls"]
 
 #: Steps without a new lowest J after which :func:`geodesic_lloyd` stops.
 PATIENCE = 5
@@ -244,6 +244,31 @@ def _coarsen(pixels, factor):
     return coarse, piece, stand
 
 
+@dataclass(frozen=True, eq=False)
+class CoarseGraph:
+    """The coarse graph on which :func:`geodesic_lloyd` starts, built by
+    :func:`coarse_graph` for a grid, its density and a robot count, so that
+    the runs that share them (cover's polish and compare's baseline) build it
+    once: pass it as ``coarse``."""
+
+    pixels: _Graph  # the grid's pixels, with phi as their mass
+    factor: int
+    graph: _Graph
+    piece: np.ndarray  # (N,) the coarse node of every pixel node
+    stand: np.ndarray  # (M,) the pixel node a robot on each coarse node stands on
+
+
+def coarse_graph(grid: Grid, phi: np.ndarray, robots: int) -> CoarseGraph | None:
+    """The coarse graph of :func:`geodesic_lloyd` for ``robots`` robots on
+    ``grid`` with density ``phi`` (N,) (see the module notes), or None on a
+    grid it runs on the pixels of (``coarse_factor`` 1)."""
+    factor = coarse_factor(grid.n, robots)
+    if factor == 1:
+        return None
+    pixels = _Graph.of_pixels(grid, phi)
+    return CoarseGraph(pixels, factor, *_coarsen(pixels, factor))
+
+
 def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
     """Lloyd's iteration on ``graph`` (a :class:`_Graph`) from robots on
     ``nodes`` (K,): the nodes (T + 1, K) and (J, unreached) (T + 1) of its
@@ -278,7 +303,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
 
 
 def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
-                   relax: float = RELAX, coarse: bool = True, refine: bool = True,
+                   relax: float = RELAX, coarse: bool | CoarseGraph = True, refine: bool = True,
                    progress: Callable[[int, float], None] | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
@@ -299,10 +324,11 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         Over-relaxation: the target point is ``p + relax (C - p)`` for a
         robot at ``p`` whose region has mass centre ``C``, projected onto the
         region (1 is plain Lloyd).
-    coarse : bool
+    coarse : bool or CoarseGraph
         On a grid of more than ``COARSE_ABOVE`` nodes, start on the coarse
         graph of :func:`coarse_factor` (see the module notes); False runs
-        every step on the pixels.
+        every step on the pixels. A :class:`CoarseGraph` of this grid, phi
+        and robot count (from :func:`coarse_graph`) is started on as it is.
     refine : bool
         After a coarse start, go on over the pixels; False stops at the
         coarse graph's best configuration (J measured there on the pixels,
@@ -325,8 +351,13 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     nodes = grid.nodes_of(xy)
     if (nodes < 0).any():
         raise ValueError(f"robot {int(np.flatnonzero(nodes < 0)[0])} does not stand on a covered pixel")
-    pixels = _Graph.of_pixels(grid, phi)
-    factor = coarse_factor(grid.n, len(xy)) if coarse else 1
+    factor = coarse_factor(grid.n, len(xy)) if coarse is not False else 1
+    if isinstance(coarse, CoarseGraph):
+        if coarse.pixels.grid is not grid or coarse.pixels.mass is not phi or coarse.factor != factor:
+            raise ValueError("coarse is the CoarseGraph of another grid, density or robot count")
+        pixels = coarse.pixels
+    else:
+        pixels = _Graph.of_pixels(grid, phi)
     options = {"patience": patience, "relax": relax, "progress": progress}
     if factor == 1:
         history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
@@ -335,7 +366,9 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     # graph: on a second core (the kernel lets go of the GIL) while it is built
     with ThreadPoolExecutor(max_workers=1) as pool:
         start_pass = pool.submit(pixels.nearest, nodes)
-        graph, piece, stand = _coarsen(pixels, factor)
+        if not isinstance(coarse, CoarseGraph):
+            coarse = CoarseGraph(pixels, factor, *_coarsen(pixels, factor))
+        graph, piece, stand = coarse.graph, coarse.piece, coarse.stand
         rough, rough_costs, converged = _iterate(graph, piece[nodes], steps=steps, **options)
         start = start_pass.result()[0]
     fine, fine_costs, refined = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1 if refine else 0,

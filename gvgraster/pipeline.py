@@ -32,7 +32,7 @@ import numpy as np
 
 from gvgraster import settings as _settings
 from gvgraster.balance import Allocation, allocate_parts, split_robots
-from gvgraster.baselines import LloydResult, geodesic_lloyd
+from gvgraster.baselines import LloydResult, coarse_graph, geodesic_lloyd
 from gvgraster.cells import cell_adjacency, cell_areas, cell_moments, gvg_cells, merge_components, merged_graph
 from gvgraster.control import CoverageResult, run_coverage
 from gvgraster.density import cell_masses, density_from_image, evaluate_density
@@ -297,12 +297,20 @@ class Scene:
         """(E, 3) the cells' area moments (:func:`gvgraster.cells.cell_moments`)."""
         return cell_moments(self.map_gvg.cells, self.map_gvg.gvg.n_edges)
 
+    @cached_property
+    def coarse_graph(self):
+        """The coarse graph of geodesic Lloyd over the covered pixels for
+        the scene's robots (None on a small grid), built once for the runs
+        of :meth:`geodesic_lloyd`."""
+        return coarse_graph(self.grid, self.phi_nodes, len(self.xy0))
+
     def geodesic_lloyd(self, positions, settings, progress=None) -> LloydResult:
         """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2)
         with a run's ``steps`` and ``coarse`` settings: cover's polish, and
         compare's baseline."""
-        return geodesic_lloyd(self.grid, self.phi_nodes, positions, steps=settings["steps"],
-                              coarse=settings["coarse"], progress=progress)
+        coarse = settings["coarse"] and (self.coarse_graph or True)
+        return geodesic_lloyd(self.grid, self.phi_nodes, positions, steps=settings["steps"], coarse=coarse,
+                              progress=progress)
 
     @cached_property
     def J_start(self):
@@ -478,9 +486,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     grid, phi_nodes = scene.grid, scene.phi_nodes
     # J at the start and after the balancing: passes over the pixels that the
     # coverage does not need, made meanwhile on a second core (the kernel lets
-    # go of the GIL); seconds["J"] is the wait for them at the end
+    # go of the GIL), and then the polish's coarse graph; seconds["J"] is the
+    # wait for J at the end
     with ThreadPoolExecutor(max_workers=1) as pool:
         early = pool.submit(lambda: (scene.J_start, coverage_cost(grid, phi_nodes, balance_xy[-1])))
+        ahead = pool.submit(lambda: settings["polish"] and settings["coarse"] and scene.coarse_graph)
         t = time.perf_counter()
         if settings["law"] == "voronoi":
             say("coverage: geodesic Lloyd inside each cell")
@@ -498,6 +508,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
                                     steps=settings["steps"], inside=insides, progress=report, law=settings["law"])
         seconds["coverage"] = time.perf_counter() - t
 
+        ahead.result()  # (built once: the polish's use of it waits for it here, not on its lock)
         polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
         t = time.perf_counter()
         start, balanced = early.result()

@@ -257,6 +257,28 @@ def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch)
     assert res.cost[-1] < res.cost[0] and refined.cost[-1] <= res.cost[-1]
 
 
+def test_a_coarse_graph_built_once_starts_runs_as_their_own_would(monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    from gvgraster.baselines import coarse_graph
+
+    covered = np.ones((80, 140), bool)
+    covered[20:60, 40:48] = False
+    grid = Grid.from_mask(covered)
+    phi = np.random.default_rng(3).random(grid.n)
+    shared = coarse_graph(grid, phi, 3)
+    for seed in (0, 1):
+        start = random_starts(covered, 3, seed)
+        own, reused = geodesic_lloyd(grid, phi, start), geodesic_lloyd(grid, phi, start, coarse=shared)
+        assert own.coarse > 0
+        np.testing.assert_array_equal(reused.positions, own.positions)
+        np.testing.assert_array_equal(reused.cost, own.cost)
+    with pytest.raises(ValueError, match="another grid, density or robot count"):
+        geodesic_lloyd(grid, phi.copy(), start, coarse=shared)
+    with pytest.raises(ValueError, match="another grid, density or robot count"):
+        geodesic_lloyd(grid, phi, start[:1], coarse=shared)
+    assert coarse_graph(Grid.from_mask(np.ones((8, 8), bool)), np.ones(64), 3) is None  # runs on its pixels
+
+
 def test_coarse_start_keeps_every_robot_in_its_label(monkeypatch):
     _coarse_everywhere(monkeypatch)
     covered = np.ones((60, 90), bool)

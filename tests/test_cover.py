@@ -319,12 +319,13 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
 
     monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
     monkeypatch.setattr(baselines, "COARSE_NODES", 16)
-    seen, refines = [], []
+    seen, refines, shared = [], [], []
     real = baselines.geodesic_lloyd
 
     def spy(*args, **kwargs):
         result = real(*args, **kwargs)
-        seen.append((kwargs["coarse"], result.coarse))
+        seen.append((kwargs["coarse"] is not False, result.coarse))
+        shared.append(isinstance(kwargs["coarse"], baselines.CoarseGraph))
         refines.append(kwargs.get("refine", True))
         return result
 
@@ -335,12 +336,14 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
         run = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, coarse=coarse)
         assert [c for c, _ in seen] == [coarse, coarse]  # law voronoi, then the polish
         assert refines[-2:] == [False, True]  # the polish goes on where the cells' coverage stopped coarse
+        assert shared[-2:] == [False, coarse]  # the polish starts on the scene's coarse graph, built meanwhile
         assert run.steps == run.trajectory().shape[0] - 1
         assert (run.polish.coarse > 0) == coarse and all((n > 0) <= coarse for _, n in seen)
         seen.clear()
         compare(read_map(MAPS / "rooms_doors.png"), {"robots": 6, "coarse": coarse},
                 methods=("gvg-polish", "geodesic-lloyd"))
         assert [c for c, _ in seen] == [coarse] * 3
+        assert shared[-2:] == [coarse, coarse]  # compare's polish and baseline share one
     unpolished = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, polish=False)
     assert refines[-1]  # no polish: the cells' coverage goes on over the pixels
     assert unpolished.steps == unpolished.trajectory().shape[0] - 1
