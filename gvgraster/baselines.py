@@ -31,7 +31,7 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     to 1.4x worse on room-like maps (MovingAI room-64-64-8).
 
 **Coarse start.** One step costs a Dijkstra pass over every covered pixel
-(0.3 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
+(0.2-0.3 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
 and the iteration takes tens of steps. On a grid of more than
 ``COARSE_ABOVE`` nodes it first runs on a coarse graph (:func:`_coarsen`):
 blocks of :func:`coarse_factor` pixels a
