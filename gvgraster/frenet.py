@@ -465,7 +465,9 @@ def fit_curve(curve, *, closed, resolution, sigma=DEFAULT_SIGMA):
         tangent_samples=_readonly(tau),
         _d1=d1,
         _d2=d2,
-        _tree=cKDTree(xy[coarse]),
+        # leaves of 64: the queries come from far off the curve; 30 % faster
+        # than 16 on 100by100_20's cells, the same nearest samples
+        _tree=cKDTree(xy[coarse], leafsize=64),
         _tree_index=_readonly(coarse),
     )
 
