@@ -114,29 +114,19 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
     scene = prepare(occupancy, settings, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
-    runs = {}  # (method, law) -> (CoverRun without polish, seconds): gvg-polish reuses gvg-voronoi's
     rows = []
     for name in methods:
         say(f"method {name}")
         t = time.perf_counter()
         spec = METHODS[name]
-        if spec is not None:
-            key = (spec["method"], spec["law"])
-            if key not in runs:
-                run = run_cover(occupancy, {**settings, **spec, "polish": False}, scene=scene)
-                runs[key] = run, time.perf_counter() - t
-            run, seconds = runs[key]
-            t = time.perf_counter() - seconds  # the run's own seconds count for every method that uses it
+        if spec is not None:  # a whole cover run, as `cover` makes it with these settings
+            run = run_cover(occupancy, {**settings, **spec}, scene=scene)
             final, (j, unreached) = run.final, (run.J["final"], run.J["unreached_pixels"])
             steps = run.steps
             straight = [run.balance_positions]
             if spec["law"] != "voronoi":
                 straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])
             crossed = sum(_through_walls(p, occupancy) for p in straight)
-            if spec["polish"]:  # as cover does it: geodesic Lloyd from the cells' final positions
-                polish = scene.geodesic_lloyd(final, settings)
-                final, steps = polish.positions[-1], steps + polish.steps
-                j, unreached = polish.cost[-1], polish.unreached
         elif name == "lloyd":
             res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
             final, steps, crossed = res.positions[-1], res.steps, _through_walls(res.positions, occupancy)
