@@ -45,6 +45,7 @@ from scipy.spatial import cKDTree
 if TYPE_CHECKING:
     from scipy.interpolate import BSpline
 
+from gvgraster import _kernels
 from gvgraster._validate import positive_number
 
 __all__ = [
@@ -223,20 +224,28 @@ class Curve:
             # The coarse samples cover [0, L); the neighbours wrap around.
             prev = np.where(j > 0, prev, s_c[nc - 1] - self.length)
             nxt = np.where(j < nc - 1, nxt, self.length - s_i)
-        lo, hi = prev, nxt
         # Newton on (q - gamma(s)) . tau(s) = 0, whose derivative is
-        # r kappa - 1.
-        off = np.clip(ds, lo, hi)
-        for _ in range(_NEWTON_STEPS):
-            xy, tau, v, kappa = self.evaluate(self.wrap(s_i + off))
-            d = q - xy
-            r = np.einsum("ij,ij->i", d, v)
-            denom = np.maximum(1.0 - r * kappa, 0.1)
-            off = np.clip(off + np.einsum("ij,ij->i", d, tau) / denom, lo, hi)
-        s = self.wrap(s_i + off)
-        xy, _, v, _ = self.evaluate(s)
-        r = np.einsum("ij,ij->i", q - xy, v)
-        return s, r
+        # r kappa - 1: compiled, point by point, on the spline's pieces
+        breaks, coef = _power_basis(self.spline)
+        return _kernels.frenet_project(breaks, coef, self.closed, self.spline.k >= 2, self.length, self.s_samples,
+                                       self.u_samples, np.ascontiguousarray(q), s_i, i.astype(np.int64),
+                                       np.clip(ds, prev, nxt), prev, nxt, _NEWTON_STEPS)
+
+
+def _power_basis(spline):
+    """The pieces of a B-spline of degree <= 3 with values (2,) between its
+    knots: their ends (L + 1,) and, of each, the coefficients (L, 4, 2) of
+    ``(u - start)^3, ^2, ^1, ^0`` (its Taylor expansion at its start, as
+    ``scipy.interpolate.PPoly.from_spline`` makes them)."""
+    k = spline.k
+    n = len(spline.t) - k - 1
+    breaks = np.ascontiguousarray(spline.t[k:n + 1], float)
+    coef = np.zeros((n - k, 4, 2))
+    factorial = 1.0
+    for d in range(k + 1):
+        factorial *= max(d, 1)
+        coef[:, 3 - d] = spline.derivative(d)(breaks[:-1]) / factorial if d else spline(breaks[:-1])
+    return breaks, coef
 
 
 def _as_points(a, name):

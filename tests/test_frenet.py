@@ -360,3 +360,47 @@ def test_build_cell_frame_errors(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         build_cell_frame([[0.0, 0.0], [3.0, 0.0]], **args)
+
+
+def newton_by_arrays(curve, points, steps=3):
+    """The projection's Newton steps written with Curve.evaluate (whole arrays,
+    the spline evaluated by scipy), from the nearest coarse sample as the
+    curve's k-d tree gives it: the reference for the compiled steps."""
+    q = np.asarray(points, float)
+    idx = curve._tree_index
+    _, j = curve._tree.query(q)
+    s_c = curve.s_samples[idx]
+    s_i = s_c[j]
+    ds = np.einsum("ij,ij->i", q - curve.xy_samples[idx[j]], curve.tangent_samples[idx[j]])
+    lo = s_c[np.maximum(j - 1, 0)] - s_i
+    hi = s_c[np.minimum(j + 1, len(idx) - 1)] - s_i
+    if curve.closed:
+        lo = np.where(j > 0, lo, s_c[-1] - curve.length)
+        hi = np.where(j < len(idx) - 1, hi, curve.length - s_i)
+    off = np.clip(ds, lo, hi)
+    for _ in range(steps):
+        xy, tau, v, kappa = curve.evaluate(curve.wrap(s_i + off))
+        d = q - xy
+        r = np.einsum("ij,ij->i", d, v)
+        off = np.clip(off + np.einsum("ij,ij->i", d, tau) / np.maximum(1.0 - r * kappa, 0.1), lo, hi)
+    s = curve.wrap(s_i + off)
+    xy, _, v, _ = curve.evaluate(s)
+    return s, np.einsum("ij,ij->i", q - xy, v)
+
+
+@pytest.mark.parametrize("shape", ["loop", "wave", "three points", "two points", "clockwise loop"])
+def test_compiled_projection_equals_the_array_newton(shape):
+    t = np.linspace(0, 2 * np.pi, 157, endpoint=False)
+    curve = {"loop": (25 * np.c_[np.cos(t), np.sin(t)], True),
+             "clockwise loop": (25 * np.c_[np.cos(t), -np.sin(t)] + [3.0, -7.0], True),
+             "wave": (np.c_[np.arange(80.0), 8 * np.sin(np.arange(80.0) / 9)], False),
+             "three points": ([[0.0, 0.0], [0.8, 0.3], [1.6, 0.0]], False),  # a quadratic
+             "two points": ([[0.0, 0.0], [12.0, 5.0]], False)}[shape]
+    fitted = fit_curve(curve[0], closed=curve[1], resolution=1.0)
+    rng = np.random.default_rng(len(shape))
+    points = rng.uniform(-45, 95, (4000, 2))  # near and far, beyond the ends of the open ones
+    s, r = fitted.project(points)
+    want_s, want_r = newton_by_arrays(fitted, points)
+    np.testing.assert_allclose(s, want_s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r, want_r, rtol=0, atol=1e-9)
+    assert fitted.spline.k == {"three points": 2, "two points": 1}.get(shape, 3)
