@@ -42,11 +42,11 @@ from numpy.typing import ArrayLike
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
-if TYPE_CHECKING:
-    from scipy.interpolate import BSpline
-
 from gvgraster import _kernels
 from gvgraster._validate import positive_number
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline  # imported where a spline is fitted: only the Frenet laws need it
 
 __all__ = [
     "Curve",
@@ -260,7 +260,7 @@ def _as_points(a, name):
 
 def _linear_spline(u, pts, periodic):
     """Degree-1 B-spline through ``pts`` at parameters ``u`` (both (m, ...))."""
-    from scipy.interpolate import BSpline  # here: 0.1 s of imports that only the Frenet laws need
+    from scipy.interpolate import BSpline
 
     t = np.concatenate([[u[0]], u, [u[-1]]])
     return BSpline(t, pts, 1, extrapolate="periodic" if periodic else True)
