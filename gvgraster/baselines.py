@@ -215,11 +215,23 @@ def coarse_factor(n: int, k: int) -> int:
     return max(1, int(np.sqrt(n / max(COARSE_NODES, 256 * k))))
 
 
+@dataclass(frozen=True, eq=False)
+class CoarseGraph:
+    """The coarse graph on which :func:`geodesic_lloyd` starts, built by
+    :func:`coarse_graph` for a grid, its density and a robot count, so that
+    the runs that share them (cover's polish and compare's baseline) build it
+    once: pass it as ``coarse``."""
+
+    pixels: _Graph  # the grid's pixels, with phi as their mass
+    factor: int
+    graph: _Graph
+    piece: np.ndarray  # (N,) the coarse node of every pixel node
+    stand: np.ndarray  # (M,) the pixel node a robot on each coarse node stands on
+
+
 def _coarsen(pixels, factor):
-    """The coarse graph (a :class:`_Graph`) of ``factor`` x ``factor``
-    blocks of ``pixels`` (the :class:`_Graph` of a grid's pixels), the
-    coarse node of every pixel node (N,), and the pixel node on which a
-    robot on each coarse node stands (M,).
+    """The :class:`CoarseGraph` of ``factor`` x ``factor`` blocks of
+    ``pixels`` (the :class:`_Graph` of a grid's pixels).
 
     A coarse node is a connected piece of the covered pixels of one block
     (a block that a wall or a cell boundary cuts gives several), so the
@@ -241,21 +253,7 @@ def _coarsen(pixels, factor):
     joins = csr_matrix((np.r_[length, length], (np.r_[a, b], np.r_[b, a])), shape=(m, m))
     coarse = _Graph(grid, joins, centres[stand], mass, _moments(mass, mass_centres),
                     lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
-    return coarse, piece, stand
-
-
-@dataclass(frozen=True, eq=False)
-class CoarseGraph:
-    """The coarse graph on which :func:`geodesic_lloyd` starts, built by
-    :func:`coarse_graph` for a grid, its density and a robot count, so that
-    the runs that share them (cover's polish and compare's baseline) build it
-    once: pass it as ``coarse``."""
-
-    pixels: _Graph  # the grid's pixels, with phi as their mass
-    factor: int
-    graph: _Graph
-    piece: np.ndarray  # (N,) the coarse node of every pixel node
-    stand: np.ndarray  # (M,) the pixel node a robot on each coarse node stands on
+    return CoarseGraph(pixels, factor, coarse, piece, stand)
 
 
 def coarse_graph(grid: Grid, phi: np.ndarray, robots: int) -> CoarseGraph | None:
@@ -265,8 +263,7 @@ def coarse_graph(grid: Grid, phi: np.ndarray, robots: int) -> CoarseGraph | None
     factor = coarse_factor(grid.n, robots)
     if factor == 1:
         return None
-    pixels = _Graph.of_pixels(grid, phi)
-    return CoarseGraph(pixels, factor, *_coarsen(pixels, factor))
+    return _coarsen(_Graph.of_pixels(grid, phi), factor)
 
 
 def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
@@ -367,7 +364,7 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     with ThreadPoolExecutor(max_workers=1) as pool:
         start_pass = pool.submit(pixels.nearest, nodes)
         if not isinstance(coarse, CoarseGraph):
-            coarse = CoarseGraph(pixels, factor, *_coarsen(pixels, factor))
+            coarse = _coarsen(pixels, factor)
         graph, piece, stand = coarse.graph, coarse.piece, coarse.stand
         rough, rough_costs, converged = _iterate(graph, piece[nodes], steps=steps, **options)
         start = start_pass.result()[0]

@@ -185,7 +185,8 @@ def test_coarse_pieces_never_join_across_a_wall_and_keep_every_step_between_them
         grid = Grid.from_mask(covered, labels=split)
         phi = rng.random(grid.n)
         for factor in (3, 4):
-            coarse, piece, stand = _coarsen(_Graph.of_pixels(grid, phi), factor)
+            built = _coarsen(_Graph.of_pixels(grid, phi), factor)
+            coarse, piece, stand = built.graph, built.piece, built.stand
             rows, cols = np.divmod(grid.pixels, grid.shape[1])
             m = piece.max() + 1
             for p in range(m):  # a piece: pixels of one block, connected by the grid's own steps
