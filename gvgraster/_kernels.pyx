@@ -4,24 +4,30 @@ nodes that numpy and scipy could only make through edge-sized temporaries.
 
 A *pixel grid* (:class:`gvgraster.geodesic.Grid`) is passed as it is stored,
 with no edge list: ``node`` (H + 2, W + 2) int32, the node of every pixel of
-the image padded by one pixel (-1 where not covered); ``pixels`` (N,) the
-flat index in the unpadded image of every node; ``labels`` (N,) or None; and
-the resolution r. A node's steps go to its 8 neighbours, right, down, left,
-up, then down-right, down-left, up-right, up-left: an orthogonal step of
-length r, a diagonal of r sqrt(2) only when both pixels beside it are covered
-too, and with ``labels`` only between nodes of equal label.
+the image padded by one pixel (-1 where not covered); its *step mask*
+``mask`` (H + 2, W + 2) uint8 (:func:`step_mask`); ``pixels`` (N,) the flat
+index in the unpadded image of every node; and the resolution r. A node's
+steps go to its 8 neighbours, right, down, left, up, then down-right,
+down-left, up-right, up-left: an orthogonal step of length r, a diagonal of
+r sqrt(2) only when both pixels beside it are covered too, and on a grid
+split by ``labels`` (N,) only between nodes of equal label. The step mask
+holds at every node's place one bit per step, set where the step is
+allowed, so that a pass reads one byte for a node's steps instead of its
+neighbours' labels and the pixels beside its diagonals (a pass over the
+split grid of 100by100_20 took 1.6x as long as over the whole grid when it
+compared labels).
 
 :func:`nearest` (a CSR graph) and :func:`nearest_grid` (a pixel grid)
     Multi-source Dijkstra (:func:`gvgraster.geodesic.nearest_sources`).
-:func:`grid_steps`
-    The CSR arrays of a pixel grid's steps.
+:func:`step_mask` and :func:`grid_steps`
+    The step mask of a pixel grid, and the CSR arrays of its steps.
 :func:`block_pieces`
     The connected pieces of blocks of a pixel grid's nodes, and the pairs of
     pieces that a step joins (the coarse graph of
     :func:`gvgraster.baselines._coarsen`).
 :func:`nearest_members` and :func:`region_sums`
     Per group of nodes (a Lloyd region, a coarse piece): the node nearest a
-    point, and the sums of mass and moments.
+    point, and the sums of mass and of its moments about the origin.
 :func:`label_moments`
     The pixel count and the sums of rows and columns of every label of an
     image, in one pass and no temporaries.
@@ -77,21 +83,27 @@ cdef extern from *:
 
 cdef struct PixelGrid:
     const int* node
+    const unsigned char* mask  # at a node's place, bit k set where its step k is allowed
     Py_ssize_t stride  # W + 2
     Py_ssize_t width  # W
+    Py_ssize_t node_rows  # H + 2
     const long long* pixels
-    const long long* labels  # NULL: steps between any labels
+    Py_ssize_t[8] offset  # step k's offset in the padded image
     double[2] length  # orthogonal, diagonal
 
 
-cdef PixelGrid _pixel_grid(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+cdef PixelGrid _pixel_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
                            double resolution):
     cdef PixelGrid g
+    cdef int k
     g.node = &node[0, 0]
+    g.mask = &mask[0, 0] if mask is not None else NULL
     g.stride = node.shape[1]
     g.width = node.shape[1] - 2
+    g.node_rows = node.shape[0]
     g.pixels = &pixels[0]
-    g.labels = &labels[0] if labels is not None else NULL
+    for k in range(8):
+        g.offset[k] = DR[k] * g.stride + DC[k]
     g.length[0] = resolution
     g.length[1] = resolution * sqrt(2.0)
     return g
@@ -104,24 +116,49 @@ cdef inline Py_ssize_t _place(const PixelGrid* g, Py_ssize_t u) noexcept nogil:
 
 
 cdef inline int _steps(const PixelGrid* g, Py_ssize_t here, int* to, int* at, double* length) noexcept nogil:
-    """The steps from the node at ``here`` in the padded image: their nodes,
-    their places there and their lengths, and how many."""
-    cdef int k, v, u = g.node[here], count = 0
+    """The steps from the node at ``here`` in the padded image (as the grid's
+    step mask allows them): their nodes, their places there and their
+    lengths, and how many."""
+    cdef int k, count = 0
+    cdef unsigned int bits = g.mask[here]
     cdef Py_ssize_t there
     for k in range(8):
-        there = here + DR[k] * g.stride + DC[k]
-        v = g.node[there]
-        if v < 0:
-            continue
-        if k >= 4 and (g.node[here + DR[k] * g.stride] < 0 or g.node[here + DC[k]] < 0):
-            continue
-        if g.labels != NULL and g.labels[v] != g.labels[u]:
-            continue
-        to[count] = v
-        at[count] = <int>there
-        length[count] = g.length[k >= 4]
-        count += 1
+        if bits >> k & 1:
+            there = here + g.offset[k]
+            to[count] = g.node[there]
+            at[count] = <int>there
+            length[count] = g.length[k >= 4]
+            count += 1
     return count
+
+
+def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels):
+    """The step mask of a pixel grid (see the module notes), N > 0: (H + 2,
+    W + 2) uint8, at every node's place bit k set where its step k is
+    allowed (k in the order of the module notes), 0 elsewhere."""
+    cdef PixelGrid g = _pixel_grid(node, None, pixels, 1.0)
+    mask_ = np.zeros((node.shape[0], node.shape[1]), np.uint8)
+    cdef unsigned char[:, ::1] mask_view = mask_
+    cdef unsigned char* mask = &mask_view[0, 0]
+    cdef const long long* label = &labels[0] if labels is not None else NULL
+    cdef Py_ssize_t u, here
+    cdef int k, v
+    cdef unsigned int bits
+    with nogil:
+        for u in range(pixels.shape[0]):
+            here = _place(&g, u)
+            bits = 0
+            for k in range(8):
+                v = g.node[here + g.offset[k]]
+                if v < 0:
+                    continue
+                if k >= 4 and (g.node[here + DR[k] * g.stride] < 0 or g.node[here + DC[k]] < 0):
+                    continue
+                if label != NULL and label[v] != label[u]:
+                    continue
+                bits |= 1u << k
+            mask[here] = <unsigned char>bits
+    return mask_
 
 
 cdef struct Bucket:
@@ -155,24 +192,22 @@ cdef struct Search:
     int failed
 
 
-cdef inline void _relax(Search* s, int v, int item, double d, long long o) noexcept nogil:
-    """Reach node ``v`` (queued as ``item``) at distance ``d`` from source ``o``."""
+cdef inline void _relax(Search* s, int v, double d, long long o) noexcept nogil:
+    """Reach node ``v`` at distance ``d`` from source ``o``."""
     if s.settled[v]:
         return
     if d < s.dist[v]:
         s.dist[v] = d
         s.owner[v] = o
-        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], item)
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], v)
         s.queued += 1
     elif d == s.dist[v] and o < s.owner[v]:
         s.owner[v] = o
 
 
-cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int* indices, const double* weights,
+cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double* weights,
                const long long[::1] sources, double shortest, double longest):
-    """The Dijkstra pass over a pixel grid, or (``grid`` NULL) a CSR graph.
-    The buckets hold a CSR graph's nodes, or a grid's places in its padded
-    image (which spares a division per node)."""
+    """The Dijkstra pass over a CSR graph."""
     dist_ = np.full(n, np.inf)
     owner_ = np.full(n, -1, np.int64)
     settled_ = np.zeros(n, np.uint8)
@@ -182,7 +217,7 @@ cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int
     cdef Search s
     s.dist, s.owner, s.settled = &dist[0], &owner[0], &settled[0]
     s.per_bucket = 1.0 / (shortest * SHRINK)
-    cdef Py_ssize_t ring = 1, i, j, e, current = 0
+    cdef Py_ssize_t ring = 1, i, e, current = 0
     while ring < <Py_ssize_t>(longest * s.per_bucket) + 2:
         ring *= 2
     s.mask = ring - 1
@@ -193,10 +228,7 @@ cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int
     for i in range(ring):
         s.buckets[i].nodes = NULL
         s.buckets[i].size = s.buckets[i].capacity = 0
-    cdef int u, v, item, count, ahead
-    cdef int[8] to
-    cdef int[8] at
-    cdef double[8] length
+    cdef int u
     cdef Bucket* b
     try:
         with nogil:
@@ -205,40 +237,19 @@ cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int
                 if s.owner[u] == -1:  # a repeated source keeps its first index
                     s.dist[u] = 0.0
                     s.owner[u] = i
-                    s.failed |= _push(&s.buckets[0], <int>_place(grid, u) if grid != NULL else u)
+                    s.failed |= _push(&s.buckets[0], u)
                     s.queued += 1
             while s.queued > 0 and not s.failed:
                 b = &s.buckets[current & s.mask]
                 i = 0
                 while i < b.size:  # no node goes into the bucket that is being read
-                    item = b.nodes[i]
-                    if grid != NULL and i + 16 < b.size:
-                        # the pass waits on memory: ask for what the places 16 ahead
-                        # will read of the image, and for the records of the three
-                        # rows of the place 8 ahead (its image rows now at hand);
-                        # 25-30 % faster on 100by100_20 with 20 and 200 sources
-                        ahead = b.nodes[i + 16]
-                        for j in range(-1, 2):
-                            _prefetch(&grid.node[ahead + j * grid.stride])
-                        ahead = b.nodes[i + 8]
-                        for j in range(-1, 2):
-                            v = grid.node[ahead + j * grid.stride]
-                            if v >= 0:
-                                _prefetch(&s.dist[v])
-                                _prefetch(&s.settled[v])
-                                _prefetch(&s.owner[v])
+                    u = b.nodes[i]
                     i += 1
-                    u = grid.node[item] if grid != NULL else item
                     if s.settled[u]:
                         continue
                     s.settled[u] = 1
-                    if grid != NULL:
-                        count = _steps(grid, item, to, at, length)
-                        for j in range(count):
-                            _relax(&s, to[j], at[j], s.dist[u] + length[j], s.owner[u])
-                    else:
-                        for e in range(indptr[u], indptr[u + 1]):
-                            _relax(&s, indices[e], indices[e], s.dist[u] + weights[e], s.owner[u])
+                    for e in range(indptr[u], indptr[u + 1]):
+                        _relax(&s, indices[e], s.dist[u] + weights[e], s.owner[u])
                 s.queued -= b.size
                 b.size = 0
                 current += 1
@@ -248,6 +259,98 @@ cdef _dijkstra(Py_ssize_t n, const PixelGrid* grid, const int* indptr, const int
         free(s.buckets)
     if s.failed:
         raise MemoryError()
+    return dist_, owner_
+
+
+cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources):
+    """The Dijkstra pass over a pixel grid, its state held by place in the
+    padded image, so that a step reads its neighbour's record at the place
+    the step mask gives, with no look-up of the neighbour's node first;
+    the distances and owners are then read out in node order."""
+    cdef Py_ssize_t places = grid.node_rows * grid.stride
+    dist_p_ = np.full(places, np.inf)
+    owner_p_ = np.full(places, -1, np.intc)
+    settled_p_ = np.zeros(places, np.uint8)
+    cdef double[::1] dist_p = dist_p_
+    cdef int[::1] owner_p = owner_p_
+    cdef unsigned char[::1] settled_p = settled_p_
+    cdef double* dist = &dist_p[0]
+    cdef int* owner = &owner_p[0]
+    cdef unsigned char* settled = &settled_p[0]
+    cdef double per_bucket = 1.0 / (grid.length[0] * SHRINK), d, du
+    cdef Py_ssize_t ring = 1, i, j, current = 0, queued = 0, here, there, slot
+    cdef int failed = 0, k, o
+    cdef unsigned int bits
+    while ring < <Py_ssize_t>(grid.length[1] * per_bucket) + 2:
+        ring *= 2
+    cdef Py_ssize_t mask = ring - 1
+    cdef Bucket* buckets = <Bucket*>malloc(ring * sizeof(Bucket))
+    if buckets == NULL:
+        raise MemoryError()
+    for i in range(ring):
+        buckets[i].nodes = NULL
+        buckets[i].size = buckets[i].capacity = 0
+    cdef Bucket* b
+    try:
+        with nogil:
+            for i in range(sources.shape[0]):
+                here = _place(grid, sources[i])
+                if owner[here] == -1:  # a repeated source keeps its first index
+                    dist[here] = 0.0
+                    owner[here] = <int>i
+                    failed |= _push(&buckets[0], <int>here)
+                    queued += 1
+            while queued > 0 and not failed:
+                b = &buckets[current & mask]
+                i = 0
+                while i < b.size:  # no place goes into the bucket that is being read
+                    here = b.nodes[i]
+                    if i + 8 < b.size:  # the pass waits on memory: ask for the rows of the place 8 ahead
+                        there = b.nodes[i + 8]
+                        for j in range(-1, 2):
+                            _prefetch(&dist[there + j * grid.stride])
+                            _prefetch(&settled[there + j * grid.stride])
+                            _prefetch(&owner[there + j * grid.stride])
+                            _prefetch(&grid.mask[there + j * grid.stride])
+                    i += 1
+                    if settled[here]:
+                        continue
+                    settled[here] = 1
+                    bits = grid.mask[here]
+                    du, o = dist[here], owner[here]
+                    for k in range(8):
+                        if not (bits >> k & 1):
+                            continue
+                        there = here + grid.offset[k]
+                        if settled[there]:
+                            continue
+                        d = du + grid.length[k >= 4]
+                        if d < dist[there]:
+                            dist[there] = d
+                            owner[there] = o
+                            failed |= _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], <int>there)
+                            queued += 1
+                        elif d == dist[there] and o < owner[there]:
+                            owner[there] = o
+                queued -= b.size
+                b.size = 0
+                current += 1
+    finally:
+        for i in range(ring):
+            free(buckets[i].nodes)
+        free(buckets)
+    if failed:
+        raise MemoryError()
+    dist_ = np.empty(n)
+    owner_ = np.empty(n, np.int64)
+    cdef double[::1] dist_out = dist_
+    cdef long long[::1] owner_out = owner_
+    cdef Py_ssize_t u
+    with nogil:
+        for u in range(n):
+            here = _place(grid, u)
+            dist_out[u] = dist[here]
+            owner_out[u] = owner[here]
     return dist_, owner_
 
 
@@ -262,23 +365,23 @@ def nearest(const int[::1] indptr, const int[::1] indices, const double[::1] wei
     """
     cdef Py_ssize_t n = indptr.shape[0] - 1
     if indices.shape[0] == 0:
-        return _dijkstra(n, NULL, &indptr[0], NULL, NULL, sources, 1.0, 1.0)
-    return _dijkstra(n, NULL, &indptr[0], &indices[0], &weights[0], sources, shortest, longest)
+        return _dijkstra(n, &indptr[0], NULL, NULL, sources, 1.0, 1.0)
+    return _dijkstra(n, &indptr[0], &indices[0], &weights[0], sources, shortest, longest)
 
 
-def nearest_grid(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
                  double resolution, const long long[::1] sources):
     """:func:`nearest` on a pixel grid (see the module notes), N > 0."""
-    cdef PixelGrid g = _pixel_grid(node, pixels, labels, resolution)
-    return _dijkstra(pixels.shape[0], &g, NULL, NULL, NULL, sources, resolution, resolution * sqrt(2.0))
+    cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
+    return _dijkstra_grid(&g, pixels.shape[0], sources)
 
 
-def grid_steps(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+def grid_steps(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
                double resolution):
     """The CSR arrays (weights, indices, indptr), in scipy's order, of the
     steps of a pixel grid (see the module notes), N > 0; a node's steps in
     the order of the module notes."""
-    cdef PixelGrid g = _pixel_grid(node, pixels, labels, resolution)
+    cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
     cdef Py_ssize_t n = pixels.shape[0], u, count = 0
     cdef int j, k
     cdef int[8] to
@@ -311,7 +414,7 @@ cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
     return u
 
 
-def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels,
+def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
                  Py_ssize_t side):
     """The connected pieces of every block of a pixel grid's nodes (N > 0).
 
@@ -327,7 +430,7 @@ def block_pieces(const int[:, ::1] node, const long long[::1] pixels, const long
         The pairs (a, b), a < b, of pieces that a step joins (each pair at
         least once, some more than once).
     """
-    cdef PixelGrid g = _pixel_grid(node, pixels, labels, 1.0)
+    cdef PixelGrid g = _pixel_grid(node, mask, pixels, 1.0)
     cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0
     cdef int j, k, v
     cdef int[8] to
@@ -404,21 +507,26 @@ def nearest_members(const long long[::1] group, const double[:, ::1] points, con
     return best_
 
 
-def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, :] moments, Py_ssize_t k):
-    """The sums of ``weight`` (N,) and of the two rows of ``moments`` (2, N)
-    (any strides: the transpose of points (N, 2) is not copied) over the
-    nodes of each of ``k`` regions (``owner`` (N,), -1 for none), in node
-    order, as ``np.bincount`` sums them: (3, k)."""
+def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, :] points, Py_ssize_t k):
+    """Over the nodes of each of ``k`` regions (``owner`` (N,), -1 for
+    none), the sums of ``weight`` (N,) (None: 1 each) and of ``weight``
+    times each coordinate of ``points`` (N, 2) (any strides), in node order,
+    as ``np.bincount`` sums the products: (3, k), the masses and moments
+    from which the regions' mass centres follow, with no (2, N) array of
+    products."""
     sums_ = np.zeros((3, k))
     cdef double[:, ::1] sums = sums_
     cdef Py_ssize_t u, o
+    cdef double w
+    cdef bint unit = weight is None
     with nogil:
         for u in range(owner.shape[0]):
             o = owner[u]
             if o >= 0:
-                sums[0, o] += weight[u]
-                sums[1, o] += moments[0, u]
-                sums[2, o] += moments[1, u]
+                w = 1.0 if unit else weight[u]
+                sums[0, o] += w
+                sums[1, o] += w * points[u, 0]
+                sums[2, o] += w * points[u, 1]
     return sums_
 
 

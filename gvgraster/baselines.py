@@ -138,20 +138,12 @@ class LloydResult:
     coarse: int = 0
 
 
-def _moments(weight, centres):
-    """(2, N) the weight of every node times its (x, y)."""
-    out = np.empty((2, len(weight)))
-    for axis in range(2):  # into the rows of one array: this runs over every pixel
-        np.multiply(weight, centres[:, axis], out=out[axis])
-    return out
-
-
-def _centres_of(owner, weight, moments, k):
+def _centres_of(owner, weight, points, k):
     """Mass and mass centre (K, 2) of the region of each of K robots, from
-    every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) and
-    :func:`_moments` (2, N)."""
-    mass, *moment = _kernels.region_sums(np.ascontiguousarray(owner, np.int64), np.ascontiguousarray(weight, float),
-                                         np.asarray(moments, float), k)
+    every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) (None:
+    1 each) and ``points`` (N, 2), where its mass lies."""
+    weight = None if weight is None else np.ascontiguousarray(weight, float)
+    mass, *moment = _kernels.region_sums(np.ascontiguousarray(owner, np.int64), weight, np.asarray(points, float), k)
     safe = np.where(mass > 0, mass, 1.0)
     return mass, np.stack([m / safe for m in moment], axis=1)
 
@@ -181,23 +173,23 @@ class _Graph:
 
     ``graph`` (M, M) holds the step lengths (None on the pixels, whose
     passes go through the grid itself); a robot on node ``i`` stands at
-    ``centres[i]``; the node holds density mass ``mass[i]`` with moments
-    ``moments[:, i]`` (:func:`_moments`); ``locate(points)`` gives the node
-    of each point (-1 off the graph). J is ``r^2 sum mass d^2`` (r the
-    pixels' resolution).
+    ``centres[i]``; the node holds density mass ``mass[i]`` centred at
+    ``mass_centres[i]`` (on the pixels, the same array as ``centres``);
+    ``locate(points)`` gives the node of each point (-1 off the graph). J is
+    ``r^2 sum mass d^2`` (r the pixels' resolution).
     """
 
     grid: Grid
     graph: csr_matrix | None
     centres: np.ndarray
     mass: np.ndarray
-    moments: np.ndarray
+    mass_centres: np.ndarray
     locate: Callable[[np.ndarray], np.ndarray]
 
     @classmethod
     def of_pixels(cls, grid, phi):
         centres = grid.centres()
-        return cls(grid, None, centres, phi, _moments(phi, centres), grid.nodes_of)
+        return cls(grid, None, centres, phi, centres, grid.nodes_of)
 
     def nearest(self, nodes):
         """(J, unreached) of robots on ``nodes``, and every node's robot."""
@@ -242,16 +234,16 @@ def _coarsen(pixels, factor):
     """
     grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
     n = grid.n
-    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, factor)
+    piece, pairs = _kernels.block_pieces(grid.padded, grid.mask, grid.pixels, factor)
     m = int(piece.max()) + 1 if n else 0
-    _, centroid = _centres_of(piece, np.ones(n), centres.T, m)
-    mass, mass_centres = _centres_of(piece, phi, pixels.moments, m)
+    _, centroid = _centres_of(piece, None, centres, m)
+    mass, mass_centres = _centres_of(piece, phi, centres, m)
     stand = _kernels.nearest_members(piece, centres, centroid)  # (M,) pixel node of each piece
     keys = np.sort(pairs[:, 0] * m + pairs[:, 1])  # (np.unique hashes, 80x slower here)
     a, b = np.divmod(keys[np.diff(keys, prepend=-1) != 0], max(m, 1))
     length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)
     joins = csr_matrix((np.r_[length, length], (np.r_[a, b], np.r_[b, a])), shape=(m, m))
-    coarse = _Graph(grid, joins, centres[stand], mass, _moments(mass, mass_centres),
+    coarse = _Graph(grid, joins, centres[stand], mass, mass_centres,
                     lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
     return CoarseGraph(pixels, factor, coarse, piece, stand)
 
@@ -278,7 +270,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
         progress(first_step, cost[0])
     converged = False
     for t in range(1, steps + 1):
-        mass, centre = _centres_of(owner, graph.mass, graph.moments, k)
+        mass, centre = _centres_of(owner, graph.mass, graph.mass_centres, k)
         here = graph.centres[nodes]
         target = _nearest_member(graph.locate, owner, graph.centres, here + relax * (centre - here))
         move = (target >= 0) & (mass > 0) & (target != nodes)
@@ -446,13 +438,12 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
     k = len(xy)
     tol = 0.1 * grid.resolution if tol is None else float(tol)
     centres = grid.centres()
-    moments = _moments(phi, centres)
     blocks = _blocks(grid, TILE)
     history = [xy]
     converged = False
     for t in range(1, steps + 1):
         owner = _euclidean_owner(blocks, centres, xy)
-        mass, centre = _centres_of(owner, phi, moments, k)
+        mass, centre = _centres_of(owner, phi, centres, k)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
         nearest = _nearest_member(grid.nodes_of, owner, centres, centre)

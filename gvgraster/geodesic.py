@@ -112,13 +112,20 @@ class Grid:
         return np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
 
     @cached_property
+    def mask(self) -> np.ndarray:
+        """(H + 2, W + 2) uint8: the step mask of the kernels (which of its
+        8 steps every node may take, as :func:`gvgraster._kernels.step_mask`
+        defines it); a split grid has its own."""
+        return _kernels.step_mask(self.padded, self.pixels, self.labels)
+
+    @cached_property
     def graph(self) -> csr_matrix:
         """(N, N) the step lengths in world units (both directions), as a
         sparse matrix: built on first use (about 12 bytes a step), for
         scipy's graph routines; the grid's own passes do without it."""
         if self.n == 0:
             return csr_matrix((0, 0))
-        steps = _kernels.grid_steps(self.padded, self.pixels, self.labels, self.resolution)
+        steps = _kernels.grid_steps(self.padded, self.mask, self.pixels, self.resolution)
         return csr_matrix(steps, shape=(self.n, self.n))
 
     @property
@@ -165,7 +172,7 @@ class Grid:
         sources = _checked(sources, self.n)
         if self.n == 0:
             return np.empty(0), np.empty(0, np.int64)
-        return _kernels.nearest_grid(self.padded, self.pixels, self.labels, self.resolution, sources)
+        return _kernels.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources)
 
 
 def _checked(sources, n):

@@ -128,7 +128,7 @@ def test_block_pieces_are_the_components_inside_blocks(seed, split):
     grid = Grid.from_mask(covered, labels=rng.integers(0, 2, covered.shape) if split else None)
     rows, cols = np.divmod(grid.pixels, covered.shape[1])
     block = (rows // 4) * 11 + cols // 4  # 11 blocks of 4 x 4 pixels a row, the last one cut
-    piece, pairs = _kernels.block_pieces(grid.padded, grid.pixels, grid.labels, 4)
+    piece, pairs = _kernels.block_pieces(grid.padded, grid.mask, grid.pixels, 4)
     steps = grid.graph.tocoo()  # its steps are checked in test_grid_steps_are_the_tests_own_steps
     inside = block[steps.row] == block[steps.col]
     within = csr_matrix((steps.data[inside], (steps.row[inside], steps.col[inside])), shape=steps.shape)
@@ -177,12 +177,17 @@ def test_region_sums_are_bincounts_to_the_last_bit():
     rng = np.random.default_rng(7)
     owner = rng.integers(-1, 6, 5000)
     weight = rng.random(5000) * 10 ** rng.uniform(-3, 3, 5000)  # sums whose order shows in the last bits
-    moments = rng.normal(size=(2, 5000)) * 1e4
-    got = _kernels.region_sums(owner, weight, moments, 7)
+    points = rng.normal(size=(5000, 2)) * 1e4
     mine = owner >= 0
-    for row, values in zip(got, [weight, *moments]):
-        np.testing.assert_array_equal(row, np.bincount(owner[mine], weights=values[mine], minlength=7))
-    assert (got[:, 6] == 0).all()  # a region without nodes
+    for w in [weight, None]:  # None: unit weights
+        got = _kernels.region_sums(owner, w, points, 7)
+        ones = np.ones(5000) if w is None else w
+        for row, values in zip(got, [ones, ones * points[:, 0], ones * points[:, 1]]):
+            np.testing.assert_array_equal(row, np.bincount(owner[mine], weights=values[mine], minlength=7))
+        assert (got[:, 6] == 0).all()  # a region without nodes
+    strided = np.asfortranarray(points)  # the points' columns, not rows, contiguous
+    np.testing.assert_array_equal(_kernels.region_sums(owner, weight, strided, 7),
+                                  _kernels.region_sums(owner, weight, points, 7))
 
 
 def test_nearest_members_is_the_lowest_of_the_nearest():
