@@ -6,6 +6,7 @@ traceback.
 """
 
 import argparse
+import os
 import re
 import sys
 import time
@@ -353,8 +354,26 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
         _SHOW_WARNING(message, category, filename, lineno, file, line)
 
 
+def _no_huge_pages():
+    """Ask numpy not to advise transparent huge pages for its large arrays,
+    unless the user's NUMPY_MADVISE_HUGEPAGE says otherwise (numpy reads it
+    when first imported, so a process that has imported it is left alone).
+
+    The arrays of a run are mostly written once and read a few times, so
+    huge pages spare little; but a fault on one zeroes 2 MB at once, and on
+    a virtual machine that hands freed memory back to its host (this
+    project's, at least) every such fault costs the host's too. Measured
+    here: ``cover`` on nav2's 100by100_20 took 8.4-9.3 s with huge pages
+    and 5.0-5.9 s without (system time 4.3-6.3 s against 0.7-2.6 s), the
+    user time unchanged (``tools/bench.py --hugepages`` times both).
+    """
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code."""
+    _no_huge_pages()
     parser = _parser()
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:

@@ -12,7 +12,11 @@ imports, reading and writing included:
 
 * ``edt``: a process that reads the map's image with OpenCV and runs
   ``scipy.ndimage.distance_transform_edt(free, return_indices=True)``, the
-  primitive that no GVG can avoid;
+  primitive that no GVG can avoid; ``edt-nohuge`` the same with
+  ``NUMPY_MADVISE_HUGEPAGE=0``, as the ``gvgraster`` command runs numpy (see
+  ``gvgraster.cli._no_huge_pages``). Every ratio is to the faster of the
+  two, so that the setting the command makes for itself cannot make the
+  reference look slow;
 * ``gvg``: ``gvgraster gvg MAP --no-figures``;
 * ``naive``: the naive chain, that EDT + skimage skeletonize of the free
   space + skimage watershed of -clearance seeded by the skeleton;
@@ -24,6 +28,9 @@ and the ratios gvg / edt (target <= 2), naive / gvg (target >= 4) and
 cover / edt (target <= 5 on nav2's 100by100_20, <= 10 on every public map),
 the peak memory of each gvg process (target <= 2.5 GB at 8192^2) and, with
 several sizes, the time per pixel against the smallest size's.
+``--hugepages`` also times ``gvg`` and ``cover`` with
+``NUMPY_MADVISE_HUGEPAGE=1`` (``gvg-huge``, ``cover-huge``): numpy's own
+default, which the command turns off.
 
 ``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
 the map's free pixels from 1, 20 and 200 random sources: scipy's
@@ -39,6 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -116,24 +124,48 @@ def gvgraster(*args):
     return [sys.executable, "-m", "gvgraster", *map(str, args), "--quiet"]
 
 
+def huge_pages(value, command):
+    """``command`` with numpy's NUMPY_MADVISE_HUGEPAGE set to ``value``."""
+    return ["env", f"NUMPY_MADVISE_HUGEPAGE={value}", *command]
+
+
+def references(path):
+    """The EDT processes of ``path``, as numpy runs by default and without huge pages."""
+    edt = [sys.executable, "-c", EDT, str(path)]
+    return {"edt": lambda out: edt, "edt-nohuge": lambda out: huge_pages(0, edt)}
+
+
+def reference(results):
+    """The faster EDT process's median seconds."""
+    return min(results["edt"][0], results["edt-nohuge"][0])
+
+
 def show(results):
     for name, (median, all_times, peak) in results.items():
         mem = f", peak {peak:.0f} MB" if peak else ""
-        print(f"  {name:6s} {median:7.2f} s  ({', '.join(f'{t:.2f}' for t in all_times)}{mem})")
+        print(f"  {name:10s} {median:7.2f} s  ({', '.join(f'{t:.2f}' for t in all_times)}{mem})")
 
 
-def bench_gvg(path, repeat, naive, tmp):
-    commands = {"edt": lambda out: [sys.executable, "-c", EDT, str(path)],
-                "gvg": lambda out: gvgraster("gvg", path, "--out", out, "--no-figures")}
+def bench_gvg(path, repeat, naive, hugepages, tmp):
+    def gvg_process(out):
+        return gvgraster("gvg", path, "--out", out, "--no-figures")
+
+    commands = {**references(path), "gvg": gvg_process}
+    if hugepages:
+        commands["gvg-huge"] = lambda out: huge_pages(1, gvg_process(out))
     if naive:
         commands["naive"] = lambda out: [sys.executable, "-c", NAIVE, str(path)]
     results = medians(commands, repeat, tmp)
     show(results)
-    edt, gvg = results["edt"][0], results["gvg"][0]
+    edt, gvg = reference(results), results["gvg"][0]
     print(f"  ratio gvg / edt   = {gvg / edt:5.2f}  (target <= 2)")
     if naive:
         print(f"  ratio naive / gvg = {results['naive'][0] / gvg:5.2f}  (target >= 4)")
     return results
+
+
+def cover_process(path, extra, out):
+    return gvgraster("cover", path, "--out", out, "--no-figures", *extra)
 
 
 def bench_kernel(path, repeat):
@@ -179,6 +211,8 @@ def main(argv=None):
     parser.add_argument("--public", nargs="?", const=DEFAULT_MAPS, type=Path, metavar="DIR",
                         help=f"also time cover on every public map (default folder {DEFAULT_MAPS})")
     parser.add_argument("--kernel", type=Path, metavar="MAP", help="time one Dijkstra pass on this map")
+    parser.add_argument("--hugepages", action="store_true",
+                        help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     args = parser.parse_args(argv)
     if args.kernel:
         bench_kernel(args.kernel, args.repeat)
@@ -193,7 +227,7 @@ def main(argv=None):
             cv2.imwrite(str(path), bench_map(size, obstacles))
             print(f"map {size} x {size}, {obstacles} obstacles:")
             (tmp / f"size{size}").mkdir()
-            results = bench_gvg(path, args.repeat, not args.skip_naive, tmp / f"size{size}")
+            results = bench_gvg(path, args.repeat, not args.skip_naive, args.hugepages, tmp / f"size{size}")
             per_pixel[size] = results["gvg"][0] / size ** 2
         if len(per_pixel) > 1:
             first = min(per_pixel)
@@ -204,11 +238,12 @@ def main(argv=None):
         for i, (path, extra) in enumerate(covers):
             print(f"cover {path} {' '.join(extra)}:")
             (tmp / f"cover{i}").mkdir()
-            results = medians({"edt": lambda out: [sys.executable, "-c", EDT, str(path)],
-                               "cover": lambda out: gvgraster("cover", path, "--out", out, "--no-figures", *extra)},
-                              args.repeat, tmp / f"cover{i}")
+            commands = {**references(path), "cover": partial(cover_process, path, extra)}
+            if args.hugepages:
+                commands["cover-huge"] = lambda out: huge_pages(1, cover_process(path, extra, out))
+            results = medians(commands, args.repeat, tmp / f"cover{i}")
             show(results)
-            ratios[path] = results["cover"][0] / results["edt"][0], results["cover"][0]
+            ratios[path] = results["cover"][0] / reference(results), results["cover"][0]
             print(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
                   "(target <= 5 on 100by100_20, <= 10 on every public map)")
         if len(ratios) > 1:
