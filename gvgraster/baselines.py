@@ -194,7 +194,7 @@ class _Graph:
     def nearest(self, nodes):
         """(J, unreached) of robots on ``nodes``, and every node's robot."""
         dist, owner = self.grid.nearest(nodes) if self.graph is None else nearest_sources(self.graph, nodes)
-        return reached_cost(self.grid, self.mass, dist), owner
+        return reached_cost(self.grid, self.mass, dist, overwrite=True), owner
 
 
 def coarse_factor(n: int, k: int) -> int:

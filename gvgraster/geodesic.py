@@ -198,15 +198,18 @@ def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, 
                             graph.data.astype(float, copy=False), sources, float(shortest), float(longest))
 
 
-def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray) -> tuple[float, int]:
+def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray, *, overwrite: bool = False) -> tuple[float, int]:
     """``(r^2 sum phi d^2`` over the nodes of finite distance ``dist``, and how
-    many nodes are unreached)."""
+    many nodes are unreached); ``overwrite`` lets it compute in ``dist``
+    instead of two temporaries its size (for a caller done with it)."""
     reached = np.isfinite(dist)
     unreached = int(reached.size - np.count_nonzero(reached))
     if unreached:
-        phi, dist = phi[reached], dist[reached]
+        phi, dist, overwrite = phi[reached], dist[reached], True
+    terms = np.square(dist, out=dist if overwrite else None)
+    terms *= phi  # the same products as phi * dist ** 2
     # numpy's own (pairwise) sum, not BLAS's dot, whose result depends on its thread count
-    return float(grid.resolution ** 2 * np.sum(phi * dist ** 2)), unreached
+    return float(grid.resolution ** 2 * np.sum(terms)), unreached
 
 
 def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, int]:
@@ -240,4 +243,4 @@ def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, in
         k = int(np.flatnonzero(nodes < 0)[0])
         raise ValueError(f"robot {k} at {tuple(np.asarray(xy, float).reshape(-1, 2)[k])} is not on a "
                          "covered pixel")
-    return reached_cost(grid, phi, grid.nearest(nodes)[0])
+    return reached_cost(grid, phi, grid.nearest(nodes)[0], overwrite=True)
