@@ -115,6 +115,16 @@ cdef inline Py_ssize_t _place(const PixelGrid* g, Py_ssize_t u) noexcept nogil:
     return (p // g.width + 1) * g.stride + p % g.width + 1
 
 
+cdef inline Py_ssize_t _next_place(const PixelGrid* g, Py_ssize_t u, Py_ssize_t* row) noexcept nogil:
+    """:func:`_place` of node ``u`` for a loop over the nodes in order, with
+    no division: ``row`` (0 before the first node) is moved on to the node's
+    image row."""
+    cdef long long p = g.pixels[u]
+    while p >= (row[0] + 1) * g.width:
+        row[0] += 1
+    return p + 2 * row[0] + g.stride + 1  # (row + 1) (W + 2) + (p - row W) + 1
+
+
 cdef inline int _steps(const PixelGrid* g, Py_ssize_t here, int* to, int* at, double* length) noexcept nogil:
     """The steps from the node at ``here`` in the padded image (as the grid's
     step mask allows them): their nodes, their places there and their
@@ -141,12 +151,12 @@ def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long lo
     cdef unsigned char[:, ::1] mask_view = mask_
     cdef unsigned char* mask = &mask_view[0, 0]
     cdef const long long* label = &labels[0] if labels is not None else NULL
-    cdef Py_ssize_t u, here
+    cdef Py_ssize_t u, here, row = 0
     cdef int k, v
     cdef unsigned int bits
     with nogil:
         for u in range(pixels.shape[0]):
-            here = _place(&g, u)
+            here = _next_place(&g, u, &row)
             bits = 0
             for k in range(8):
                 v = g.node[here + g.offset[k]]
@@ -345,10 +355,10 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Py_ssize_t u
+    cdef Py_ssize_t u, row = 0
     with nogil:
         for u in range(n):
-            here = _place(grid, u)
+            here = _next_place(grid, u, &row)
             dist_out[u] = dist[here]
             owner_out[u] = owner[here]
     return dist_, owner_
@@ -431,7 +441,7 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
         least once, some more than once).
     """
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, 1.0)
-    cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0
+    cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0, row = 0
     cdef int j, k, v
     cdef int[8] to
     cdef int[8] at
@@ -447,7 +457,7 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
             p = g.pixels[u]
             block[u] = <int>((p // g.width // side) * across + p % g.width // side)
         for u in range(n):  # union-find; a root is the lowest node of its tree
-            k = _steps(&g, _place(&g, u), to, at, length)
+            k = _steps(&g, _next_place(&g, u, &row), to, at, length)
             for j in range(k):
                 v = to[j]
                 if v > u and block[v] == block[u]:
@@ -466,11 +476,11 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
                 piece[u] = piece[piece[u]]  # its parent, a lower node, holds its piece by now
     pairs_ = np.empty((count, 2), np.int64)
     cdef long long[:, ::1] pairs = pairs_
-    count = 0
+    count = row = 0
     last_a = last_b = -1
     with nogil:
         for u in range(n):
-            k = _steps(&g, _place(&g, u), to, at, length)
+            k = _steps(&g, _next_place(&g, u, &row), to, at, length)
             for j in range(k):
                 v = to[j]
                 if v > u and block[v] != block[u]:
