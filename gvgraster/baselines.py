@@ -351,18 +351,19 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     if factor == 1:
         history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
         return _result(pixels, xy, history, costs, converged)
-    # J at the start is a pass over the pixels that needs nothing of the coarse
-    # graph: on a second core (the kernel lets go of the GIL) while it is built
+    # J at the start is a pass over the pixels that only the end compares
+    # with: on a second core (the kernel lets go of the GIL) meanwhile
     with ThreadPoolExecutor(max_workers=1) as pool:
         start_pass = pool.submit(pixels.nearest, nodes)
         if not isinstance(coarse, CoarseGraph):
             coarse = _coarsen(pixels, factor)
         graph, piece, stand = coarse.graph, coarse.piece, coarse.stand
         rough, rough_costs, converged = _iterate(graph, piece[nodes], steps=steps, **options)
+        fine, fine_costs, refined = _iterate(pixels, stand[rough[-1]],
+                                             steps=steps - len(rough) + 1 if refine else 0,
+                                             first_step=len(rough) - 1,
+                                             **{**options, "patience": min(patience, REFINE_PATIENCE)})
         start = start_pass.result()[0]
-    fine, fine_costs, refined = _iterate(pixels, stand[rough[-1]], steps=steps - len(rough) + 1 if refine else 0,
-                                         first_step=len(rough) - 1,
-                                         **{**options, "patience": min(patience, REFINE_PATIENCE)})
     converged = refined if refine else converged
     if fine_costs[-1][0] >= start[0]:  # the whole run ends no lower than it started: stay
         return _result(pixels, xy, [nodes], [start], True)

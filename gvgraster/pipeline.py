@@ -42,7 +42,7 @@ from gvgraster.geodesic import Grid, coverage_cost
 from gvgraster.gvg import GVG, extract_gvg
 from gvgraster.labels import free_component_labels, free_components
 from gvgraster.occupancy import OccupancyMap, read_map
-from gvgraster.simulate import cell_frames, cover_voronoi, drive
+from gvgraster.simulate import cell_frames, cover_voronoi, drive, in_cell_graph
 from gvgraster.transfers import Route, net_transfers, plan_transfers
 
 __all__ = ["MapGVG", "build_map_gvg", "remove_small_obstacles", "Scene", "prepare", "CoverRun", "run_cover",
@@ -466,39 +466,44 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     cells = group[edge_cells]
     masses = np.bincount(group[1:], weights=scene.edge_masses, minlength=n_cells + 1)[1:]
     cell0 = cells[rows, cols]
-    say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
-    alloc = allocate_parts(masses, merged_graph(adjacency, group), np.bincount(cell0 - 1, minlength=n_cells),
-                           [np.unique(group[ids]) - 1 for ids in parts], method=settings["method"],
-                           rounds2=settings["rounds"], rng=balance_rng)
-    seconds["balance"] = time.perf_counter() - t
-
-    t = time.perf_counter()
-    transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
-    say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
-    routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers, group=group)
-    balance_xy, balance_cells = drive(routes, xy0, cell0)
-    seconds["transfers"] = time.perf_counter() - t
-
-    def report(step, cost):
-        if step % 50 == 0:
-            say(f"coverage step {step}/{settings['steps']}, H = {cost:.6g}")
-
     grid, phi_nodes = scene.grid, scene.phi_nodes
-    # J at the start and after the balancing: passes over the pixels that the
-    # coverage does not need, made meanwhile on a second core (the kernel lets
-    # go of the GIL), and then the polish's coarse graph; seconds["J"] is the
-    # wait for J at the end
+    voronoi = settings["law"] == "voronoi"
+    # on a second core (the kernels let go of the GIL): law voronoi's coarse
+    # graph while the robots are balanced and the polish's is built, then J
+    # at the start and after the balancing, which nothing waits for but the
+    # end (seconds["J"] is that wait)
     with ThreadPoolExecutor(max_workers=1) as pool:
-        early = pool.submit(lambda: (scene.J_start, coverage_cost(grid, phi_nodes, balance_xy[-1])))
-        ahead = pool.submit(lambda: settings["polish"] and settings["coarse"] and scene.coarse_graph)
+        in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0)) if voronoi and settings["coarse"] \
+            else None
+        J_start = pool.submit(lambda: scene.J_start)
+        say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
+        alloc = allocate_parts(masses, merged_graph(adjacency, group), np.bincount(cell0 - 1, minlength=n_cells),
+                               [np.unique(group[ids]) - 1 for ids in parts], method=settings["method"],
+                               rounds2=settings["rounds"], rng=balance_rng)
+        seconds["balance"] = time.perf_counter() - t
+
         t = time.perf_counter()
-        if settings["law"] == "voronoi":
+        transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
+        say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
+        routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers, group=group)
+        balance_xy, balance_cells = drive(routes, xy0, cell0)
+        seconds["transfers"] = time.perf_counter() - t
+
+        def report(step, cost):
+            if step % 50 == 0:
+                say(f"coverage step {step}/{settings['steps']}, H = {cost:.6g}")
+
+        J_balanced = pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
+        if settings["polish"] and settings["coarse"]:
+            scene.coarse_graph  # noqa: B018 - built here, while law voronoi's is built on the other core
+        t = time.perf_counter()
+        if voronoi:
             say("coverage: geodesic Lloyd inside each cell")
             # before a polish, which starts on a coarse graph of its own, the
             # in-cell pixel steps would be lost (baselines' module notes)
+            coarse = (in_cells.result() or True) if in_cells is not None else False
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
-                                            coarse=settings["coarse"], refine=not settings["polish"],
-                                            progress=report)
+                                            coarse=coarse, refine=not settings["polish"], progress=report)
         else:
             say("Frenet frames of the cells")
             frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
@@ -508,10 +513,9 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
                                     steps=settings["steps"], inside=insides, progress=report, law=settings["law"])
         seconds["coverage"] = time.perf_counter() - t
 
-        ahead.result()  # (built once: the polish's use of it waits for it here, not on its lock)
         polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
         t = time.perf_counter()
-        start, balanced = early.result()
+        start, balanced = J_start.result(), J_balanced.result()
     J = {"start": start, "balanced": balanced,
          # the polish ends where it measured J (on the same grid): no pass more
          "final": (float(polish.cost[-1]), polish.unreached) if polish is not None

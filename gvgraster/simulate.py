@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gvgraster.baselines import geodesic_lloyd
+from gvgraster.baselines import CoarseGraph, coarse_graph, geodesic_lloyd
 from gvgraster.cells import group_curve
 from gvgraster.control import CoverageResult
 from gvgraster.frenet import CellFrame, build_cell_frame
@@ -26,7 +26,7 @@ from gvgraster.geodesic import Grid
 from gvgraster.gvg import GVG
 from gvgraster.transfers import Route
 
-__all__ = ["drive", "cover_voronoi", "cell_frames"]
+__all__ = ["drive", "cover_voronoi", "in_cell_graph", "cell_frames"]
 
 
 def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,8 +55,17 @@ def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> t
     return np.array(frames_xy), np.array(frames_cell)
 
 
+def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int) -> CoarseGraph | None:
+    """The coarse graph on which :func:`cover_voronoi` starts for ``robots``
+    robots: that of ``grid`` split by ``cells`` (H, W), with density ``phi``
+    (H, W) (see :func:`gvgraster.baselines.coarse_graph`); None where it
+    runs on the pixels. The pipeline builds it while the robots are balanced."""
+    in_cells = grid.split(cells)
+    return coarse_graph(in_cells, phi.ravel()[in_cells.pixels], robots)
+
+
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
-                  steps: int, coarse: bool = True, refine: bool = True,
+                  steps: int, coarse: bool | CoarseGraph = True, refine: bool = True,
                   progress: Callable[[int, float], None] | None = None) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
@@ -70,9 +79,11 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     xy : (K, 2)
         Start positions, each in its cell ``cell_of`` (K,) (1..G).
     steps : int
-    coarse : bool
+    coarse : bool or CoarseGraph
         Start on a coarse graph on large grids (see
-        :func:`gvgraster.baselines.geodesic_lloyd`).
+        :func:`gvgraster.baselines.geodesic_lloyd`); the one of
+        :func:`in_cell_graph` for the same grid, cells, phi and robots is
+        started on as it is.
     refine : bool
         After a coarse start, go on over the pixels (False when cover's
         polish goes on from here, on a coarse graph of its own).
@@ -84,9 +95,12 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     order : (K,) int
         The robot id of every column (here the identity).
     """
-    in_cells = grid.split(cells)
-    inner = geodesic_lloyd(in_cells, phi.ravel()[in_cells.pixels], xy, steps=steps, coarse=coarse,
-                           refine=refine, progress=progress)
+    if isinstance(coarse, CoarseGraph):  # its pixels are the cut grid and phi on it
+        in_cells, phi_in = coarse.pixels.grid, coarse.pixels.mass
+    else:
+        in_cells = grid.split(cells)
+        phi_in = phi.ravel()[in_cells.pixels]
+    inner = geodesic_lloyd(in_cells, phi_in, xy, steps=steps, coarse=coarse, refine=refine, progress=progress)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)
     return coverage, np.arange(len(xy))

@@ -336,7 +336,7 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
         run = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, coarse=coarse)
         assert [c for c, _ in seen] == [coarse, coarse]  # law voronoi, then the polish
         assert refines[-2:] == [False, True]  # the polish goes on where the cells' coverage stopped coarse
-        assert shared[-2:] == [False, coarse]  # the polish starts on the scene's coarse graph, built meanwhile
+        assert shared[-2:] == [coarse, coarse]  # both start on coarse graphs built ahead (in_cell_graph, the scene's)
         assert run.steps == run.trajectory().shape[0] - 1
         assert (run.polish.coarse > 0) == coarse and all((n > 0) <= coarse for _, n in seen)
         seen.clear()
