@@ -469,13 +469,17 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     grid, phi_nodes = scene.grid, scene.phi_nodes
     voronoi = settings["law"] == "voronoi"
     # on a second core (the kernels let go of the GIL): law voronoi's coarse
-    # graph while the robots are balanced and the polish's is built, then J
+    # graph while the robots are balanced and the polish's is built, and J
     # at the start and after the balancing, which nothing waits for but the
-    # end (seconds["J"] is that wait)
+    # end (seconds["J"] is that wait): beside the Frenet laws' coverage, and
+    # after law voronoi's, whose start's J is a pass on that core already
     with ThreadPoolExecutor(max_workers=1) as pool:
         in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0)) if voronoi and settings["coarse"] \
             else None
-        J_start = pool.submit(lambda: scene.J_start)
+
+        def passes_for_J():
+            return pool.submit(lambda: scene.J_start), pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
+
         say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
         alloc = allocate_parts(masses, merged_graph(adjacency, group), np.bincount(cell0 - 1, minlength=n_cells),
                                [np.unique(group[ids]) - 1 for ids in parts], method=settings["method"],
@@ -493,7 +497,6 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
             if step % 50 == 0:
                 say(f"coverage step {step}/{settings['steps']}, H = {cost:.6g}")
 
-        J_balanced = pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
         if settings["polish"] and settings["coarse"]:
             scene.coarse_graph  # noqa: B018 - built here, while law voronoi's is built on the other core
         t = time.perf_counter()
@@ -504,7 +507,9 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
             coarse = (in_cells.result() or True) if in_cells is not None else False
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
                                             coarse=coarse, refine=not settings["polish"], progress=report)
+            J_passes = passes_for_J()
         else:
+            J_passes = passes_for_J()
             say("Frenet frames of the cells")
             frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
             seconds["frames"] = time.perf_counter() - t
@@ -515,7 +520,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
 
         polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
         t = time.perf_counter()
-        start, balanced = J_start.result(), J_balanced.result()
+        start, balanced = (future.result() for future in J_passes)
     J = {"start": start, "balanced": balanced,
          # the polish ends where it measured J (on the same grid): no pass more
          "final": (float(polish.cost[-1]), polish.unreached) if polish is not None
