@@ -1,5 +1,3 @@
-import sys
+from gvgraster.cli import run
 
-from gvgraster.cli import main
-
-sys.exit(main())
+run()

@@ -18,7 +18,7 @@ from gvgraster import __version__
 from gvgraster import settings as table
 from gvgraster.exceptions import GvgrasterError, GvgrasterWarning
 
-__all__ = ["main"]
+__all__ = ["main", "run"]
 
 
 METHODS_DEFAULT = ("gvg-paper", "gvg-ideal", "gvg-voronoi", "gvg-polish", "lloyd", "geodesic-lloyd")
@@ -396,3 +396,18 @@ def main(argv=None) -> int:
         print(f"gvgraster: internal error: {type(exc).__name__}: {exc} (rerun with --debug "
               "for the traceback, and please report it)", file=sys.stderr)
         return 1
+
+
+def run() -> None:
+    """The ``gvgraster`` command itself: :func:`main`, then the process ends
+    at once, with its files closed and its output flushed but without
+    Python's teardown of what the run made (0.2-0.25 s after a cover of
+    nav2's 100by100_20, 850 MB of arrays and a networkx graph; the issue of
+    speed names the teardown of large arrays as a cost)."""
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except OSError:  # a closed pipe: nothing more can be said
+        code = code or 1
+    os._exit(code)

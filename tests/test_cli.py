@@ -145,7 +145,11 @@ def test_python_dash_m_entry_point(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "gvgraster", "gvg", str(MAPS / "single_hole.png"),
                            "--out", str(tmp_path / "r"), "--no-figures"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    assert "1 edges" in proc.stdout
+    assert "1 edges" in proc.stdout  # flushed into the pipe before the process ends at once (cli.run)
+    proc = subprocess.run([sys.executable, "-m", "gvgraster", "gvg", str(tmp_path / "missing.png"),
+                           "--out", str(tmp_path / "r2")], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert "missing.png: no such file" in one_error_line(proc.stderr)
 
 
 def test_force_never_replaces_the_folder_holding_the_map(tmp_path, capsys):
