@@ -54,7 +54,7 @@ of lowest index.
 """
 
 from libc.float cimport DBL_MIN
-from libc.math cimport fabsf, fmaxf, fminf, fmod, hypot, sqrt, sqrtf
+from libc.math cimport INFINITY, fabsf, fmaxf, fminf, fmod, hypot, sqrt, sqrtf
 from libc.stdlib cimport free, malloc, realloc
 
 import numpy as np
@@ -272,23 +272,26 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     return dist_, owner_
 
 
+cdef struct Place:
+    double dist
+    int owner
+    unsigned char settled
+    unsigned char steps  # the grid's step mask here
+
+
 cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources):
     """The Dijkstra pass over a pixel grid, its state held by place in the
-    padded image, so that a step reads its neighbour's record at the place
-    the step mask gives, with no look-up of the neighbour's node first;
-    the distances and owners are then read out in node order."""
+    padded image, one record of 16 bytes a place (distance, owner, settled
+    and the step mask), so that a step reads its neighbour's record at the
+    place the step mask gives, in one cache line and with no look-up of the
+    neighbour's node first; the distances and owners are then read out in
+    node order."""
     cdef Py_ssize_t places = grid.node_rows * grid.stride
-    dist_p_ = np.full(places, np.inf)
-    owner_p_ = np.full(places, -1, np.intc)
-    settled_p_ = np.zeros(places, np.uint8)
-    cdef double[::1] dist_p = dist_p_
-    cdef int[::1] owner_p = owner_p_
-    cdef unsigned char[::1] settled_p = settled_p_
-    cdef double* dist = &dist_p[0]
-    cdef int* owner = &owner_p[0]
-    cdef unsigned char* settled = &settled_p[0]
+    cdef Place* at = <Place*>malloc(places * sizeof(Place))
+    if at == NULL:
+        raise MemoryError()
     cdef double per_bucket = 1.0 / (grid.length[0] * SHRINK), d, du
-    cdef Py_ssize_t ring = 1, i, j, current = 0, queued = 0, here, there, slot
+    cdef Py_ssize_t ring = 1, i, j, current = 0, queued = 0, here, there
     cdef int failed = 0, k, o
     cdef unsigned int bits
     while ring < <Py_ssize_t>(grid.length[1] * per_bucket) + 2:
@@ -296,18 +299,30 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     cdef Py_ssize_t mask = ring - 1
     cdef Bucket* buckets = <Bucket*>malloc(ring * sizeof(Bucket))
     if buckets == NULL:
+        free(at)
         raise MemoryError()
     for i in range(ring):
         buckets[i].nodes = NULL
         buckets[i].size = buckets[i].capacity = 0
     cdef Bucket* b
+    cdef Place* p
+    dist_ = np.empty(n)
+    owner_ = np.empty(n, np.int64)
+    cdef double[::1] dist_out = dist_
+    cdef long long[::1] owner_out = owner_
+    cdef Py_ssize_t u, row = 0
     try:
         with nogil:
+            for i in range(places):
+                at[i].dist = INFINITY
+                at[i].owner = -1
+                at[i].settled = 0
+                at[i].steps = grid.mask[i]
             for i in range(sources.shape[0]):
                 here = _place(grid, sources[i])
-                if owner[here] == -1:  # a repeated source keeps its first index
-                    dist[here] = 0.0
-                    owner[here] = <int>i
+                if at[here].owner == -1:  # a repeated source keeps its first index
+                    at[here].dist = 0.0
+                    at[here].owner = <int>i
                     failed |= _push(&buckets[0], <int>here)
                     queued += 1
             while queued > 0 and not failed:
@@ -318,49 +333,44 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
                     if i + 8 < b.size:  # the pass waits on memory: ask for the rows of the place 8 ahead
                         there = b.nodes[i + 8]
                         for j in range(-1, 2):
-                            _prefetch(&dist[there + j * grid.stride])
-                            _prefetch(&settled[there + j * grid.stride])
-                            _prefetch(&owner[there + j * grid.stride])
-                            _prefetch(&grid.mask[there + j * grid.stride])
+                            _prefetch(&at[there + j * grid.stride - 1])
+                            _prefetch(&at[there + j * grid.stride + 1])
                     i += 1
-                    if settled[here]:
+                    p = &at[here]
+                    if p.settled:
                         continue
-                    settled[here] = 1
-                    bits = grid.mask[here]
-                    du, o = dist[here], owner[here]
+                    p.settled = 1
+                    bits, du, o = p.steps, p.dist, p.owner
                     for k in range(8):
                         if not (bits >> k & 1):
                             continue
                         there = here + grid.offset[k]
-                        if settled[there]:
+                        p = &at[there]
+                        if p.settled:
                             continue
                         d = du + grid.length[k >= 4]
-                        if d < dist[there]:
-                            dist[there] = d
-                            owner[there] = o
+                        if d < p.dist:
+                            p.dist = d
+                            p.owner = o
                             failed |= _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], <int>there)
                             queued += 1
-                        elif d == dist[there] and o < owner[there]:
-                            owner[there] = o
+                        elif d == p.dist and o < p.owner:
+                            p.owner = o
                 queued -= b.size
                 b.size = 0
                 current += 1
+            if not failed:
+                for u in range(n):
+                    here = _next_place(grid, u, &row)
+                    dist_out[u] = at[here].dist
+                    owner_out[u] = at[here].owner
     finally:
         for i in range(ring):
             free(buckets[i].nodes)
         free(buckets)
+        free(at)
     if failed:
         raise MemoryError()
-    dist_ = np.empty(n)
-    owner_ = np.empty(n, np.int64)
-    cdef double[::1] dist_out = dist_
-    cdef long long[::1] owner_out = owner_
-    cdef Py_ssize_t u, row = 0
-    with nogil:
-        for u in range(n):
-            here = _next_place(grid, u, &row)
-            dist_out[u] = dist[here]
-            owner_out[u] = owner[here]
     return dist_, owner_
 
 
