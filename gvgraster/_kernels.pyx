@@ -451,32 +451,39 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
         least once, some more than once).
     """
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, 1.0)
-    cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0, row = 0
+    cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0, row = 0, here
+    cdef Py_ssize_t height = g.node_rows - 2, across = (g.width + side - 1) // side  # blocks in a row
     cdef int j, k, v
-    cdef int[8] to
-    cdef int[8] at
-    cdef double[8] length
+    cdef int[4] forward = [0, 1, 4, 5]  # the steps to higher nodes: right, down, down-right, down-left
     piece_ = np.arange(n, dtype=np.int64)
     cdef long long[::1] piece = piece_
     block_ = np.empty(n, np.intc)
     cdef int[::1] block = block_
-    cdef long long last_a, last_b, p
-    cdef Py_ssize_t across = (g.width + side - 1) // side  # blocks in a row
+    # the block of every image row and column, so that no node needs a division
+    row_block_ = np.arange(height, dtype=np.intc) // side * across
+    col_block_ = np.arange(g.width, dtype=np.intc) // side
+    cdef int[::1] row_block = row_block_
+    cdef int[::1] col_block = col_block_
+    cdef long long last_a, last_b
     with nogil:
         for u in range(n):
-            p = g.pixels[u]
-            block[u] = <int>((p // g.width // side) * across + p % g.width // side)
+            here = _next_place(&g, u, &row)
+            block[u] = row_block[row] + col_block[g.pixels[u] - row * g.width]
+        row = 0
         for u in range(n):  # union-find; a root is the lowest node of its tree
-            k = _steps(&g, _next_place(&g, u, &row), to, at, length)
-            for j in range(k):
-                v = to[j]
-                if v > u and block[v] == block[u]:
+            here = _next_place(&g, u, &row)
+            for j in range(4):
+                k = forward[j]
+                if not (g.mask[here] >> k & 1):
+                    continue
+                v = g.node[here + g.offset[k]]
+                if block[v] == block[u]:
                     a, b = _root(&piece[0], u), _root(&piece[0], v)
                     if a < b:
                         piece[b] = a
                     elif b < a:
                         piece[a] = b
-                elif v > u:
+                else:
                     count += 1
         for u in range(n):  # a root comes before the rest of its piece
             if piece[u] == u:
@@ -490,10 +497,13 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     last_a = last_b = -1
     with nogil:
         for u in range(n):
-            k = _steps(&g, _next_place(&g, u, &row), to, at, length)
-            for j in range(k):
-                v = to[j]
-                if v > u and block[v] != block[u]:
+            here = _next_place(&g, u, &row)
+            for j in range(4):
+                k = forward[j]
+                if not (g.mask[here] >> k & 1):
+                    continue
+                v = g.node[here + g.offset[k]]
+                if block[v] != block[u]:
                     a, b = min(piece[u], piece[v]), max(piece[u], piece[v])
                     if a != last_a or b != last_b:  # the same pair again, as along a block's side
                         pairs[count, 0] = last_a = a
