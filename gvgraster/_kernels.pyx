@@ -44,8 +44,12 @@ pass. Its queue is a ring of buckets of width ``delta``, just below the
 shortest step (Dinitz's refinement of Dial's algorithm): a node taken from
 the current bucket can only put nodes into later buckets, so every node in
 the current bucket is already settled, and nodes are queued and taken in
-O(1) instead of through a heap. ``tools/bench.py --kernel`` compares it with
-scipy's ``dijkstra(min_only=True)``.
+O(1) instead of through a heap. The pass waits on memory more than on
+arithmetic, so its state is one record a node (on a pixel grid, a place of
+the padded image, which the step mask gives with no look-up of the
+neighbour's node): a neighbour's distance, owner and settled flag are one
+cache line, not three. ``tools/bench.py --kernel`` compares it with scipy's
+``dijkstra(min_only=True)``.
 
 The distances are the same floats as scipy's: a node's distance is the least
 of ``dist[u] + w`` over its in-neighbours u, whatever order they are taken
@@ -191,92 +195,109 @@ cdef int _push(Bucket* b, int node) noexcept nogil:
     return 0
 
 
-cdef struct Search:
-    double* dist
-    long long* owner
-    unsigned char* settled
-    Bucket* buckets
-    Py_ssize_t mask  # the ring has mask + 1 buckets, a power of 2
-    double per_bucket  # 1 / the bucket width
-    Py_ssize_t queued
-    int failed
-
-
-cdef inline void _relax(Search* s, int v, double d, long long o) noexcept nogil:
-    """Reach node ``v`` at distance ``d`` from source ``o``."""
-    if s.settled[v]:
-        return
-    if d < s.dist[v]:
-        s.dist[v] = d
-        s.owner[v] = o
-        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], v)
-        s.queued += 1
-    elif d == s.dist[v] and o < s.owner[v]:
-        s.owner[v] = o
-
-
-cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double* weights,
-               const long long[::1] sources, double shortest, double longest):
-    """The Dijkstra pass over a CSR graph."""
-    dist_ = np.full(n, np.inf)
-    owner_ = np.full(n, -1, np.int64)
-    settled_ = np.zeros(n, np.uint8)
-    cdef double[::1] dist = dist_
-    cdef long long[::1] owner = owner_
-    cdef unsigned char[::1] settled = settled_
-    cdef Search s
-    s.dist, s.owner, s.settled = &dist[0], &owner[0], &settled[0]
-    s.per_bucket = 1.0 / (shortest * SHRINK)
-    cdef Py_ssize_t ring = 1, i, e, current = 0
-    while ring < <Py_ssize_t>(longest * s.per_bucket) + 2:
+cdef Bucket* _new_ring(double shortest, double longest, double* per_bucket, Py_ssize_t* mask):
+    """The ring of buckets of a pass whose steps lie in [shortest, longest]:
+    the bucket width just below ``shortest``, and enough buckets (a power of
+    2, ``mask`` + 1) that a step never wraps round to the bucket being read."""
+    cdef Py_ssize_t ring = 1, i
+    per_bucket[0] = 1.0 / (shortest * SHRINK)
+    while ring < <Py_ssize_t>(longest * per_bucket[0]) + 2:
         ring *= 2
-    s.mask = ring - 1
-    s.queued = s.failed = 0
-    s.buckets = <Bucket*>malloc(ring * sizeof(Bucket))
-    if s.buckets == NULL:
+    mask[0] = ring - 1
+    cdef Bucket* buckets = <Bucket*>malloc(ring * sizeof(Bucket))
+    if buckets == NULL:
         raise MemoryError()
     for i in range(ring):
-        s.buckets[i].nodes = NULL
-        s.buckets[i].size = s.buckets[i].capacity = 0
-    cdef int u
-    cdef Bucket* b
-    try:
-        with nogil:
-            for i in range(sources.shape[0]):
-                u = <int>sources[i]
-                if s.owner[u] == -1:  # a repeated source keeps its first index
-                    s.dist[u] = 0.0
-                    s.owner[u] = i
-                    s.failed |= _push(&s.buckets[0], u)
-                    s.queued += 1
-            while s.queued > 0 and not s.failed:
-                b = &s.buckets[current & s.mask]
-                i = 0
-                while i < b.size:  # no node goes into the bucket that is being read
-                    u = b.nodes[i]
-                    i += 1
-                    if s.settled[u]:
-                        continue
-                    s.settled[u] = 1
-                    for e in range(indptr[u], indptr[u + 1]):
-                        _relax(&s, indices[e], s.dist[u] + weights[e], s.owner[u])
-                s.queued -= b.size
-                b.size = 0
-                current += 1
-    finally:
-        for i in range(ring):
-            free(s.buckets[i].nodes)
-        free(s.buckets)
-    if s.failed:
-        raise MemoryError()
-    return dist_, owner_
+        buckets[i].nodes = NULL
+        buckets[i].size = buckets[i].capacity = 0
+    return buckets
+
+
+cdef void _free_ring(Bucket* buckets, Py_ssize_t mask) noexcept nogil:
+    cdef Py_ssize_t i
+    for i in range(mask + 1):
+        free(buckets[i].nodes)
+    free(buckets)
 
 
 cdef struct Place:
     double dist
     int owner
     unsigned char settled
-    unsigned char steps  # the grid's step mask here
+    unsigned char steps  # on a pixel grid, its step mask here
+
+
+cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double* weights,
+               const long long[::1] sources, double shortest, double longest):
+    """The Dijkstra pass over a CSR graph, one record a node (distance,
+    owner, settled)."""
+    cdef Place* at = <Place*>malloc(max(n, 1) * sizeof(Place))
+    if at == NULL:
+        raise MemoryError()
+    cdef double per_bucket, d, du
+    cdef Py_ssize_t mask, i, e, current = 0, queued = 0
+    cdef Bucket* buckets
+    try:
+        buckets = _new_ring(shortest, longest, &per_bucket, &mask)
+    except MemoryError:
+        free(at)
+        raise
+    cdef int u, v, o, failed = 0
+    cdef Bucket* b
+    cdef Place* p
+    dist_ = np.empty(n)
+    owner_ = np.empty(n, np.int64)
+    cdef double[::1] dist_out = dist_
+    cdef long long[::1] owner_out = owner_
+    try:
+        with nogil:
+            for i in range(n):
+                at[i].dist = INFINITY
+                at[i].owner = -1
+                at[i].settled = 0
+            for i in range(sources.shape[0]):
+                u = <int>sources[i]
+                if at[u].owner == -1:  # a repeated source keeps its first index
+                    at[u].dist = 0.0
+                    at[u].owner = <int>i
+                    failed |= _push(&buckets[0], u)
+                    queued += 1
+            while queued > 0 and not failed:
+                b = &buckets[current & mask]
+                i = 0
+                while i < b.size:  # no node goes into the bucket that is being read
+                    u = b.nodes[i]
+                    i += 1
+                    if at[u].settled:
+                        continue
+                    at[u].settled = 1
+                    du, o = at[u].dist, at[u].owner
+                    for e in range(indptr[u], indptr[u + 1]):
+                        v = indices[e]
+                        p = &at[v]
+                        if p.settled:
+                            continue
+                        d = du + weights[e]
+                        if d < p.dist:
+                            p.dist = d
+                            p.owner = o
+                            failed |= _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], v)
+                            queued += 1
+                        elif d == p.dist and o < p.owner:
+                            p.owner = o
+                queued -= b.size
+                b.size = 0
+                current += 1
+            if not failed:
+                for i in range(n):
+                    dist_out[i] = at[i].dist
+                    owner_out[i] = at[i].owner
+    finally:
+        _free_ring(buckets, mask)
+        free(at)
+    if failed:
+        raise MemoryError()
+    return dist_, owner_
 
 
 cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources):
@@ -290,20 +311,16 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     cdef Place* at = <Place*>malloc(places * sizeof(Place))
     if at == NULL:
         raise MemoryError()
-    cdef double per_bucket = 1.0 / (grid.length[0] * SHRINK), d, du
-    cdef Py_ssize_t ring = 1, i, j, current = 0, queued = 0, here, there
+    cdef double per_bucket, d, du
+    cdef Py_ssize_t mask, i, j, current = 0, queued = 0, here, there
     cdef int failed = 0, k, o
     cdef unsigned int bits
-    while ring < <Py_ssize_t>(grid.length[1] * per_bucket) + 2:
-        ring *= 2
-    cdef Py_ssize_t mask = ring - 1
-    cdef Bucket* buckets = <Bucket*>malloc(ring * sizeof(Bucket))
-    if buckets == NULL:
+    cdef Bucket* buckets
+    try:
+        buckets = _new_ring(grid.length[0], grid.length[1], &per_bucket, &mask)
+    except MemoryError:
         free(at)
-        raise MemoryError()
-    for i in range(ring):
-        buckets[i].nodes = NULL
-        buckets[i].size = buckets[i].capacity = 0
+        raise
     cdef Bucket* b
     cdef Place* p
     dist_ = np.empty(n)
@@ -365,9 +382,7 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
                     dist_out[u] = at[here].dist
                     owner_out[u] = at[here].owner
     finally:
-        for i in range(ring):
-            free(buckets[i].nodes)
-        free(buckets)
+        _free_ring(buckets, mask)
         free(at)
     if failed:
         raise MemoryError()
