@@ -68,7 +68,8 @@ Shapes: N covered pixels; K robots; T steps taken.
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -293,7 +294,8 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
 
 def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
                    relax: float = RELAX, coarse: bool | CoarseGraph = True, refine: bool = True,
-                   progress: Callable[[int, float], None] | None = None) -> LloydResult:
+                   progress: Callable[[int, float], None] | None = None,
+                   executor: Executor | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
     Parameters
@@ -325,6 +327,11 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         geodesic Lloyd goes on from (cover's in-cell coverage before its
         polish).
     progress : callable(step, J), optional
+    executor : concurrent.futures.Executor, optional
+        Where the pass for J at the start is made, beside the coarse steps
+        (default a thread of its own): cover passes the one thread on which
+        it makes its other passes, so that no more passes run at once than
+        there are cores.
 
     Returns
     -------
@@ -353,7 +360,7 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         return _result(pixels, xy, history, costs, converged)
     # J at the start is a pass over the pixels that only the end compares
     # with: on a second core (the kernel lets go of the GIL) meanwhile
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    with ThreadPoolExecutor(max_workers=1) if executor is None else nullcontext(executor) as pool:
         start_pass = pool.submit(pixels.nearest, nodes)
         if not isinstance(coarse, CoarseGraph):
             coarse = _coarsen(pixels, factor)

@@ -304,13 +304,13 @@ class Scene:
         of :meth:`geodesic_lloyd`."""
         return coarse_graph(self.grid, self.phi_nodes, len(self.xy0))
 
-    def geodesic_lloyd(self, positions, settings, progress=None) -> LloydResult:
+    def geodesic_lloyd(self, positions, settings, progress=None, executor=None) -> LloydResult:
         """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2)
         with a run's ``steps`` and ``coarse`` settings: cover's polish, and
         compare's baseline."""
         coarse = settings["coarse"] and (self.coarse_graph or True)
         return geodesic_lloyd(self.grid, self.phi_nodes, positions, steps=settings["steps"], coarse=coarse,
-                              progress=progress)
+                              progress=progress, executor=executor)
 
     @cached_property
     def J_start(self):
@@ -468,11 +468,12 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     cell0 = cells[rows, cols]
     grid, phi_nodes = scene.grid, scene.phi_nodes
     voronoi = settings["law"] == "voronoi"
-    # on a second core (the kernels let go of the GIL): law voronoi's coarse
-    # graph while the robots are balanced and the polish's is built, and J
-    # at the start and after the balancing, which nothing waits for but the
-    # end (seconds["J"] is that wait): beside the Frenet laws' coverage, and
-    # after law voronoi's, whose start's J is a pass on that core already
+    # on a second core (the kernels let go of the GIL), one thing at a time:
+    # law voronoi's coarse graph while the robots are balanced and the
+    # polish's is built, the geodesic Lloyds' passes for J at their start,
+    # and J at the start and after the balancing, which nothing waits for
+    # but the end (seconds["J"] is that wait): beside the Frenet laws'
+    # coverage, and after law voronoi's, whose start's pass comes first
     with ThreadPoolExecutor(max_workers=1) as pool:
         in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0)) if voronoi and settings["coarse"] \
             else None
@@ -506,7 +507,8 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
             # in-cell pixel steps would be lost (baselines' module notes)
             coarse = (in_cells.result() or True) if in_cells is not None else False
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
-                                            coarse=coarse, refine=not settings["polish"], progress=report)
+                                            coarse=coarse, refine=not settings["polish"], progress=report,
+                                            executor=pool)
             J_passes = passes_for_J()
         else:
             J_passes = passes_for_J()
@@ -518,7 +520,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
                                     steps=settings["steps"], inside=insides, progress=report, law=settings["law"])
         seconds["coverage"] = time.perf_counter() - t
 
-        polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds)
+        polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds, pool)
         t = time.perf_counter()
         start, balanced = (future.result() for future in J_passes)
     J = {"start": start, "balanced": balanced,
@@ -532,7 +534,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
                     polish=polish)
 
 
-def _polish(scene, positions, settings, say, seconds):
+def _polish(scene, positions, settings, say, seconds, executor):
     """With ``polish``, geodesic Lloyd over all covered pixels from
     ``positions``: (its LloydResult, the final positions); else (None, positions)."""
     if not settings["polish"]:
@@ -544,7 +546,7 @@ def _polish(scene, positions, settings, say, seconds):
         if step % 50 == 0:
             say(f"polish step {step}, J = {j:.6g}")
 
-    polish = scene.geodesic_lloyd(positions, settings, progress=report)
+    polish = scene.geodesic_lloyd(positions, settings, progress=report, executor=executor)
     seconds["polish"] = time.perf_counter() - t
     return polish, polish.positions[-1]
 

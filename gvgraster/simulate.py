@@ -15,6 +15,7 @@ Shapes: K robots; G cells; T steps.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Executor
 
 import numpy as np
 
@@ -66,7 +67,8 @@ def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int) -
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
                   steps: int, coarse: bool | CoarseGraph = True, refine: bool = True,
-                  progress: Callable[[int, float], None] | None = None) -> tuple[CoverageResult, np.ndarray]:
+                  progress: Callable[[int, float], None] | None = None,
+                  executor: Executor | None = None) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
     Parameters
@@ -88,6 +90,8 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
         After a coarse start, go on over the pixels (False when cover's
         polish goes on from here, on a coarse graph of its own).
     progress : callable(step, cost), optional
+    executor : concurrent.futures.Executor, optional
+        For the pass of J at the start (see :func:`gvgraster.baselines.geodesic_lloyd`).
 
     Returns
     -------
@@ -100,7 +104,8 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     else:
         in_cells = grid.split(cells)
         phi_in = phi.ravel()[in_cells.pixels]
-    inner = geodesic_lloyd(in_cells, phi_in, xy, steps=steps, coarse=coarse, refine=refine, progress=progress)
+    inner = geodesic_lloyd(in_cells, phi_in, xy, steps=steps, coarse=coarse, refine=refine, progress=progress,
+                           executor=executor)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)
     return coverage, np.arange(len(xy))

@@ -280,6 +280,32 @@ def test_a_coarse_graph_built_once_starts_runs_as_their_own_would(monkeypatch):
     assert coarse_graph(Grid.from_mask(np.ones((8, 8), bool)), np.ones(64), 3) is None  # runs on its pixels
 
 
+def test_a_given_executor_makes_the_start_pass_and_is_left_open(monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    from concurrent.futures import ThreadPoolExecutor
+
+    covered = np.ones((80, 140), bool)
+    covered[20:60, 40:48] = False
+    grid = Grid.from_mask(covered)
+    phi = np.random.default_rng(4).random(grid.n)
+    start = random_starts(covered, 3, 5)
+    submitted = []
+
+    class Counting(ThreadPoolExecutor):
+        def submit(self, fn, *args, **kwargs):
+            submitted.append(args)
+            return super().submit(fn, *args, **kwargs)
+
+    with Counting(max_workers=1) as pool:
+        given = geodesic_lloyd(grid, phi, start, executor=pool)
+        assert len(submitted) == 1 and np.array_equal(submitted[0][0], grid.nodes_of(start))
+        assert pool.submit(int, 7).result() == 7  # not shut down
+    own = geodesic_lloyd(grid, phi, start)
+    assert given.coarse > 0
+    np.testing.assert_array_equal(given.positions, own.positions)
+    np.testing.assert_array_equal(given.cost, own.cost)
+
+
 def test_coarse_start_keeps_every_robot_in_its_label(monkeypatch):
     _coarse_everywhere(monkeypatch)
     covered = np.ones((60, 90), bool)
