@@ -101,6 +101,8 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     """
     if isinstance(coarse, CoarseGraph):  # its pixels are the cut grid and phi on it
         in_cells, phi_in = coarse.pixels.grid, coarse.pixels.mass
+        if in_cells.pixels is not grid.pixels or in_cells.labels is None:
+            raise ValueError("coarse is not the in_cell_graph of this grid")
     else:
         in_cells = grid.split(cells)
         phi_in = phi.ravel()[in_cells.pixels]

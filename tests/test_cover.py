@@ -309,6 +309,30 @@ def test_no_robot_drives_over_a_removed_speck(tmp_path):
     assert (phase == "balance").sum() > 9  # some robots drove
 
 
+def test_in_cell_graph_built_ahead_runs_law_voronoi_as_its_own_would(monkeypatch):
+    import gvgraster.baselines as baselines
+    from gvgraster.geodesic import Grid
+    from gvgraster.simulate import cover_voronoi, in_cell_graph
+
+    monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
+    monkeypatch.setattr(baselines, "COARSE_NODES", 16)
+    covered = np.ones((60, 90), bool)
+    covered[:, 44:46] = False
+    cells = np.where(covered, 1 + (np.arange(90) >= 45), 0) * np.ones((60, 1), int)
+    grid = Grid.from_mask(covered)
+    phi = np.random.default_rng(2).random(covered.shape) * covered
+    xy = np.array([[3.5, 3.5], [5.5, 50.5], [60.5, 10.5], [80.5, 55.5]])
+    cell_of = np.array([1, 1, 2, 2])
+    ahead = in_cell_graph(grid, cells, phi, len(xy))
+    assert ahead is not None and ahead.pixels.grid.labels is not None
+    own, _ = cover_voronoi(grid, cells, phi, xy, cell_of, steps=50, refine=False)
+    given, _ = cover_voronoi(grid, cells, phi, xy, cell_of, steps=50, coarse=ahead, refine=False)
+    np.testing.assert_array_equal(given.positions, own.positions)
+    np.testing.assert_array_equal(given.cost, own.cost)
+    with pytest.raises(ValueError, match="not the in_cell_graph of this grid"):
+        cover_voronoi(Grid.from_mask(covered), cells, phi, xy, cell_of, steps=50, coarse=ahead)
+
+
 def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
     """With the coarse threshold lowered to this small map, ``coarse`` decides
     whether law voronoi and the polish start coarse, and compare's baseline too."""
