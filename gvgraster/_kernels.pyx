@@ -227,6 +227,22 @@ cdef struct Place:
     unsigned char steps  # on a pixel grid, its step mask here
 
 
+cdef inline int _reach(Place* p, int item, double d, int o, Bucket* buckets, double per_bucket, Py_ssize_t mask,
+                       Py_ssize_t* queued) noexcept nogil:
+    """Reach the record ``p`` (queued as ``item``) at distance ``d`` from
+    source ``o``: 0, or -1 when memory runs out."""
+    if p.settled:
+        return 0
+    if d < p.dist:
+        p.dist = d
+        p.owner = o
+        queued[0] += 1
+        return _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], item)
+    if d == p.dist and o < p.owner:
+        p.owner = o
+    return 0
+
+
 cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double* weights,
                const long long[::1] sources, double shortest, double longest):
     """The Dijkstra pass over a CSR graph, one record a node (distance,
@@ -234,7 +250,7 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     cdef Place* at = <Place*>malloc(max(n, 1) * sizeof(Place))
     if at == NULL:
         raise MemoryError()
-    cdef double per_bucket, d, du
+    cdef double per_bucket, du
     cdef Py_ssize_t mask, i, e, current = 0, queued = 0
     cdef Bucket* buckets
     try:
@@ -244,7 +260,6 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
         raise
     cdef int u, v, o, failed = 0
     cdef Bucket* b
-    cdef Place* p
     dist_ = np.empty(n)
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
@@ -274,17 +289,7 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
                     du, o = at[u].dist, at[u].owner
                     for e in range(indptr[u], indptr[u + 1]):
                         v = indices[e]
-                        p = &at[v]
-                        if p.settled:
-                            continue
-                        d = du + weights[e]
-                        if d < p.dist:
-                            p.dist = d
-                            p.owner = o
-                            failed |= _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], v)
-                            queued += 1
-                        elif d == p.dist and o < p.owner:
-                            p.owner = o
+                        failed |= _reach(&at[v], v, du + weights[e], o, buckets, per_bucket, mask, &queued)
                 queued -= b.size
                 b.size = 0
                 current += 1
@@ -311,7 +316,7 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     cdef Place* at = <Place*>malloc(places * sizeof(Place))
     if at == NULL:
         raise MemoryError()
-    cdef double per_bucket, d, du
+    cdef double per_bucket, du
     cdef Py_ssize_t mask, i, j, current = 0, queued = 0, here, there
     cdef int failed = 0, k, o
     cdef unsigned int bits
@@ -362,17 +367,8 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
                         if not (bits >> k & 1):
                             continue
                         there = here + grid.offset[k]
-                        p = &at[there]
-                        if p.settled:
-                            continue
-                        d = du + grid.length[k >= 4]
-                        if d < p.dist:
-                            p.dist = d
-                            p.owner = o
-                            failed |= _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], <int>there)
-                            queued += 1
-                        elif d == p.dist and o < p.owner:
-                            p.owner = o
+                        failed |= _reach(&at[there], <int>there, du + grid.length[k >= 4], o, buckets, per_bucket,
+                                         mask, &queued)
                 queued -= b.size
                 b.size = 0
                 current += 1
