@@ -59,7 +59,7 @@ of lowest index.
 
 from libc.float cimport DBL_MIN
 from libc.math cimport INFINITY, fabsf, fmaxf, fminf, fmod, hypot, sqrt, sqrtf
-from libc.stdlib cimport free, malloc, realloc
+from libc.stdlib cimport calloc, free, malloc, realloc
 
 import numpy as np
 
@@ -195,31 +195,6 @@ cdef int _push(Bucket* b, int node) noexcept nogil:
     return 0
 
 
-cdef Bucket* _new_ring(double shortest, double longest, double* per_bucket, Py_ssize_t* mask):
-    """The ring of buckets of a pass whose steps lie in [shortest, longest]:
-    the bucket width just below ``shortest``, and enough buckets (a power of
-    2, ``mask`` + 1) that a step never wraps round to the bucket being read."""
-    cdef Py_ssize_t ring = 1, i
-    per_bucket[0] = 1.0 / (shortest * SHRINK)
-    while ring < <Py_ssize_t>(longest * per_bucket[0]) + 2:
-        ring *= 2
-    mask[0] = ring - 1
-    cdef Bucket* buckets = <Bucket*>malloc(ring * sizeof(Bucket))
-    if buckets == NULL:
-        raise MemoryError()
-    for i in range(ring):
-        buckets[i].nodes = NULL
-        buckets[i].size = buckets[i].capacity = 0
-    return buckets
-
-
-cdef void _free_ring(Bucket* buckets, Py_ssize_t mask) noexcept nogil:
-    cdef Py_ssize_t i
-    for i in range(mask + 1):
-        free(buckets[i].nodes)
-    free(buckets)
-
-
 cdef struct Place:
     double dist
     int owner
@@ -227,160 +202,167 @@ cdef struct Place:
     unsigned char steps  # on a pixel grid, its step mask here
 
 
-cdef inline int _reach(Place* p, int item, double d, int o, Bucket* buckets, double per_bucket, Py_ssize_t mask,
-                       Py_ssize_t* queued) noexcept nogil:
-    """Reach the record ``p`` (queued as ``item``) at distance ``d`` from
-    source ``o``: 0, or -1 when memory runs out."""
+cdef struct Pass:
+    Place* at  # a record per node (a CSR graph) or per place of the padded image (a pixel grid)
+    Bucket* buckets
+    Py_ssize_t mask  # the ring has mask + 1 buckets, a power of 2
+    double per_bucket  # 1 / the bucket width
+    Py_ssize_t queued
+    int failed
+
+
+cdef Pass _open_pass(Py_ssize_t records, const unsigned char* steps, double shortest, double longest) except *:
+    """A pass of ``records`` records, none reached yet (with the step mask
+    ``steps`` of a pixel grid, or NULL), and its ring of buckets for steps
+    of [shortest, longest]: the bucket width just below ``shortest``, and
+    enough buckets that a step never wraps round to the bucket being read."""
+    cdef Pass s
+    cdef Py_ssize_t ring = 1, i
+    s.per_bucket = 1.0 / (shortest * SHRINK)
+    while ring < <Py_ssize_t>(longest * s.per_bucket) + 2:
+        ring *= 2
+    s.mask = ring - 1
+    s.queued = s.failed = 0
+    s.at = <Place*>malloc(max(records, 1) * sizeof(Place))
+    s.buckets = <Bucket*>calloc(ring, sizeof(Bucket))  # empty buckets
+    if s.at == NULL or s.buckets == NULL:
+        free(s.at)
+        free(s.buckets)
+        raise MemoryError()
+    with nogil:
+        for i in range(records):
+            s.at[i].dist = INFINITY
+            s.at[i].owner = -1
+            s.at[i].settled = 0
+            s.at[i].steps = steps[i] if steps != NULL else 0
+    return s
+
+
+cdef void _close_pass(Pass* s) noexcept nogil:
+    cdef Py_ssize_t i
+    for i in range(s.mask + 1):
+        free(s.buckets[i].nodes)
+    free(s.buckets)
+    free(s.at)
+
+
+cdef inline void _source(Pass* s, Py_ssize_t item, int index) noexcept nogil:
+    """Start at record ``item``, the source ``index`` (a repeated source
+    keeps its first index)."""
+    if s.at[item].owner == -1:
+        s.at[item].dist = 0.0
+        s.at[item].owner = index
+        s.failed |= _push(&s.buckets[0], <int>item)
+        s.queued += 1
+
+
+cdef inline void _reach(Pass* s, Py_ssize_t item, double d, int o) noexcept nogil:
+    """Reach record ``item`` at distance ``d`` from source ``o``."""
+    cdef Place* p = &s.at[item]
     if p.settled:
-        return 0
+        return
     if d < p.dist:
         p.dist = d
         p.owner = o
-        queued[0] += 1
-        return _push(&buckets[<Py_ssize_t>(d * per_bucket) & mask], item)
-    if d == p.dist and o < p.owner:
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
+        s.queued += 1
+    elif d == p.dist and o < p.owner:
         p.owner = o
-    return 0
 
 
 cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double* weights,
                const long long[::1] sources, double shortest, double longest):
-    """The Dijkstra pass over a CSR graph, one record a node (distance,
-    owner, settled)."""
-    cdef Place* at = <Place*>malloc(max(n, 1) * sizeof(Place))
-    if at == NULL:
-        raise MemoryError()
-    cdef double per_bucket, du
-    cdef Py_ssize_t mask, i, e, current = 0, queued = 0
-    cdef Bucket* buckets
-    try:
-        buckets = _new_ring(shortest, longest, &per_bucket, &mask)
-    except MemoryError:
-        free(at)
-        raise
-    cdef int u, v, o, failed = 0
-    cdef Bucket* b
+    """The Dijkstra pass over a CSR graph, a record a node."""
     dist_ = np.empty(n)
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
+    cdef Pass s = _open_pass(n, NULL, shortest, longest)
+    cdef Py_ssize_t i, e, current = 0
+    cdef int u, o
+    cdef double du
+    cdef Bucket* b
     try:
         with nogil:
-            for i in range(n):
-                at[i].dist = INFINITY
-                at[i].owner = -1
-                at[i].settled = 0
             for i in range(sources.shape[0]):
-                u = <int>sources[i]
-                if at[u].owner == -1:  # a repeated source keeps its first index
-                    at[u].dist = 0.0
-                    at[u].owner = <int>i
-                    failed |= _push(&buckets[0], u)
-                    queued += 1
-            while queued > 0 and not failed:
-                b = &buckets[current & mask]
+                _source(&s, sources[i], <int>i)
+            while s.queued > 0 and not s.failed:
+                b = &s.buckets[current & s.mask]
                 i = 0
                 while i < b.size:  # no node goes into the bucket that is being read
                     u = b.nodes[i]
                     i += 1
-                    if at[u].settled:
+                    if s.at[u].settled:
                         continue
-                    at[u].settled = 1
-                    du, o = at[u].dist, at[u].owner
+                    s.at[u].settled = 1
+                    du, o = s.at[u].dist, s.at[u].owner
                     for e in range(indptr[u], indptr[u + 1]):
-                        v = indices[e]
-                        failed |= _reach(&at[v], v, du + weights[e], o, buckets, per_bucket, mask, &queued)
-                queued -= b.size
+                        _reach(&s, indices[e], du + weights[e], o)
+                s.queued -= b.size
                 b.size = 0
                 current += 1
-            if not failed:
+            if not s.failed:
                 for i in range(n):
-                    dist_out[i] = at[i].dist
-                    owner_out[i] = at[i].owner
+                    dist_out[i] = s.at[i].dist
+                    owner_out[i] = s.at[i].owner
     finally:
-        _free_ring(buckets, mask)
-        free(at)
-    if failed:
+        _close_pass(&s)
+    if s.failed:
         raise MemoryError()
     return dist_, owner_
 
 
 cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources):
-    """The Dijkstra pass over a pixel grid, its state held by place in the
-    padded image, one record of 16 bytes a place (distance, owner, settled
-    and the step mask), so that a step reads its neighbour's record at the
-    place the step mask gives, in one cache line and with no look-up of the
-    neighbour's node first; the distances and owners are then read out in
-    node order."""
-    cdef Py_ssize_t places = grid.node_rows * grid.stride
-    cdef Place* at = <Place*>malloc(places * sizeof(Place))
-    if at == NULL:
-        raise MemoryError()
-    cdef double per_bucket, du
-    cdef Py_ssize_t mask, i, j, current = 0, queued = 0, here, there
-    cdef int failed = 0, k, o
-    cdef unsigned int bits
-    cdef Bucket* buckets
-    try:
-        buckets = _new_ring(grid.length[0], grid.length[1], &per_bucket, &mask)
-    except MemoryError:
-        free(at)
-        raise
-    cdef Bucket* b
-    cdef Place* p
+    """The Dijkstra pass over a pixel grid, its records by place in the
+    padded image (16 bytes: distance, owner, settled and the step mask), so
+    that a step reads its neighbour's record at the place the step mask
+    gives, in one cache line and with no look-up of the neighbour's node
+    first; the distances and owners are then read out in node order."""
     dist_ = np.empty(n)
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Py_ssize_t u, row = 0
+    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.mask, grid.length[0], grid.length[1])
+    cdef Py_ssize_t i, j, current = 0, here, there, u, row = 0
+    cdef int k, o
+    cdef unsigned int bits
+    cdef double du
+    cdef Bucket* b
+    cdef Place* p
     try:
         with nogil:
-            for i in range(places):
-                at[i].dist = INFINITY
-                at[i].owner = -1
-                at[i].settled = 0
-                at[i].steps = grid.mask[i]
             for i in range(sources.shape[0]):
-                here = _place(grid, sources[i])
-                if at[here].owner == -1:  # a repeated source keeps its first index
-                    at[here].dist = 0.0
-                    at[here].owner = <int>i
-                    failed |= _push(&buckets[0], <int>here)
-                    queued += 1
-            while queued > 0 and not failed:
-                b = &buckets[current & mask]
+                _source(&s, _place(grid, sources[i]), <int>i)
+            while s.queued > 0 and not s.failed:
+                b = &s.buckets[current & s.mask]
                 i = 0
                 while i < b.size:  # no place goes into the bucket that is being read
                     here = b.nodes[i]
                     if i + 8 < b.size:  # the pass waits on memory: ask for the rows of the place 8 ahead
                         there = b.nodes[i + 8]
                         for j in range(-1, 2):
-                            _prefetch(&at[there + j * grid.stride - 1])
-                            _prefetch(&at[there + j * grid.stride + 1])
+                            _prefetch(&s.at[there + j * grid.stride - 1])
+                            _prefetch(&s.at[there + j * grid.stride + 1])
                     i += 1
-                    p = &at[here]
+                    p = &s.at[here]
                     if p.settled:
                         continue
                     p.settled = 1
                     bits, du, o = p.steps, p.dist, p.owner
                     for k in range(8):
-                        if not (bits >> k & 1):
-                            continue
-                        there = here + grid.offset[k]
-                        failed |= _reach(&at[there], <int>there, du + grid.length[k >= 4], o, buckets, per_bucket,
-                                         mask, &queued)
-                queued -= b.size
+                        if bits >> k & 1:
+                            _reach(&s, here + grid.offset[k], du + grid.length[k >= 4], o)
+                s.queued -= b.size
                 b.size = 0
                 current += 1
-            if not failed:
+            if not s.failed:
                 for u in range(n):
                     here = _next_place(grid, u, &row)
-                    dist_out[u] = at[here].dist
-                    owner_out[u] = at[here].owner
+                    dist_out[u] = s.at[here].dist
+                    owner_out[u] = s.at[here].owner
     finally:
-        _free_ring(buckets, mask)
-        free(at)
-    if failed:
+        _close_pass(&s)
+    if s.failed:
         raise MemoryError()
     return dist_, owner_
 

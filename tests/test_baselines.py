@@ -258,14 +258,19 @@ def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch)
     assert res.cost[-1] < res.cost[0] and refined.cost[-1] <= res.cost[-1]
 
 
+def _wall_map(seed):
+    """A room with a wall in it, its grid and a random density on its nodes."""
+    covered = np.ones((80, 140), bool)
+    covered[20:60, 40:48] = False
+    grid = Grid.from_mask(covered)
+    return covered, grid, np.random.default_rng(seed).random(grid.n)
+
+
 def test_a_coarse_graph_built_once_starts_runs_as_their_own_would(monkeypatch):
     _coarse_everywhere(monkeypatch)
     from gvgraster.baselines import coarse_graph
 
-    covered = np.ones((80, 140), bool)
-    covered[20:60, 40:48] = False
-    grid = Grid.from_mask(covered)
-    phi = np.random.default_rng(3).random(grid.n)
+    covered, grid, phi = _wall_map(3)
     shared = coarse_graph(grid, phi, 3)
     for seed in (0, 1):
         start = random_starts(covered, 3, seed)
@@ -284,10 +289,7 @@ def test_a_given_executor_makes_the_start_pass_and_is_left_open(monkeypatch):
     _coarse_everywhere(monkeypatch)
     from concurrent.futures import ThreadPoolExecutor
 
-    covered = np.ones((80, 140), bool)
-    covered[20:60, 40:48] = False
-    grid = Grid.from_mask(covered)
-    phi = np.random.default_rng(4).random(grid.n)
+    covered, grid, phi = _wall_map(4)
     start = random_starts(covered, 3, 5)
     submitted = []
 
