@@ -204,6 +204,7 @@ cdef struct Place:
 
 cdef struct Pass:
     Place* at  # a record per node (a CSR graph) or per place of the padded image (a pixel grid)
+    bint owned  # whether the pass allocated ``at`` (else the caller's, reused from pass to pass)
     Bucket* buckets
     Py_ssize_t mask  # the ring has mask + 1 buckets, a power of 2
     double per_bucket  # 1 / the bucket width
@@ -211,11 +212,14 @@ cdef struct Pass:
     int failed
 
 
-cdef Pass _open_pass(Py_ssize_t records, const unsigned char* steps, double shortest, double longest) except *:
-    """A pass of ``records`` records, none reached yet (with the step mask
-    ``steps`` of a pixel grid, or NULL), and its ring of buckets for steps
-    of [shortest, longest]: the bucket width just below ``shortest``, and
-    enough buckets that a step never wraps round to the bucket being read."""
+cdef Pass _open_pass(Py_ssize_t records, const unsigned char* steps, double shortest, double longest,
+                     Place* at, bint initialise) except *:
+    """A pass of ``records`` records and its ring of buckets for steps of
+    [shortest, longest]: the bucket width just below ``shortest``, and
+    enough buckets that a step never wraps round to the bucket being read.
+    The records are ``at`` (NULL: allocated here); with ``initialise`` they
+    are set to none reached yet, with the step mask ``steps`` of a pixel
+    grid (or NULL)."""
     cdef Pass s
     cdef Py_ssize_t ring = 1, i
     s.per_bucket = 1.0 / (shortest * SHRINK)
@@ -223,18 +227,21 @@ cdef Pass _open_pass(Py_ssize_t records, const unsigned char* steps, double shor
         ring *= 2
     s.mask = ring - 1
     s.queued = s.failed = 0
-    s.at = <Place*>malloc(max(records, 1) * sizeof(Place))
+    s.owned = at == NULL
+    s.at = <Place*>malloc(max(records, 1) * sizeof(Place)) if s.owned else at
     s.buckets = <Bucket*>calloc(ring, sizeof(Bucket))  # empty buckets
     if s.at == NULL or s.buckets == NULL:
-        free(s.at)
+        if s.owned:
+            free(s.at)
         free(s.buckets)
         raise MemoryError()
-    with nogil:
-        for i in range(records):
-            s.at[i].dist = INFINITY
-            s.at[i].owner = -1
-            s.at[i].settled = 0
-            s.at[i].steps = steps[i] if steps != NULL else 0
+    if initialise:
+        with nogil:
+            for i in range(records):
+                s.at[i].dist = INFINITY
+                s.at[i].owner = -1
+                s.at[i].settled = 0
+                s.at[i].steps = steps[i] if steps != NULL else 0
     return s
 
 
@@ -243,7 +250,8 @@ cdef void _close_pass(Pass* s) noexcept nogil:
     for i in range(s.mask + 1):
         free(s.buckets[i].nodes)
     free(s.buckets)
-    free(s.at)
+    if s.owned:
+        free(s.at)
 
 
 cdef inline void _source(Pass* s, Py_ssize_t item, int index) noexcept nogil:
@@ -277,7 +285,7 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Pass s = _open_pass(n, NULL, shortest, longest)
+    cdef Pass s = _open_pass(n, NULL, shortest, longest, NULL, True)
     cdef Py_ssize_t i, e, current = 0
     cdef int u, o
     cdef double du
@@ -312,17 +320,21 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     return dist_, owner_
 
 
-cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources):
-    """The Dijkstra pass over a pixel grid, its records by place in the
+cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources, Place* records,
+                    bint clean, dist_, owner_):
+    """The Dijkstra pass over a pixel grid, its ``records`` by place in the
     padded image (16 bytes: distance, owner, settled and the step mask), so
     that a step reads its neighbour's record at the place the step mask
     gives, in one cache line and with no look-up of the neighbour's node
-    first; the distances and owners are then read out in node order."""
-    dist_ = np.empty(n)
-    owner_ = np.empty(n, np.int64)
+    first; the distances and owners are then read out in node order, and
+    the records left ``clean`` (none reached) for the next pass; into
+    ``dist_`` and ``owner_`` if given, else new arrays."""
+    dist_ = np.empty(n) if dist_ is None else dist_
+    owner_ = np.empty(n, np.int64) if owner_ is None else owner_
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.mask, grid.length[0], grid.length[1])
+    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.mask, grid.length[0], grid.length[1], records,
+                             not clean)
     cdef Py_ssize_t i, j, current = 0, here, there, u, row = 0
     cdef int k, o
     cdef unsigned int bits
@@ -356,10 +368,14 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
                 b.size = 0
                 current += 1
             if not s.failed:
-                for u in range(n):
+                for u in range(n):  # only nodes' places are reached: the records are clean again after
                     here = _next_place(grid, u, &row)
-                    dist_out[u] = s.at[here].dist
-                    owner_out[u] = s.at[here].owner
+                    p = &s.at[here]
+                    dist_out[u] = p.dist
+                    owner_out[u] = p.owner
+                    p.dist = INFINITY
+                    p.owner = -1
+                    p.settled = 0
     finally:
         _close_pass(&s)
     if s.failed:
@@ -382,11 +398,27 @@ def nearest(const int[::1] indptr, const int[::1] indices, const double[::1] wei
     return _dijkstra(n, &indptr[0], &indices[0], &weights[0], sources, shortest, longest)
 
 
+RECORD_BYTES = sizeof(Place)
+
+
 def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
-                 double resolution, const long long[::1] sources):
-    """:func:`nearest` on a pixel grid (see the module notes), N > 0."""
+                 double resolution, const long long[::1] sources, unsigned char[::1] records, bint clean,
+                 dist=None, owner=None):
+    """:func:`nearest` on a pixel grid (see the module notes), N > 0, with
+    ``records`` for its state: ``RECORD_BYTES`` bytes for every place of the
+    padded image, as a previous pass on the same grid left them if
+    ``clean``, else any bytes. A pass that returns leaves them clean; one
+    that raises, not. Reused from pass to pass, they are not faulted in
+    again (64 MB on 100by100_20, in a third of a second on a cold page of
+    this machine). The results go into ``dist`` (N,) float64 and ``owner``
+    (N,) int64 if given."""
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
-    return _dijkstra_grid(&g, pixels.shape[0], sources)
+    cdef Py_ssize_t n = pixels.shape[0]
+    if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):
+        raise ValueError(f"records must be {node.shape[0] * node.shape[1] * sizeof(Place)} bytes")
+    if (dist is None) != (owner is None) or dist is not None and not (dist.shape == (n,) and owner.shape == (n,)):
+        raise ValueError(f"dist and owner must both be given, of {n} nodes")
+    return _dijkstra_grid(&g, n, sources, <Place*>&records[0], clean, dist, owner)
 
 
 def grid_steps(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,

@@ -79,7 +79,7 @@ from scipy.spatial import cKDTree
 
 from gvgraster import _kernels
 from gvgraster.frame import Frame
-from gvgraster.geodesic import Grid, nearest_sources, reached_cost
+from gvgraster.geodesic import Grid, nearest_sources, reached_cost, scratch_pass
 
 __all__ = ["COARSE_ABOVE", "COARSE_NODES", "PATIENCE", "RELAX", "CoarseGraph", "LloydResult", "coarse_factor",
            "coarse_graph", "lloyd", "geodesic_lloyd", "through_walls"]
@@ -193,8 +193,10 @@ class _Graph:
         return cls(grid, None, centres, phi, centres, grid.nodes_of)
 
     def nearest(self, nodes):
-        """(J, unreached) of robots on ``nodes``, and every node's robot."""
-        dist, owner = self.grid.nearest(nodes) if self.graph is None else nearest_sources(self.graph, nodes)
+        """(J, unreached) of robots on ``nodes``, and every node's robot (on
+        the pixels, valid until this thread's next pass: see
+        :func:`gvgraster.geodesic.scratch_pass`)."""
+        dist, owner = scratch_pass(self.grid, nodes) if self.graph is None else nearest_sources(self.graph, nodes)
         return reached_cost(self.grid, self.mass, dist, overwrite=True), owner
 
 

@@ -24,6 +24,7 @@ Shapes: (H, W) the image; N covered pixels; K robots.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -40,7 +41,7 @@ except ImportError as error:  # a checkout that pip did not build in place
     raise ImportError("gvgraster's compiled kernels are not built beside this source: in a checkout, install "
                       "it with `pip install -e .`") from error
 
-__all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost"]
+__all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost", "scratch_pass"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,9 +158,10 @@ class Grid:
         out[inside] = self.node[rows[inside] * self.shape[1] + cols[inside]]
         return out
 
-    def nearest(self, sources):
+    def nearest(self, sources, *, out=None):
         """Shortest-path distance (world units) of every node to the nearest
-        of the nodes ``sources`` (K,), and which source that is.
+        of the nodes ``sources`` (K,), and which source that is; into the
+        arrays ``out`` (dist, owner) if given.
 
         Returns
         -------
@@ -172,7 +174,40 @@ class Grid:
         sources = _checked(sources, self.n)
         if self.n == 0:
             return np.empty(0), np.empty(0, np.int64)
-        return _kernels.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources)
+        dist, owner = (None, None) if out is None else out
+        spare, lock = self._records
+        with lock:
+            records = spare.pop() if spare else None
+        clean = records is not None
+        if records is None:
+            records = np.empty(self.padded.size * _kernels.RECORD_BYTES, np.uint8)
+        found = _kernels.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records, clean,
+                                      dist, owner)
+        with lock:  # clean again (a pass that raised drops them)
+            spare.append(records)
+        return found
+
+    @cached_property
+    def _records(self):
+        """The kernel's state records of passes done, kept for the next
+        (one per pass that ran at the same time as another, so two in a
+        cover), and their lock: faulting 16 bytes a pixel in again for every
+        pass took up to 0.3 s a pass on 100by100_20 on this machine."""
+        return [], threading.Lock()
+
+
+_scratch = threading.local()
+
+
+def scratch_pass(grid: Grid, sources: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Grid.nearest` into this thread's own (dist, owner) arrays,
+    which its next such pass overwrites: for the passes whose results are
+    used up before the next (J, and every step of geodesic Lloyd), so that
+    new arrays are not faulted in for each (48 MB a pass on 100by100_20)."""
+    buffers = getattr(_scratch, "buffers", None)
+    if buffers is None or buffers[0].size != grid.n:
+        buffers = _scratch.buffers = (np.empty(grid.n), np.empty(grid.n, np.int64))
+    return grid.nearest(sources, out=buffers)
 
 
 def _checked(sources, n):
@@ -243,4 +278,4 @@ def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, in
         k = int(np.flatnonzero(nodes < 0)[0])
         raise ValueError(f"robot {k} at {tuple(np.asarray(xy, float).reshape(-1, 2)[k])} is not on a "
                          "covered pixel")
-    return reached_cost(grid, phi, grid.nearest(nodes)[0], overwrite=True)
+    return reached_cost(grid, phi, scratch_pass(grid, nodes)[0], overwrite=True)

@@ -120,3 +120,53 @@ def test_J_of_compare_matches_the_definition_on_public_maps(path, tmp_path):
     gvg_paper = data["methods"][0]
     assert run["J"]["final"] == pytest.approx(gvg_paper["J_final"], rel=1e-9)
     assert run["J"]["start"] == pytest.approx(gvg_paper["J_start"], rel=1e-9)
+
+
+def test_passes_on_one_grid_reuse_their_records_and_give_a_first_pass_s_answer():
+    """A grid keeps the kernel's records from pass to pass (clean again after
+    each): every pass, one after another or two at once, on the grid and on
+    its split, gives what the first pass on a new grid gives."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(9)
+    covered = rng.random((70, 90)) > 0.25
+    labels = 1 + (np.arange(90) >= 40) * np.ones((70, 1), int)
+    grid = Grid.from_mask(covered)
+    split = grid.split(labels)
+    sources = [rng.choice(grid.n, k, replace=False) for k in (1, 3, 7, 3, 12, 5)]
+
+    def first_pass(make, nodes):
+        return make().nearest(nodes)
+
+    for nodes in sources:
+        for reused, make in ((grid, lambda: Grid.from_mask(covered)),
+                             (split, lambda: Grid.from_mask(covered, labels=labels))):
+            for got, want in zip(reused.nearest(nodes), first_pass(make, nodes)):
+                np.testing.assert_array_equal(got, want)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        at_once = list(pool.map(grid.nearest, sources))
+    for nodes, (dist, owner) in zip(sources, at_once):
+        want_dist, want_owner = first_pass(lambda: Grid.from_mask(covered), nodes)
+        np.testing.assert_array_equal(dist, want_dist)
+        np.testing.assert_array_equal(owner, want_owner)
+    assert 1 <= len(grid._records[0]) <= 2 and len(split._records[0]) == 1
+
+
+def test_scratch_passes_write_into_one_pair_of_arrays_per_thread():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from gvgraster.geodesic import scratch_pass
+
+    rng = np.random.default_rng(10)
+    covered = rng.random((50, 60)) > 0.2
+    grid = Grid.from_mask(covered)
+    first = [a.copy() for a in scratch_pass(grid, [0, 5])]
+    again = scratch_pass(grid, [7])
+    for got, want in zip(again, grid.nearest([7])):
+        np.testing.assert_array_equal(got, want)
+    assert scratch_pass(grid, [0, 5])[0] is again[0]  # the same arrays, overwritten
+    for got, want in zip(first, grid.nearest([0, 5])):
+        np.testing.assert_array_equal(got, want)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        other = pool.submit(scratch_pass, grid, [3]).result()
+    assert other[0] is not again[0] and other[1] is not again[1]
