@@ -199,7 +199,6 @@ cdef struct Place:
     double dist
     int owner
     unsigned char settled
-    unsigned char steps  # on a pixel grid, its step mask here
 
 
 cdef struct Pass:
@@ -212,14 +211,12 @@ cdef struct Pass:
     int failed
 
 
-cdef Pass _open_pass(Py_ssize_t records, const unsigned char* steps, double shortest, double longest,
-                     Place* at, bint initialise) except *:
+cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place* at, bint initialise) except *:
     """A pass of ``records`` records and its ring of buckets for steps of
     [shortest, longest]: the bucket width just below ``shortest``, and
     enough buckets that a step never wraps round to the bucket being read.
     The records are ``at`` (NULL: allocated here); with ``initialise`` they
-    are set to none reached yet, with the step mask ``steps`` of a pixel
-    grid (or NULL)."""
+    are set to none reached yet."""
     cdef Pass s
     cdef Py_ssize_t ring = 1, i
     s.per_bucket = 1.0 / (shortest * SHRINK)
@@ -241,7 +238,6 @@ cdef Pass _open_pass(Py_ssize_t records, const unsigned char* steps, double shor
                 s.at[i].dist = INFINITY
                 s.at[i].owner = -1
                 s.at[i].settled = 0
-                s.at[i].steps = steps[i] if steps != NULL else 0
     return s
 
 
@@ -285,7 +281,7 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Pass s = _open_pass(n, NULL, shortest, longest, NULL, True)
+    cdef Pass s = _open_pass(n, shortest, longest, NULL, True)
     cdef Py_ssize_t i, e, current = 0
     cdef int u, o
     cdef double du
@@ -323,18 +319,17 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
 cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] sources, Place* records,
                     bint clean, dist_, owner_):
     """The Dijkstra pass over a pixel grid, its ``records`` by place in the
-    padded image (16 bytes: distance, owner, settled and the step mask), so
-    that a step reads its neighbour's record at the place the step mask
-    gives, in one cache line and with no look-up of the neighbour's node
-    first; the distances and owners are then read out in node order, and
-    the records left ``clean`` (none reached) for the next pass; into
-    ``dist_`` and ``owner_`` if given, else new arrays."""
+    padded image (16 bytes: distance, owner, settled), so that a step reads
+    its neighbour's record at the place the step mask gives, in one cache
+    line and with no look-up of the neighbour's node first; the distances
+    and owners are then read out in node order (into ``dist_`` and
+    ``owner_`` if given, else new arrays), and the records left clean (none
+    reached) for the next pass, on this grid or any of the same image."""
     dist_ = np.empty(n) if dist_ is None else dist_
     owner_ = np.empty(n, np.int64) if owner_ is None else owner_
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.mask, grid.length[0], grid.length[1], records,
-                             not clean)
+    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.length[0], grid.length[1], records, not clean)
     cdef Py_ssize_t i, j, current = 0, here, there, u, row = 0
     cdef int k, o
     cdef unsigned int bits
@@ -355,12 +350,13 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
                         for j in range(-1, 2):
                             _prefetch(&s.at[there + j * grid.stride - 1])
                             _prefetch(&s.at[there + j * grid.stride + 1])
+                        _prefetch(&grid.mask[there])
                     i += 1
                     p = &s.at[here]
                     if p.settled:
                         continue
                     p.settled = 1
-                    bits, du, o = p.steps, p.dist, p.owner
+                    bits, du, o = grid.mask[here], p.dist, p.owner
                     for k in range(8):
                         if bits >> k & 1:
                             _reach(&s, here + grid.offset[k], du + grid.length[k >= 4], o)
@@ -406,8 +402,8 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
                  dist=None, owner=None):
     """:func:`nearest` on a pixel grid (see the module notes), N > 0, with
     ``records`` for its state: ``RECORD_BYTES`` bytes for every place of the
-    padded image, as a previous pass on the same grid left them if
-    ``clean``, else any bytes. A pass that returns leaves them clean; one
+    padded image, as a previous pass on a grid of the same image left them
+    if ``clean``, else any bytes. A pass that returns leaves them clean; one
     that raises, not. Reused from pass to pass, they are not faulted in
     again (64 MB on 100by100_20, in a third of a second on a cold page of
     this machine). The results go into ``dist`` (N,) float64 and ``owner``

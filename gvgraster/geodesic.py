@@ -99,7 +99,7 @@ class Grid:
             own = np.unique(np.stack([self.labels, own]), axis=1, return_inverse=True)[1].ravel()
         split = replace(self, labels=own)
         # what does not depend on the labels is made once, for both grids
-        split.__dict__.update(padded=self.padded, _centres=self._centres)
+        split.__dict__.update(padded=self.padded, _centres=self._centres, _records=self._records)
         return split
 
     @cached_property
@@ -190,9 +190,10 @@ class Grid:
     @cached_property
     def _records(self):
         """The kernel's state records of passes done, kept for the next
-        (one per pass that ran at the same time as another, so two in a
-        cover), and their lock: faulting 16 bytes a pixel in again for every
-        pass took up to 0.3 s a pass on 100by100_20 on this machine."""
+        (one set per pass that ran at the same time as another, so two in a
+        cover; shared with the grid's splits), and their lock: faulting 16
+        bytes a pixel in again for every pass took up to 0.3 s a pass on
+        100by100_20 on this machine."""
         return [], threading.Lock()
 
 

@@ -124,8 +124,9 @@ def test_J_of_compare_matches_the_definition_on_public_maps(path, tmp_path):
 
 def test_passes_on_one_grid_reuse_their_records_and_give_a_first_pass_s_answer():
     """A grid keeps the kernel's records from pass to pass (clean again after
-    each): every pass, one after another or two at once, on the grid and on
-    its split, gives what the first pass on a new grid gives."""
+    each), and shares them with its split: every pass, one after another or
+    two at once, on the grid and on its split, gives what the first pass on
+    a new grid gives."""
     from concurrent.futures import ThreadPoolExecutor
 
     rng = np.random.default_rng(9)
@@ -149,7 +150,7 @@ def test_passes_on_one_grid_reuse_their_records_and_give_a_first_pass_s_answer()
         want_dist, want_owner = first_pass(lambda: Grid.from_mask(covered), nodes)
         np.testing.assert_array_equal(dist, want_dist)
         np.testing.assert_array_equal(owner, want_owner)
-    assert 1 <= len(grid._records[0]) <= 2 and len(split._records[0]) == 1
+    assert split._records is grid._records and 1 <= len(grid._records[0]) <= 2
 
 
 def test_scratch_passes_write_into_one_pair_of_arrays_per_thread():
