@@ -10,10 +10,11 @@ from skimage.graph import route_through_array
 __all__ = ["bridge", "free_path"]
 
 
-def free_path(passable, a, b, shape):
+def free_path(passable, a, b, shape, *, bounds=None):
     """Shortest 8-connected path of passable pixels from a to b.
 
-    It is searched in a box around them that grows until the path is found.
+    It is searched in a box around them that grows until the path is found,
+    at last the whole image, or ``bounds``.
 
     Parameters
     ----------
@@ -23,6 +24,11 @@ def free_path(passable, a, b, shape):
         (row, col) of the two ends.
     shape : (int, int)
         The image's shape.
+    bounds : (slice, slice), optional
+        A box that holds every passable pixel (the bounding box of a cell),
+        searched instead of the whole image: the same pixels, so the same
+        path, in a smaller array (on Willow Garage at 0.05 m the robots'
+        ways onto their edges took 0.79 s of searches of the whole image).
 
     Returns
     -------
@@ -34,9 +40,8 @@ def free_path(passable, a, b, shape):
     ValueError
         If no passable path joins them.
     """
-    for margin in (2, 8, 32, max(shape)):
-        rows = slice(max(min(a[0], b[0]) - margin, 0), max(a[0], b[0]) + margin + 1)
-        cols = slice(max(min(a[1], b[1]) - margin, 0), max(a[1], b[1]) + margin + 1)
+    boxes = [_around(a, b, margin) for margin in (2, 8, 32)]
+    for rows, cols in boxes + [bounds or _around(a, b, max(shape))]:
         cost = np.where(passable((rows, cols)), 1.0, np.inf)
         try:
             path, _ = route_through_array(cost, (a[0] - rows.start, a[1] - cols.start),
@@ -46,6 +51,12 @@ def free_path(passable, a, b, shape):
             continue
         return np.asarray(path) + [rows.start, cols.start]
     raise ValueError(f"no passable path from pixel {tuple(a)} to {tuple(b)}")
+
+
+def _around(a, b, margin):
+    """The box of the pixels a and b, widened by ``margin`` (clipped at 0)."""
+    return (slice(max(min(a[0], b[0]) - margin, 0), max(a[0], b[0]) + margin + 1),
+            slice(max(min(a[1], b[1]) - margin, 0), max(a[1], b[1]) + margin + 1))
 
 
 def bridge(free_flat, width, a, b):

@@ -50,9 +50,16 @@ def _onto_edge(gvg, cells, cell, xy, path):
     # the straight line leaves the cell: the shortest path through the cell,
     # or through the free space if the cell is in pieces
     try:
-        return free_path(lambda box: cells[box] == cell, np.array([r0, c0]), target, cells.shape), k
+        return free_path(lambda box: cells[box] == cell, np.array([r0, c0]), target, cells.shape,
+                         bounds=_cell_box(cells, cell)), k
     except ValueError:
         return free_path(lambda box: gvg.free[box], np.array([r0, c0]), target, cells.shape), k
+
+
+def _cell_box(cells, cell):
+    """The bounding box (rows, cols) of the pixels of ``cell``."""
+    rows, cols = np.flatnonzero((cells == cell).any(axis=1)), np.flatnonzero((cells == cell).any(axis=0))
+    return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
 
 
 def _connect(cells, pixels):
