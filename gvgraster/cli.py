@@ -363,10 +363,10 @@ def _no_huge_pages():
     huge pages spare little; but a fault on one zeroes 2 MB at once, and on
     a virtual machine that hands freed memory back to its host (this
     project's, at least) every such fault costs the host's too. Measured
-    here: ``cover`` on nav2's 100by100_20 took 6.52 s with huge pages and
-    3.61 s without (medians of 5 interleaved; the system time 4-6 s
-    against 0.6-0.8 s, the user time the same); ``tools/bench.py
-    --hugepages`` times both.
+    here: ``cover`` on nav2's 100by100_20 took 5.04-6.52 s with huge pages
+    and 3.30-3.61 s without (medians of 5 interleaved in two runs; the
+    system time 4-6 s against 0.6-0.8 s, the user time the same);
+    ``tools/bench.py --hugepages`` times both.
     """
     if "numpy" not in sys.modules:
         os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
