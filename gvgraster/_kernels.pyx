@@ -455,6 +455,17 @@ cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
     return u
 
 
+cdef int[4] FORWARD
+FORWARD[:] = [0, 1, 4, 5]  # the steps to higher nodes: right, down, down-right, down-left
+
+
+cdef inline int _forward(const PixelGrid* g, Py_ssize_t here, int j) noexcept nogil:
+    """The node that the j-th step to a higher node (``FORWARD``) from the
+    place ``here`` reaches, or -1 where the step mask forbids it."""
+    cdef int k = FORWARD[j]
+    return g.node[here + g.offset[k]] if g.mask[here] >> k & 1 else -1
+
+
 def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
                  Py_ssize_t side):
     """The connected pieces of every block of a pixel grid's nodes (N > 0).
@@ -474,8 +485,7 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, 1.0)
     cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0, row = 0, here
     cdef Py_ssize_t height = g.node_rows - 2, across = (g.width + side - 1) // side  # blocks in a row
-    cdef int j, k, v
-    cdef int[4] forward = [0, 1, 4, 5]  # the steps to higher nodes: right, down, down-right, down-left
+    cdef int j, v
     piece_ = np.arange(n, dtype=np.int64)
     cdef long long[::1] piece = piece_
     block_ = np.empty(n, np.intc)
@@ -494,10 +504,9 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
         for u in range(n):  # union-find; a root is the lowest node of its tree
             here = _next_place(&g, u, &row)
             for j in range(4):
-                k = forward[j]
-                if not (g.mask[here] >> k & 1):
+                v = _forward(&g, here, j)
+                if v < 0:
                     continue
-                v = g.node[here + g.offset[k]]
                 if block[v] == block[u]:
                     a, b = _root(&piece[0], u), _root(&piece[0], v)
                     if a < b:
@@ -520,10 +529,9 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
         for u in range(n):
             here = _next_place(&g, u, &row)
             for j in range(4):
-                k = forward[j]
-                if not (g.mask[here] >> k & 1):
+                v = _forward(&g, here, j)
+                if v < 0:
                     continue
-                v = g.node[here + g.offset[k]]
                 if block[v] != block[u]:
                     a, b = min(piece[u], piece[v]), max(piece[u], piece[v])
                     if a != last_a or b != last_b:  # the same pair again, as along a block's side
