@@ -31,7 +31,7 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     to 1.4x worse on room-like maps (MovingAI room-64-64-8).
 
 **Coarse start.** One step costs a Dijkstra pass over every covered pixel
-(0.2-0.3 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
+(0.08-0.10 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
 and the iteration takes tens of steps. On a grid of more than
 ``COARSE_ABOVE`` nodes it first runs on a coarse graph (:func:`_coarsen`):
 blocks of :func:`coarse_factor` pixels a
@@ -214,8 +214,9 @@ def coarse_factor(n: int, k: int) -> int:
 class CoarseGraph:
     """The coarse graph on which :func:`geodesic_lloyd` starts, built by
     :func:`coarse_graph` for a grid, its density and a robot count, so that
-    the runs that share them (cover's polish and compare's baseline) build it
-    once: pass it as ``coarse``."""
+    it can be built ahead (law voronoi's, while the robots are balanced) or
+    once for the runs that share it (cover's polish and compare's baseline):
+    pass it as ``coarse``."""
 
     pixels: _Graph  # the grid's pixels, with phi as their mass
     factor: int

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -121,6 +122,12 @@ class Curve:
     _d2: BSpline | None
     _tree: cKDTree
     _tree_index: np.ndarray
+
+    @cached_property
+    def _pieces(self):
+        """The spline's polynomial pieces (:func:`_power_basis`), made once
+        for every projection onto the curve."""
+        return _power_basis(self.spline)
 
     # -- evaluation ---------------------------------------------------------
     def wrap(self, s):
@@ -226,7 +233,7 @@ class Curve:
             nxt = np.where(j < nc - 1, nxt, self.length - s_i)
         # Newton on (q - gamma(s)) . tau(s) = 0, whose derivative is
         # r kappa - 1: compiled, point by point, on the spline's pieces
-        breaks, coef = _power_basis(self.spline)
+        breaks, coef = self._pieces
         return _kernels.frenet_project(breaks, coef, self.closed, self.spline.k >= 2, self.length, self.s_samples,
                                        self.u_samples, np.ascontiguousarray(q), s_i, i.astype(np.int64),
                                        np.clip(ds, prev, nxt), prev, nxt, _NEWTON_STEPS)

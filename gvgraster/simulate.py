@@ -61,8 +61,13 @@ def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int) -
     robots: that of ``grid`` split by ``cells`` (H, W), with density ``phi``
     (H, W) (see :func:`gvgraster.baselines.coarse_graph`); None where it
     runs on the pixels. The pipeline builds it while the robots are balanced."""
+    return coarse_graph(*_cut(grid, cells, phi), robots)
+
+
+def _cut(grid, cells, phi):
+    """``grid`` split by ``cells`` (H, W), and ``phi`` (H, W) on its nodes."""
     in_cells = grid.split(cells)
-    return coarse_graph(in_cells, phi.ravel()[in_cells.pixels], robots)
+    return in_cells, phi.ravel()[in_cells.pixels]
 
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
@@ -104,8 +109,7 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
         if in_cells.pixels is not grid.pixels or in_cells.labels is None:
             raise ValueError("coarse is not the in_cell_graph of this grid")
     else:
-        in_cells = grid.split(cells)
-        phi_in = phi.ravel()[in_cells.pixels]
+        in_cells, phi_in = _cut(grid, cells, phi)
     inner = geodesic_lloyd(in_cells, phi_in, xy, steps=steps, coarse=coarse, refine=refine, progress=progress,
                            executor=executor)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,

@@ -58,7 +58,8 @@ def _onto_edge(gvg, cells, cell, xy, path):
 
 def _cell_box(cells, cell):
     """The bounding box (rows, cols) of the pixels of ``cell``."""
-    rows, cols = np.flatnonzero((cells == cell).any(axis=1)), np.flatnonzero((cells == cell).any(axis=0))
+    inside = cells == cell
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
     return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
 
 
