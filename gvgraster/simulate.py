@@ -61,10 +61,11 @@ def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int) -
     robots: that of ``grid`` split by ``cells`` (H, W), with density ``phi``
     (H, W) (see :func:`gvgraster.baselines.coarse_graph`); None where it
     runs on the pixels. The pipeline builds it while the robots are balanced."""
-    return coarse_graph(*_cut(grid, cells, phi), robots)
+    in_cells, phi_in = _cut(grid, cells, phi)
+    return coarse_graph(in_cells, phi_in, robots)
 
 
-def _cut(grid, cells, phi):
+def _cut(grid: Grid, cells: np.ndarray, phi: np.ndarray) -> tuple[Grid, np.ndarray]:
     """``grid`` split by ``cells`` (H, W), and ``phi`` (H, W) on its nodes."""
     in_cells = grid.split(cells)
     return in_cells, phi.ravel()[in_cells.pixels]
