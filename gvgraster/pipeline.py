@@ -475,7 +475,9 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     # but the end (seconds["J"] is that wait): beside the Frenet laws'
     # coverage, and after law voronoi's, whose start's pass comes first
     with ThreadPoolExecutor(max_workers=1) as pool:
-        in_cells = voronoi and settings["coarse"] and pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0))
+        in_cells = None
+        if voronoi and settings["coarse"]:
+            in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0))
 
         def passes_for_J():
             return pool.submit(lambda: scene.J_start), pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
@@ -504,7 +506,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
             say("coverage: geodesic Lloyd inside each cell")
             # before a polish, which starts on a coarse graph of its own, the
             # in-cell pixel steps would be lost (baselines' module notes)
-            coarse = in_cells and (in_cells.result() or True)  # as Scene.geodesic_lloyd's
+            coarse = False if in_cells is None else in_cells.result() or True  # as Scene.geodesic_lloyd's
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
                                             coarse=coarse, refine=not settings["polish"], progress=report,
                                             executor=pool)
