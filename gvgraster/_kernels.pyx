@@ -146,10 +146,12 @@ cdef inline int _steps(const PixelGrid* g, Py_ssize_t here, int* to, int* at, do
     return count
 
 
-def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels):
+def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels, bint sides=False):
     """The step mask of a pixel grid (see the module notes), N > 0: (H + 2,
     W + 2) uint8, at every node's place bit k set where its step k is
-    allowed (k in the order of the module notes), 0 elsewhere."""
+    allowed (k in the order of the module notes), 0 elsewhere. With
+    ``sides``, a diagonal step of a split grid also needs both pixels beside
+    it of the node's label (else of any)."""
     cdef PixelGrid g = _pixel_grid(node, None, pixels, 1.0)
     mask_ = np.zeros((node.shape[0], node.shape[1]), np.uint8)
     cdef unsigned char[:, ::1] mask_view = mask_
@@ -169,6 +171,9 @@ def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long lo
                 if k >= 4 and (g.node[here + DR[k] * g.stride] < 0 or g.node[here + DC[k]] < 0):
                     continue
                 if label != NULL and label[v] != label[u]:
+                    continue
+                if sides and label != NULL and k >= 4 and (label[g.node[here + DR[k] * g.stride]] != label[u]
+                                                           or label[g.node[here + DC[k]]] != label[u]):
                     continue
                 bits |= 1u << k
             mask[here] = <unsigned char>bits
@@ -417,6 +422,170 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     return _dijkstra_grid(&g, n, sources, <Place*>&records[0], clean, dist, owner)
 
 
+cdef inline void _log_reach(Pass* s, Bucket* touched, Py_ssize_t item, double d) noexcept nogil:
+    """:func:`_reach` for :func:`grid_route`, whose records carry flags in
+    ``settled`` (bit 0 settled, bit 1 a target) and whose places first
+    reached are logged in ``touched``, to be cleaned at the end."""
+    cdef Place* p = &s.at[item]
+    if p.settled & 1:
+        return
+    if d < p.dist:
+        if p.dist == INFINITY:
+            s.failed |= _push(touched, <int>item)
+        p.dist = d
+        p.owner = 0
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
+        s.queued += 1
+
+
+cdef Py_ssize_t _walk_back(const PixelGrid* g, const Place* at, Py_ssize_t here, Bucket* path) noexcept nogil:
+    """The places of a shortest path from the source to the settled place
+    ``here``, from ``here`` back (appended to ``path``): each step goes to a
+    settled neighbour whose distance plus the step is the place's own, the
+    same sum that set it, in the order of the steps. -1 when memory runs out."""
+    cdef int k
+    cdef Py_ssize_t there, count = 0
+    cdef unsigned int bits
+    cdef bint moved
+    if _push(path, <int>here):
+        return -1
+    while at[here].dist > 0.0 and count < g.node_rows * g.stride:
+        bits = g.mask[here]
+        moved = False
+        for k in range(8):
+            if bits >> k & 1:
+                there = here + g.offset[k]
+                if at[there].settled & 1 and at[there].dist + g.length[k >= 4] == at[here].dist:
+                    here = there
+                    moved = True
+                    break
+        if not moved:  # cannot happen: a settled place's distance is such a sum
+            return -1
+        if _push(path, <int>here):
+            return -1
+        count += 1
+    return count + 1
+
+
+def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
+               double resolution, long long source, const long long[::1] targets, long long until,
+               unsigned char[::1] records, bint clean):
+    """Shortest paths on a pixel grid (see the module notes) from the node
+    ``source`` to the nodes ``targets`` (M,), by one Dijkstra pass that
+    stops once the target ``until`` (an index into ``targets``; -1: every
+    target) is settled, at the end of its bucket.
+
+    ``records`` are as :func:`nearest_grid` takes them (``clean``, or set
+    here); they are left clean, and only the places the pass reached are
+    touched, so that a short route costs little on a large grid.
+
+    Returns
+    -------
+    dist : (M,) float
+        The distance of every target settled, ``inf`` for the others.
+    bound : float
+        No unsettled target is nearer than this (``inf``: none can be reached).
+    paths : list of (P,) int64 or None
+        The nodes of a shortest path from ``source`` to every settled
+        target, both included (of equal paths, the one that takes the
+        first step of the module notes' order at every node, walking back
+        from the target).
+    """
+    cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
+    cdef Py_ssize_t m = targets.shape[0], i, j, here, current = 0, distinct = 0, found = 0, size, count
+    if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):
+        raise ValueError(f"records must be {node.shape[0] * node.shape[1] * sizeof(Place)} bytes")
+    if not (0 <= source < pixels.shape[0]) or (m and not (0 <= np.min(targets) and np.max(targets) < pixels.shape[0])):
+        raise ValueError(f"source and targets must be nodes 0..{pixels.shape[0] - 1}")
+    if not -1 <= until < m:
+        raise ValueError(f"until must be -1 or an index into the {m} targets")
+    cdef Pass s = _open_pass(g.node_rows * g.stride, g.length[0], g.length[1], <Place*>&records[0], not clean)
+    cdef Bucket touched
+    cdef Bucket walk
+    touched.nodes = walk.nodes = NULL
+    touched.size = touched.capacity = walk.size = walk.capacity = 0
+    cdef Py_ssize_t until_place = _place(&g, targets[until]) if until >= 0 else -1
+    cdef bint stop = False
+    cdef unsigned int bits
+    cdef int k
+    cdef double du, bound = INFINITY
+    cdef Bucket* b
+    cdef Place* p
+    dist_ = np.full(m, np.inf)
+    cdef double[::1] dist = dist_
+    ends_ = np.full(m, -1, np.int64)  # the place of each settled target
+    cdef long long[::1] ends = ends_
+    cdef long long[::1] path
+    try:
+        with nogil:
+            for j in range(m):  # flag the targets (a place once)
+                here = _place(&g, targets[j])
+                if not s.at[here].settled & 2:
+                    s.at[here].settled |= 2
+                    distinct += 1
+                    s.failed |= _push(&touched, <int>here)
+            here = _place(&g, source)
+            s.failed |= _push(&touched, <int>here)
+            _source(&s, here, 0)
+            while s.queued > 0 and not s.failed:
+                b = &s.buckets[current & s.mask]
+                i = 0
+                while i < b.size:
+                    here = b.nodes[i]
+                    i += 1
+                    p = &s.at[here]
+                    if p.settled & 1:
+                        continue
+                    p.settled |= 1
+                    if p.settled & 2:
+                        found += 1
+                        stop = stop or here == until_place or (until_place < 0 and found == distinct)
+                    bits, du = g.mask[here], p.dist
+                    for k in range(8):
+                        if bits >> k & 1:
+                            _log_reach(&s, &touched, here + g.offset[k], du + g.length[k >= 4])
+                s.queued -= b.size
+                b.size = 0
+                current += 1
+                if stop:
+                    bound = current / s.per_bucket  # every place nearer is settled
+                    break
+            if not s.failed:
+                for j in range(m):
+                    here = _place(&g, targets[j])
+                    if s.at[here].settled & 1:
+                        dist[j] = s.at[here].dist
+                        ends[j] = here
+        paths = [None] * m
+        for j in range(m):
+            if ends[j] < 0 or s.failed:
+                continue
+            walk.size = 0
+            with nogil:
+                count = _walk_back(&g, s.at, ends[j], &walk)
+            if count < 0:
+                s.failed = 1
+                break
+            path_ = np.empty(count, np.int64)
+            path = path_
+            for i in range(count):
+                path[count - 1 - i] = g.node[walk.nodes[i]]
+            paths[j] = path_
+    finally:
+        with nogil:
+            for i in range(touched.size):  # clean again: only what the pass reached
+                p = &s.at[touched.nodes[i]]
+                p.dist = INFINITY
+                p.owner = -1
+                p.settled = 0
+        free(touched.nodes)
+        free(walk.nodes)
+        _close_pass(&s)
+    if s.failed:
+        raise MemoryError()
+    return dist_, bound, paths
+
+
 def grid_steps(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
                double resolution):
     """The CSR arrays (weights, indices, indptr), in scipy's order, of the
@@ -541,21 +710,24 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     return piece_, pairs_[:count]
 
 
-def nearest_members(const long long[::1] group, const double[:, ::1] points, const double[:, ::1] targets):
+def nearest_members(const long long[::1] group, const double[:, ::1] points, const double[:, ::1] targets,
+                    const unsigned char[::1] allowed=None):
     """For every group, its node nearest the group's target point (the
     lowest of equals): ``group`` (N,) the group of every node (-1 for none),
-    ``points`` (N, 2) the nodes' points, ``targets`` (M, 2) the groups'. A
-    group without nodes gets -1."""
+    ``points`` (N, 2) the nodes' points, ``targets`` (M, 2) the groups'; with
+    ``allowed`` (N,), only the nodes where it is not 0 count. A group
+    without such nodes gets -1."""
     cdef Py_ssize_t n = group.shape[0], m = targets.shape[0], u, g
     best_ = np.full(m, -1, np.int64)
     least_ = np.full(m, np.inf)
     cdef long long[::1] best = best_
     cdef double[::1] least = least_
     cdef double dx, dy, d2
+    cdef const unsigned char* ok = &allowed[0] if allowed is not None and n else NULL
     with nogil:
         for u in range(n):  # in node order, so that an equal distance keeps the lower node
             g = group[u]
-            if g < 0:
+            if g < 0 or (ok != NULL and not ok[u]):
                 continue
             dx = points[u, 0] - targets[g, 0]
             dy = points[u, 1] - targets[g, 1]

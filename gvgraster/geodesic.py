@@ -25,6 +25,7 @@ Shapes: (H, W) the image; N covered pixels; K robots.
 from __future__ import annotations
 
 import threading
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -69,6 +70,9 @@ class Grid:
         The image's rotation about its origin (see :mod:`gvgraster.frame`).
     labels : (N,) int64 or None
         With labels, steps join only nodes of equal label.
+    sides : bool
+        With labels, a diagonal step also needs both pixels beside it of its
+        nodes' label (else covered, of any label).
     """
 
     shape: tuple
@@ -78,6 +82,7 @@ class Grid:
     node: np.ndarray
     yaw: float = 0.0
     labels: np.ndarray | None = None
+    sides: bool = False
 
     @classmethod
     def from_mask(cls, covered: np.ndarray, *, resolution: float = 1.0, origin: tuple[float, float] = (0.0, 0.0),
@@ -91,15 +96,18 @@ class Grid:
         grid = cls(covered.shape, float(resolution), tuple(map(float, origin)), pixels, node, float(yaw))
         return grid if labels is None else grid.split(labels)
 
-    def split(self, labels: np.ndarray) -> Grid:
+    def split(self, labels: np.ndarray, *, sides: bool = False) -> Grid:
         """The same grid with steps only between pixels of equal ``labels``
-        (H, W) int (and of equal labels before, on a grid already split)."""
+        (H, W) int (and of equal labels before, on a grid already split);
+        with ``sides``, a diagonal step only where both pixels beside it
+        have its label too (so that a label's grid cuts no corner of
+        another's: the drivable pixels of :mod:`gvgraster.cspace`)."""
         own = np.asarray(labels).ravel()[self.pixels].astype(np.int64)
         if self.labels is not None:
             own = np.unique(np.stack([self.labels, own]), axis=1, return_inverse=True)[1].ravel()
-        split = replace(self, labels=own)
+        split = replace(self, labels=own, sides=sides or self.sides)
         # what does not depend on the labels is made once, for both grids
-        split.__dict__.update(padded=self.padded, _centres=self._centres, _records=self._records)
+        split.__dict__.update(padded=self.padded, _shared=self._shared, _records=self._records)
         return split
 
     @cached_property
@@ -117,7 +125,7 @@ class Grid:
         """(H + 2, W + 2) uint8: the step mask of the kernels (which of its
         8 steps every node may take, as :func:`gvgraster._kernels.step_mask`
         defines it); a split grid has its own."""
-        return _kernels.step_mask(self.padded, self.pixels, self.labels)
+        return _kernels.step_mask(self.padded, self.pixels, self.labels, self.sides)
 
     @cached_property
     def graph(self) -> csr_matrix:
@@ -141,14 +149,17 @@ class Grid:
 
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre (read-only,
-        computed once per grid and shared with its splits)."""
-        return self._centres
+        computed once for a grid and all its splits)."""
+        if "centres" not in self._shared:
+            centres = self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
+            centres.flags.writeable = False
+            self._shared["centres"] = centres
+        return self._shared["centres"]
 
     @cached_property
-    def _centres(self):
-        centres = self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
-        centres.flags.writeable = False
-        return centres
+    def _shared(self):
+        """What a grid and its splits make once, when first asked for."""
+        return {}
 
     def nodes_of(self, xy):
         """(K,) node of the pixel whose square contains each world point
@@ -175,17 +186,52 @@ class Grid:
         if self.n == 0:
             return np.empty(0), np.empty(0, np.int64)
         dist, owner = (None, None) if out is None else out
+        with self._borrowed() as (records, clean):
+            return _kernels.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records,
+                                         clean, dist, owner)
+
+    def routes(self, source: int, targets: ArrayLike, *, until: int = -1) -> tuple[np.ndarray, float, list]:
+        """Shortest paths from the node ``source`` to the nodes ``targets``
+        (M,), by one Dijkstra pass that stops once the target of index
+        ``until`` (-1: every target) is settled.
+
+        Returns
+        -------
+        dist : (M,) float
+            The distance (world units) of every settled target, ``inf`` for
+            the others.
+        bound : float
+            No unsettled target is nearer than this.
+        paths : list of (P,) int64 or None
+            The nodes of a shortest path from ``source`` to every settled
+            target, both ends included; None for the others.
+
+        Notes
+        -----
+        The pass touches only the nodes nearer than the last target settled
+        (and their neighbours), so that a short route costs little on a large
+        grid.
+        """
+        targets = _checked(targets, self.n)
+        source = int(_checked([source], self.n)[0])
+        with self._borrowed() as (records, clean):
+            return _kernels.grid_route(self.padded, self.mask, self.pixels, self.resolution, source, targets, until,
+                                       records, clean)
+
+    @contextmanager
+    def _borrowed(self):
+        """A set of the kernel's records for one pass, and whether it is
+        clean: a spare one, or a new one; back among the spares after a pass
+        that returns (which leaves it clean), dropped after one that raises."""
         spare, lock = self._records
         with lock:
             records = spare.pop() if spare else None
         clean = records is not None
         if records is None:
             records = np.empty(self.padded.size * _kernels.RECORD_BYTES, np.uint8)
-        found = _kernels.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records, clean,
-                                      dist, owner)
-        with lock:  # clean again (a pass that raised drops them)
+        yield records, clean
+        with lock:
             spare.append(records)
-        return found
 
     @cached_property
     def _records(self):

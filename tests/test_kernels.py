@@ -173,6 +173,62 @@ def test_split_keeps_exactly_the_steps_between_equal_labels():
     assert split.graph.nnz == keep.sum()
 
 
+def test_split_with_sides_cuts_no_corner_of_another_label():
+    """With ``sides``, a diagonal step needs both pixels beside it of its own
+    label: the split grid's steps are those of the label's own grid."""
+    rng = np.random.default_rng(9)
+    covered = rng.random((20, 25)) > 0.1
+    labels = rng.random(covered.shape) > 0.3
+    split = Grid.from_mask(covered).split(labels, sides=True)
+    for value in (False, True):
+        alone = Grid.from_mask(covered & (labels == value))
+        mine = labels.ravel()[split.pixels] == value
+        sub = split.graph[mine][:, mine]  # node order: both grids list their pixels ascending
+        assert (sub != alone.graph).nnz == 0
+    assert split.graph.nnz == sum(Grid.from_mask(covered & (labels == v)).graph.nnz for v in (False, True))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_routes_are_shortest_paths_of_steps_and_stop_at_their_goal(seed):
+    """grid_route against the tests' own Dijkstra: the distance of every target
+    settled (the same floats), a path of the grid's steps from the source whose
+    length is that distance, every unsettled target no nearer than the bound;
+    and the records left clean (a whole pass afterwards is a first pass's)."""
+    rng = np.random.default_rng(seed)
+    covered = random_hole_map(rng, shape=(50, 70), holes=3, gap=5)[0] & (rng.random((50, 70)) > 0.15)
+    grid = Grid.from_mask(covered, resolution=0.5)
+    width = covered.shape[1]
+    for _ in range(4):
+        source = int(rng.integers(grid.n))
+        targets = rng.choice(grid.n, 7, replace=False)
+        until = int(rng.integers(-1, 7))
+        want = geodesic_distances(covered, [divmod(int(grid.pixels[source]), width)], 0.5)[0].ravel()[grid.pixels]
+        dist, bound, paths = grid.routes(source, targets, until=until)
+        settled = np.isfinite(dist)
+        np.testing.assert_array_equal(dist[settled], want[targets][settled])
+        needed = settled if until < 0 else np.arange(7) == until
+        assert settled[needed & np.isfinite(want[targets])].all()
+        assert (want[targets][~settled] >= bound - 1e-12).all()
+        for j in np.flatnonzero(settled):
+            rr, cc = np.divmod(grid.pixels[paths[j]], width)
+            assert paths[j][0] == source and paths[j][-1] == targets[j]
+            for r0, c0, r1, c1 in zip(rr[:-1], cc[:-1], rr[1:], cc[1:]):  # every step one of the grid's
+                assert (r1, c1) in {(a, b) for a, b, _ in steps_of(covered, r0, c0)}
+            assert np.hypot(np.diff(rr), np.diff(cc)).sum() * 0.5 == pytest.approx(dist[j], abs=1e-9)
+        assert not any(p is not None for p in np.array(paths, dtype=object)[~settled])
+    np.testing.assert_array_equal(grid.nearest([0])[0], Grid.from_mask(covered, resolution=0.5).nearest([0])[0])
+
+
+def test_routes_refuse_bad_nodes():
+    grid = Grid.from_mask(np.ones((4, 4), bool))
+    with pytest.raises(ValueError, match="nodes 0..15"):
+        grid.routes(16, [0])
+    with pytest.raises(ValueError, match="nodes 0..15"):
+        grid.routes(0, [3, 99])
+    with pytest.raises(ValueError, match="until must be -1 or an index"):
+        grid.routes(0, [3], until=1)
+
+
 def test_region_sums_are_bincounts_to_the_last_bit():
     rng = np.random.default_rng(7)
     owner = rng.integers(-1, 6, 5000)
@@ -198,6 +254,15 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
     got = _kernels.nearest_members(piece, centres, centroid)
     for p in range(6):
         nodes = np.flatnonzero(piece == p)
+        if nodes.size == 0:
+            assert got[p] == -1
+            continue
+        d2 = ((centres[nodes] - centroid[p]) ** 2).sum(axis=1)
+        assert got[p] == nodes[np.flatnonzero(d2 == d2.min())[0]]
+    allowed = (rng.random(400) > 0.5).astype(np.uint8)  # only these nodes may be chosen
+    got = _kernels.nearest_members(piece, centres, centroid, allowed)
+    for p in range(6):
+        nodes = np.flatnonzero((piece == p) & (allowed > 0))
         if nodes.size == 0:
             assert got[p] == -1
             continue
