@@ -11,7 +11,8 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     its Euclidean-nearest robot, and each robot jumps to the mass centre of
     its region, or, when that centre is not on a covered pixel of the region,
     to the region's covered pixel nearest the centre. The jump is a straight
-    line and may cross a wall: :func:`through_walls` counts such moves.
+    line and may cross a wall (:func:`gvgraster.motion.through_walls` counts
+    such moves).
 ``geodesic_lloyd``
     Regions by geodesic distance, as in the cost J: every pixel goes to the
     robot nearest along the grid. The target of each robot is its region's
@@ -78,11 +79,10 @@ from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
 from gvgraster import _kernels
-from gvgraster.frame import Frame
 from gvgraster.geodesic import Grid, nearest_sources, reached_cost, scratch_pass
 
 __all__ = ["COARSE_ABOVE", "COARSE_NODES", "PATIENCE", "RELAX", "CoarseGraph", "LloydResult", "coarse_factor",
-           "coarse_graph", "lloyd", "geodesic_lloyd", "through_walls"]
+           "coarse_graph", "lloyd", "geodesic_lloyd"]
 
 #: Steps without a new lowest J after which :func:`geodesic_lloyd` stops.
 PATIENCE = 5
@@ -149,21 +149,25 @@ def _centres_of(owner, weight, points, k):
     return mass, np.stack([m / safe for m in moment], axis=1)
 
 
-def _nearest_member(locate, owner, centres, centre):
+def _nearest_member(locate, owner, centres, centre, allowed=None):
     """Of each robot's region, the node nearest the point ``centre[j]``
-    (-1 for an empty region); ties to the lower node. ``locate(points)``
+    (-1 for an empty region); ties to the lower node; with ``allowed`` (N,)
+    uint8, of the region's nodes where it is not 0. ``locate(points)``
     gives the node whose pixel contains each point (-1 off the graph).
 
     The pixel that contains a point holds the pixel centre nearest it, so
-    where that pixel is in the region it is the answer; only for the other
-    regions is a pass over the nodes made.
+    where that pixel is in the region (and allowed) it is the answer; only
+    for the other regions is a pass over the nodes made.
     """
     k = len(centre)
     at = locate(centre)
-    out = np.where((at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k)), at, -1)
+    hit = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
+    if allowed is not None:
+        hit &= allowed[np.maximum(at, 0)] > 0
+    out = np.where(hit, at, -1)
     fail = np.flatnonzero(out < 0)
     if fail.size:  # one pass over the nodes, for all robots (ties to the lower node)
-        out[fail] = _kernels.nearest_members(owner, centres, np.ascontiguousarray(centre, float))[fail]
+        out[fail] = _kernels.nearest_members(owner, centres, np.ascontiguousarray(centre, float), allowed)[fail]
     return out
 
 
@@ -176,8 +180,9 @@ class _Graph:
     passes go through the grid itself); a robot on node ``i`` stands at
     ``centres[i]``; the node holds density mass ``mass[i]`` centred at
     ``mass_centres[i]`` (on the pixels, the same array as ``centres``);
-    ``locate(points)`` gives the node of each point (-1 off the graph). J is
-    ``r^2 sum mass d^2`` (r the pixels' resolution).
+    ``locate(points)`` gives the node of each point (-1 off the graph); a
+    robot stands only on the nodes where ``allowed`` (M,) uint8 is not 0
+    (None: every node). J is ``r^2 sum mass d^2`` (r the pixels' resolution).
     """
 
     grid: Grid
@@ -186,11 +191,12 @@ class _Graph:
     mass: np.ndarray
     mass_centres: np.ndarray
     locate: Callable[[np.ndarray], np.ndarray]
+    allowed: np.ndarray | None = None
 
     @classmethod
-    def of_pixels(cls, grid, phi):
+    def of_pixels(cls, grid, phi, allowed=None):
         centres = grid.centres()
-        return cls(grid, None, centres, phi, centres, grid.nodes_of)
+        return cls(grid, None, centres, phi, centres, grid.nodes_of, allowed)
 
     def nearest(self, nodes):
         """(J, unreached) of robots on ``nodes``, and every node's robot (on
@@ -218,7 +224,7 @@ class CoarseGraph:
     once for the runs that share it (cover's polish and compare's baseline):
     pass it as ``coarse``."""
 
-    pixels: _Graph  # the grid's pixels, with phi as their mass
+    pixels: _Graph  # the grid's pixels, with phi as their mass (and where robots may stand)
     factor: int
     graph: _Graph
     piece: np.ndarray  # (N,) the coarse node of every pixel node
@@ -232,9 +238,10 @@ def _coarsen(pixels, factor):
     A coarse node is a connected piece of the covered pixels of one block
     (a block that a wall or a cell boundary cuts gives several), so the
     coarse graph joins what the pixels join and nothing else. A robot on a
-    coarse node stands on its pixel nearest the piece's centroid; two pieces
-    with a step between their pixels are joined by the distance between those
-    standing points.
+    coarse node stands on its pixel nearest the piece's centroid, of those
+    where a robot may stand if it has any (else none may stand on the node);
+    two pieces with a step between their pixels are joined by the distance
+    between those standing points.
     """
     grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
     n = grid.n
@@ -243,23 +250,29 @@ def _coarsen(pixels, factor):
     _, centroid = _centres_of(piece, None, centres, m)
     mass, mass_centres = _centres_of(piece, phi, centres, m)
     stand = _kernels.nearest_members(piece, centres, centroid)  # (M,) pixel node of each piece
+    allowed = None
+    if pixels.allowed is not None:
+        inside = _kernels.nearest_members(piece, centres, centroid, pixels.allowed)
+        allowed = (inside >= 0).view(np.uint8)
+        stand = np.where(inside >= 0, inside, stand)
     keys = np.sort(pairs[:, 0] * m + pairs[:, 1])  # (np.unique hashes, 80x slower here)
     a, b = np.divmod(keys[np.diff(keys, prepend=-1) != 0], max(m, 1))
     length = np.hypot(*(centres[stand[a]] - centres[stand[b]]).T)
     joins = csr_matrix((np.r_[length, length], (np.r_[a, b], np.r_[b, a])), shape=(m, m))
     coarse = _Graph(grid, joins, centres[stand], mass, mass_centres,
-                    lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1))
+                    lambda xy: np.where((at := grid.nodes_of(xy)) >= 0, piece[np.maximum(at, 0)], -1), allowed)
     return CoarseGraph(pixels, factor, coarse, piece, stand)
 
 
-def coarse_graph(grid: Grid, phi: np.ndarray, robots: int) -> CoarseGraph | None:
+def coarse_graph(grid: Grid, phi: np.ndarray, robots: int, *, allowed: np.ndarray | None = None) -> CoarseGraph | None:
     """The coarse graph of :func:`geodesic_lloyd` for ``robots`` robots on
-    ``grid`` with density ``phi`` (N,) (see the module notes), or None on a
-    grid it runs on the pixels of (``coarse_factor`` 1)."""
+    ``grid`` with density ``phi`` (N,) and robots standing where ``allowed``
+    (N,) uint8 is not 0 (see the module notes), or None on a grid it runs on
+    the pixels of (``coarse_factor`` 1)."""
     factor = coarse_factor(grid.n, robots)
     if factor == 1:
         return None
-    return _coarsen(_Graph.of_pixels(grid, phi), factor)
+    return _coarsen(_Graph.of_pixels(grid, phi, allowed), factor)
 
 
 def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
@@ -276,7 +289,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
     for t in range(1, steps + 1):
         mass, centre = _centres_of(owner, graph.mass, graph.mass_centres, k)
         here = graph.centres[nodes]
-        target = _nearest_member(graph.locate, owner, graph.centres, here + relax * (centre - here))
+        target = _nearest_member(graph.locate, owner, graph.centres, here + relax * (centre - here), graph.allowed)
         move = (target >= 0) & (mass > 0) & (target != nodes)
         if not move.any():
             converged = True
@@ -297,7 +310,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
 
 def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
                    relax: float = RELAX, coarse: bool | CoarseGraph = True, refine: bool = True,
-                   progress: Callable[[int, float], None] | None = None,
+                   allowed: np.ndarray | None = None, progress: Callable[[int, float], None] | None = None,
                    executor: Executor | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
@@ -329,6 +342,10 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         and kept only if lower than at the start), for a run that another
         geodesic Lloyd goes on from (cover's in-cell coverage before its
         polish).
+    allowed : (N,) uint8, optional
+        Robots stand only on the nodes where it is not 0 (the drivable
+        pixels of robots with a body, :mod:`gvgraster.cspace`), the start
+        positions included; regions and J still span every node.
     progress : callable(step, J), optional
     executor : concurrent.futures.Executor, optional
         Where the pass for J at the start is made, beside the coarse steps
@@ -348,15 +365,18 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     """
     xy = np.asarray(xy, float).reshape(-1, 2)
     nodes = grid.nodes_of(xy)
-    if (nodes < 0).any():
-        raise ValueError(f"robot {int(np.flatnonzero(nodes < 0)[0])} does not stand on a covered pixel")
+    off = (nodes < 0) if allowed is None else (nodes < 0) | (allowed[np.maximum(nodes, 0)] == 0)
+    if off.any():
+        raise ValueError(f"robot {int(np.flatnonzero(off)[0])} does not stand on a covered pixel"
+                         + ("" if allowed is None else " where robots may stand"))
     factor = coarse_factor(grid.n, len(xy)) if coarse is not False else 1
     if isinstance(coarse, CoarseGraph):
-        if coarse.pixels.grid is not grid or coarse.pixels.mass is not phi or coarse.factor != factor:
-            raise ValueError("coarse is the CoarseGraph of another grid, density or robot count")
+        if (coarse.pixels.grid is not grid or coarse.pixels.mass is not phi or coarse.factor != factor
+                or coarse.pixels.allowed is not allowed):
+            raise ValueError("coarse is the CoarseGraph of another grid, density, robot count or standing mask")
         pixels = coarse.pixels
     else:
-        pixels = _Graph.of_pixels(grid, phi)
+        pixels = _Graph.of_pixels(grid, phi, allowed)
     options = {"patience": patience, "relax": relax, "progress": progress}
     if factor == 1:
         history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
@@ -469,40 +489,3 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
             converged = True
             break
     return LloydResult(np.array(history), np.full(len(history), np.nan), len(history) - 1, converged)
-
-
-def through_walls(positions: ArrayLike, free: np.ndarray, *, resolution: float, origin: tuple[float, float],
-                  spacing: float = 0.1, yaw: float = 0.0) -> int:
-    """How many moves of a trajectory cross a blocked pixel.
-
-    A move is the straight segment between one step's position of a robot
-    and the next; it crosses a wall if a point sampled on it every
-    ``spacing`` pixels (and its ends) lies on a pixel that is not free.
-
-    Parameters
-    ----------
-    positions : (T + 1, K, 2) float
-        World positions.
-    free : (H, W) bool
-    resolution : float
-    origin : (float, float)
-    spacing : float
-        In pixels.
-
-    Returns
-    -------
-    int
-    """
-    p = np.asarray(positions, float)
-    a, b = p[:-1].reshape(-1, 2), p[1:].reshape(-1, 2)
-    moving = np.flatnonzero((a != b).any(axis=1))
-    a, b = a[moving], b[moving]
-    length = np.hypot(*(b - a).T) / resolution
-    n = np.ceil(length / spacing).astype(np.int64) + 1
-    move = np.repeat(np.arange(len(a)), n)
-    f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(np.maximum(n - 1, 1), n)
-    pts = a[move] + f[:, None] * (b - a)[move]
-    rows, cols, inside = Frame(free.shape, resolution, origin, yaw).pixel_of(pts)
-    blocked = ~inside
-    blocked[inside] = ~free[rows[inside], cols[inside]]
-    return int(np.unique(move[blocked]).size)

@@ -341,9 +341,9 @@ def cell_moments(cells, n_cells):
     return _kernels.label_moments(np.ascontiguousarray(cells, np.intc), int(n_cells))
 
 
-def merge_cells(adjacency, masses, robots, *, moments=None):
+def merge_cells(adjacency, masses, robots, *, moments=None, standable=None):
     """Merge adjacent cells until every cell's ideal share of the robots is
-    at least one.
+    at least one, and every cell has a pixel a robot can stand on.
 
     A cell's share is ``K*_i = robots m_i / M`` (``M`` the total mass). While
     some cell has ``K*_i < 1``, the lightest such cell joins the neighbour
@@ -355,7 +355,8 @@ def merge_cells(adjacency, masses, robots, *, moments=None):
     ``moments``, the lightest neighbour. Merging stops as soon as
     every cell can hold a robot: heavy cells are left as they are, and keep
     several robots. Then every cell has ``K*_i >= 1``, so there are at most
-    ``robots`` cells.
+    ``robots`` cells. A cell where no robot can stand (``standable``) joins
+    a neighbour first, whatever its mass.
 
     Parameters
     ----------
@@ -367,6 +368,9 @@ def merge_cells(adjacency, masses, robots, *, moments=None):
         K.
     moments : (E, 3) float, optional
         Area moments of the cells (:func:`cell_moments`).
+    standable : (E,) bool, optional
+        Whether a robot can stand in cell id k (index k - 1): it has a
+        drivable pixel (:mod:`gvgraster.cspace`). Default: every cell.
 
     Returns
     -------
@@ -391,6 +395,7 @@ def merge_cells(adjacency, masses, robots, *, moments=None):
         return k
 
     mass = {k: float(masses[k - 1]) for k in range(1, n + 1)}
+    held = {k: True if standable is None else bool(standable[k - 1]) for k in range(1, n + 1)}
     mom = None if moments is None else {k: np.asarray(moments[k - 1], float) for k in range(1, n + 1)}
     links = {k: set(adjacency[k]) for k in range(1, n + 1)}
 
@@ -406,25 +411,26 @@ def merge_cells(adjacency, masses, robots, *, moments=None):
             return min(links[k], key=lambda c: (mass[c], c))
         return min(links[k], key=lambda c: (ward(mom[k], mom[c]), mass[c], c))
 
-    heap = [(mass[k], k) for k in range(1, n + 1)]
+    heap = [(held[k], mass[k], k) for k in range(1, n + 1)]  # the cells no robot can stand in first
     heapq.heapify(heap)
     while heap:
-        m, k = heapq.heappop(heap)
-        if k not in mass or m != mass[k]:
+        h, m, k = heapq.heappop(heap)
+        if k not in mass or m != mass[k] or h != held[k]:
             continue  # merged away, or grown since it was pushed
-        if m >= need * (1.0 - 1e-12):
+        if h and m >= need * (1.0 - 1e-12):
             break  # the lightest cell can hold a robot: so can every cell
         if not links[k]:
             continue  # nothing to join
         j = partner(k)
         parent[k] = j
         mass[j] += mass.pop(k)
+        held[j] = held[j] or held.pop(k)
         if mom is not None:
             mom[j] = mom[j] + mom.pop(k)
         links[j] = (links[j] | links.pop(k)) - {j, k}
         for c in links[j]:
             links[c] = (links[c] - {k}) | {j}
-        heapq.heappush(heap, (mass[j], j))
+        heapq.heappush(heap, (held[j], mass[j], j))
     roots = [find(k) for k in range(1, n + 1)]
     first = {}
     for k, r in enumerate(roots, start=1):
@@ -432,7 +438,8 @@ def merge_cells(adjacency, masses, robots, *, moments=None):
     return np.array([0] + [first[r] for r in roots], np.int32)
 
 
-def merge_components(adjacency, masses, component_of, robots, *, moments=None, merge=True):
+def merge_components(adjacency, masses, component_of, robots, *, moments=None, merge=True, standable=None,
+                     radius=None):
     """Merge the cells of every free component on its own
     (:func:`merge_cells`), numbering the merged cells one component after
     the other.
@@ -451,6 +458,10 @@ def merge_components(adjacency, masses, component_of, robots, *, moments=None, m
         See :func:`merge_cells`.
     merge : bool
         Without merging, every cell is kept and needs a robot.
+    standable : (E,) bool, optional
+        See :func:`merge_cells`.
+    radius : float, optional
+        The robots' radius, named in the error where a cell has no room.
 
     Returns
     -------
@@ -462,7 +473,8 @@ def merge_components(adjacency, masses, component_of, robots, *, moments=None, m
     Raises
     ------
     BalanceError
-        Without ``merge``, if a component has fewer robots than cells.
+        Without ``merge``, if a component has fewer robots than cells, or a
+        cell where no robot can stand.
     """
     n_edges = len(masses)
     group = np.zeros(n_edges + 1, np.int32)
@@ -473,10 +485,16 @@ def merge_components(adjacency, masses, component_of, robots, *, moments=None, m
         if merge:
             sub = nx.relabel_nodes(adjacency.subgraph(ids.tolist()), {c: i + 1 for i, c in enumerate(ids)})
             local = merge_cells(sub, np.asarray(masses)[ids - 1], k,
-                                moments=None if moments is None else moments[ids - 1])[1:]
+                                moments=None if moments is None else moments[ids - 1],
+                                standable=None if standable is None else np.asarray(standable)[ids - 1])[1:]
         elif k < ids.size:
             raise BalanceError(f"{k} robots for {ids.size} cells: every cell needs a robot; use "
                                f"`robots={n_edges}` or more, or `merge=True`")
+        elif standable is not None and not np.asarray(standable)[ids - 1].all():
+            bad = int(ids[np.flatnonzero(~np.asarray(standable)[ids - 1])[0]])
+            raise BalanceError(f"cell {bad} has no pixel where a robot fits (clearance >= the robot's radius), "
+                               f"yet every cell needs a robot; use `merge=True`, or a smaller radius than "
+                               f"`robot_radius={radius:g}`")
         else:
             local = np.arange(1, ids.size + 1)
         group[ids] = group.max() + local

@@ -8,8 +8,9 @@ cost J over the covered pixels (:mod:`gvgraster.geodesic`).
 Methods
 -------
 ``gvg-paper``
-    ``method="paper", law="centroid", polish=False``: the paper's Algorithms 1 and 2
-    and the controller of Theorem 3 along each cell's edge.
+    ``method="paper", law="centroid", polish=False, motion="phases"``: the
+    paper's Algorithms 1 and 2 and the controller of Theorem 3 along each
+    cell's edge, driven as computed.
 ``gvg-ideal``
     ``method="ideal", law="centroid", polish=False``.
 ``gvg-voronoi``
@@ -21,14 +22,16 @@ Methods
 ``lloyd``, ``geodesic-lloyd``
     The baselines of :mod:`gvgraster.baselines`.
 
-Other settings (merging, cleaning, steps) are the run's, as for ``cover``.
+Other settings (merging, cleaning, steps, the motion of the other GVG
+methods) are the run's, as for ``cover``.
 
+What every method drives is measured from its rows (:mod:`gvgraster.motion`):
 ``through_walls`` counts the moves whose straight segment crosses a pixel
-that is blocked in the map as read (:func:`gvgraster.baselines.through_walls`),
-for the moves that are straight: the Lloyd jumps, the GVG drives and the
-Frenet controller's steps. A geodesic Lloyd step (``geodesic-lloyd``, the
-in-cell steps of ``law="voronoi"`` and the polish) follows a shortest path through covered
-pixels, which never crosses a wall, and counts 0.
+that is blocked in the map as read, and ``distance_total``, ``distance_max``
+and ``makespan`` are those of :func:`gvgraster.motion.summary`. The GVG
+methods drive as ``cover`` writes it; ``geodesic-lloyd`` drives each of its
+steps along shortest drivable paths; ``lloyd`` jumps in straight lines, as
+the textbook iteration does, and its moves through walls are counted.
 """
 
 from __future__ import annotations
@@ -39,8 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gvgraster.baselines import lloyd, through_walls
+from gvgraster.baselines import lloyd
 from gvgraster.geodesic import coverage_cost
+from gvgraster.motion import Drive, drive_steps, summary
 from gvgraster.occupancy import OccupancyMap
 from gvgraster.pipeline import Scene, prepare, run_cover, run_settings
 
@@ -48,7 +52,7 @@ __all__ = ["METHODS", "parse_methods", "compare", "Comparison", "MethodResult"]
 
 #: Every method and the cover settings behind it (None: a baseline).
 METHODS = {
-    "gvg-paper": {"method": "paper", "law": "centroid", "polish": False},
+    "gvg-paper": {"method": "paper", "law": "centroid", "polish": False, "motion": "phases"},
     "gvg-ideal": {"method": "ideal", "law": "centroid", "polish": False},
     "gvg-voronoi": {"method": "ideal", "law": "voronoi", "polish": False},
     "gvg-polish": {"method": "ideal", "law": "voronoi", "polish": True},
@@ -81,6 +85,9 @@ class MethodResult:
     through_walls: int
     final_positions: np.ndarray  # (K, 2)
     unreached_pixels: int
+    distance_total: float
+    distance_max: float
+    makespan: float
 
 
 @dataclass
@@ -101,7 +108,8 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
     occupancy : gvgraster.occupancy.OccupancyMap
     settings : dict
         Settings of a cover run (:mod:`gvgraster.settings`); ``method``,
-        ``law`` and ``polish`` are set by each GVG method.
+        ``law`` and ``polish`` are set by each GVG method (and ``motion`` by
+        gvg-paper).
     methods : sequence of str
     progress : callable(str), optional
 
@@ -121,25 +129,21 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
         spec = METHODS[name]
         if spec is not None:  # a whole cover run, as `cover` makes it with these settings
             run = run_cover(occupancy, {**settings, **spec}, scene=scene)
-            final, (j, unreached) = run.final, (run.J["final"], run.J["unreached_pixels"])
-            steps = run.steps
-            straight = [run.balance_positions]
-            if spec["law"] != "voronoi":
-                straight.append(run.coverage.positions[:, np.argsort(run.robot_order)])
-            crossed = sum(_through_walls(p, occupancy) for p in straight)
-        elif name == "lloyd":
-            res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
-            final, steps, crossed = res.positions[-1], res.steps, _through_walls(res.positions, occupancy)
-            j, unreached = coverage_cost(grid, phi, final)
+            motion, steps, (j, unreached) = run.motion, run.steps, (run.J["final"], run.J["unreached_pixels"])
         else:
-            res = scene.geodesic_lloyd(scene.xy0, settings)
-            final, steps, crossed = res.positions[-1], res.steps, 0
-            j, unreached = res.cost[-1], res.unreached  # J where it ended, measured on the same grid
+            drive = Drive(scene.xy0, settings["max_speed"], settings["dt"])
+            if name == "lloyd":  # from the starts as they are, in straight jumps
+                res = lloyd(grid, phi, scene.xy0, steps=settings["steps"])
+                drive_steps(drive, res.positions, "lloyd")
+                j, unreached = coverage_cost(grid, phi, res.positions[-1])
+            else:  # from the drivable pixels, along shortest drivable paths
+                drive.step(scene.entry_legs, "enter")
+                res = scene.geodesic_lloyd(scene.entry, settings)
+                drive_steps(drive, res.positions, "geodesic-lloyd", scene.cspace)
+                j, unreached = res.cost[-1], res.unreached  # J where it ended, measured on the same grid
+            motion, steps = drive.motion(), res.steps
         seconds = time.perf_counter() - t
-        rows.append(MethodResult(name, start, float(j), int(steps), seconds, int(crossed), final, int(unreached)))
+        moved = summary(motion, frame=occupancy.frame, free=occupancy.free)
+        rows.append(MethodResult(name, start, float(j), int(steps), seconds, moved["through_walls"], motion.last,
+                                 int(unreached), moved["distance_total"], moved["distance_max"], moved["makespan"]))
     return Comparison(settings, scene, rows)
-
-
-def _through_walls(positions, occupancy):
-    return through_walls(positions, occupancy.free, resolution=occupancy.resolution, origin=occupancy.origin,
-                         yaw=occupancy.yaw)

@@ -2,9 +2,11 @@
 
 Every figure is drawn in world coordinates (x right, y up) on the
 non-interactive Agg backend and saved as PNG; the same inputs give the same
-bytes. :func:`animate_coverage` writes the run as a GIF (or an MP4).
+bytes. :func:`animate_coverage` writes the run as a GIF (or an MP4). The
+robots' motion is drawn as written (a :class:`gvgraster.motion.Motion`):
+their rows joined by straight moves, at their times.
 
-Shapes: T + 1 steps, K robots.
+Shapes: T + 1 steps, K robots, F frames.
 """
 
 import matplotlib
@@ -148,9 +150,15 @@ def _robots(ax, xy, **style):
         ax.plot(xy[:, 0], xy[:, 1], linestyle="none", **style)
 
 
-def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final):
+def _paths(motion):
+    """Every robot's rows as one polyline, for a LineCollection."""
+    return [motion.rows_of(k)[1] for k in range(motion.robots)]
+
+
+def fig_coverage(path, gvg, cells, *, phi, initial, balanced, motion, final, planned=False):
     """After the paper's Fig. 5: (a) the initial robots as green triangles,
-    (b) after load balancing, (c) the trajectories, (d) the final
+    (b) after load balancing (``planned``: in the plan, not driven), (c) the
+    paths the robots drive (``motion``, as written), (d) the final
     configuration over contours of the density."""
     box, frame = _view(cells, gvg.frame)
     cells, phi = cells[box], phi[box]
@@ -158,8 +166,9 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
     aspect = height / width
     fig, axes = plt.subplots(2, 2, figsize=(10.0, max(3.0, 10.0 * aspect) + 0.8))
     extent = frame.bounds
-    panels = [("(a) initial configuration", initial), ("(b) after load balancing", balanced),
-              ("(c) trajectories", None), ("(d) final configuration and density", final)]
+    panels = [("(a) initial configuration", initial),
+              ("(b) after load balancing" + (" (planned)" if planned else ""), balanced),
+              ("(c) the paths driven", None), ("(d) final configuration and density", final)]
     for ax, (title, xy) in zip(axes.ravel(), panels):
         draw_map(ax, cells, frame=frame)
         draw_gvg(ax, gvg, circles=False)
@@ -169,9 +178,8 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, trajectory, final)
         if xy is not None:
             _robots(ax, xy, marker="^", color="green", markersize=6, markeredgecolor="black")
     ax = axes[1, 0]
-    lines = np.swapaxes(np.asarray(trajectory), 0, 1)  # (K, T, 2)
-    ax.add_collection(LineCollection(lines, colors="blue", linewidths=0.8, zorder=5))
-    _robots(ax, np.asarray(trajectory)[-1], marker="o", color="blue", markersize=3)
+    ax.add_collection(LineCollection(_paths(motion), colors="blue", linewidths=0.8, zorder=5))
+    _robots(ax, motion.last, marker="o", color="blue", markersize=3)
     ax = axes[1, 1]
     xs, ys = frame.to_world(*np.meshgrid(np.arange(height), np.arange(width), indexing="ij"))
     masked = np.ma.masked_where(cells == 0, phi)
@@ -194,11 +202,13 @@ def fig_cost(path, cost, *, scale=1.0):
 
 def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     """The final configuration of every method on the cells (the start as
-    grey crosses), and J per method as bars (dashed: J at the start).
-    ``methods`` is a list of (name, (K, 2) final positions, J)."""
+    grey crosses), J per method as bars (dashed: J at the start), and the
+    distance the robots drive per method as bars, each with its makespan.
+    ``methods`` is a list of (name, (K, 2) final positions, J, total
+    distance, makespan)."""
     box, frame = _view(cells, gvg.frame)
     cells = cells[box]
-    n = len(methods) + 1
+    n = len(methods) + 2
     ncol = min(3, n)
     nrow = -(-n // ncol)
     aspect = cells.shape[0] / cells.shape[1]
@@ -206,26 +216,33 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     fig, axes = plt.subplots(nrow, ncol, figsize=(panel * ncol, max(2.5, panel * aspect) * nrow + 0.6),
                              squeeze=False)
     extent = frame.bounds
-    best = min(j for _, _, j in methods)
-    for ax, (name, xy, j) in zip(axes.ravel(), methods):
+    best = min(m[2] for m in methods)
+    for ax, (name, xy, j, distance, makespan) in zip(axes.ravel(), methods):
         draw_map(ax, cells, frame=frame)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
         _robots(ax, np.asarray(start), marker="x", color="0.4", markersize=4)
         _robots(ax, np.asarray(xy), marker="o", color="blue", markersize=4, markeredgecolor="black")
-        ax.set_title(f"{name}: J = {j:.4g} ({j / best:.2f}x best)", fontsize=9)
+        ax.set_title(f"{name}: J = {j:.4g} ({j / best:.2f}x best)\ndriven {distance:.4g}, makespan {makespan:.4g}",
+                     fontsize=9)
         ax.set_xlabel("")
         ax.set_ylabel("")
-    ax = axes.ravel()[len(methods)]
-    names = [name for name, _, _ in methods]
-    values = [j for _, _, j in methods]
-    ax.barh(np.arange(len(names)), values, color="tab:blue")
-    ax.set_yticks(np.arange(len(names)), names, fontsize=8)
-    ax.axvline(start_cost, color="0.4", linestyle="--", linewidth=1.0)
-    ax.invert_yaxis()
-    ax.set_xlabel("J (final; dashed: start)")
-    ax.set_title("geodesic coverage cost J", fontsize=9)
-    for ax in axes.ravel()[len(methods) + 1:]:
+    names = [m[0] for m in methods]
+    bars = [(2, "J (final; dashed: start)", "geodesic coverage cost J", "tab:blue"),
+            (3, "total distance driven (labels: makespan)", "what the robots drive", "tab:orange")]
+    for ax, (column, xlabel, title, colour) in zip(axes.ravel()[len(methods):], bars):
+        values = [m[column] for m in methods]
+        ax.barh(np.arange(len(names)), values, color=colour)
+        ax.set_yticks(np.arange(len(names)), names, fontsize=8)
+        if column == 2:
+            ax.axvline(start_cost, color="0.4", linestyle="--", linewidth=1.0)
+        else:
+            for i, m in enumerate(methods):
+                ax.text(m[3], i, f" {m[4]:.4g}", va="center", fontsize=7)
+        ax.invert_yaxis()
+        ax.set_xlabel(xlabel)
+        ax.set_title(title, fontsize=9)
+    for ax in axes.ravel()[len(methods) + 2:]:
         ax.set_axis_off()
     _save(fig, path)
 
@@ -257,11 +274,14 @@ def fig_sweep(path, ratios):
 ANIMATION_LAYOUT: dict = {"long_side": 640, "band": 24, "dpi": 64, "robot": (255, 0, 255), "trail": (90, 0, 140)}
 
 
-def _frame_steps(n_steps, most):
-    """At most ``most`` steps of ``n_steps``, evenly spread, the first and last among them."""
-    if n_steps <= most:
-        return np.arange(n_steps)
-    return np.unique(np.round(np.linspace(0, n_steps - 1, max(most, 2))).astype(int))
+def _frame_times(times, most):
+    """At most ``most`` frame times for rows at ``times``: every distinct
+    time if there are no more, else evenly spread from the first to the
+    last."""
+    times = np.unique(times)
+    if times.size <= most:
+        return times
+    return np.linspace(times[0], times[-1], max(most, 2))
 
 
 def _frame_size(shape):
@@ -343,22 +363,26 @@ def _movie_writer(path, fps):
     return _GifWriter(fps=fps), {}
 
 
-def _title(phases, step, n_steps):
-    """The title of ``step``: its phase, and the phase's cost."""
-    first = 0
-    for name, cost_name, costs in phases:
-        if step < first + len(costs):
-            cost = costs[step - first]
-            shown = f", {cost_name} = {cost:.6g}" if cost_name and np.isfinite(cost) else ""
-            return f"{name}: step {step} of {n_steps - 1}{shown}"
-        first += len(costs)
-    raise ValueError(f"step {step} lies beyond the phases' {first} steps")
+def _title(motion, t):
+    """The title at time ``t``: the phase of the latest row at or before it, and the time."""
+    at = max(int(np.searchsorted(motion.t, t, side="right")) - 1, 0)
+    return f"{motion.phases[motion.phase[at]]}: t = {t:.6g} of {motion.makespan:.6g}"
 
 
-def animate_coverage(path, gvg, cells: np.ndarray, *, trajectory: np.ndarray, phases: list,
-                     fps: int = 10, max_seconds: float = 15.0, trail: int = 8) -> int:
+def _trail(motion, robot, start, end):
+    """(P, 2) the robot's path between two times, as written: its rows
+    between them and its positions at both."""
+    t, xy = motion.rows_of(robot)
+    inside = (t > start) & (t < end)
+    ends = np.column_stack([np.interp([start, end], t, xy[:, 0]), np.interp([start, end], t, xy[:, 1])])
+    return np.concatenate([ends[:1], xy[inside], ends[1:]])
+
+
+def animate_coverage(path, gvg, cells: np.ndarray, *, motion, fps: int = 10, max_seconds: float = 15.0,
+                     trail: int = 8) -> int:
     """The run as a movie: the map, its cells and the GVG, the robots as
-    markers with short trails, the phase and its cost in the title.
+    markers with short trails of the paths they drive, the phase and the
+    time in the title.
 
     Parameters
     ----------
@@ -368,18 +392,14 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, trajectory: np.ndarray, ph
     gvg : gvgraster.gvg.GVG
     cells : (H, W) int
         The cells the robots cover.
-    trajectory : (T + 1, K, 2) float
-        World positions of every robot at every step.
-    phases : list of (name, cost name, costs)
-        The phases in order; ``costs`` holds the cost of each of the
-        phase's steps (NaN, or a cost name "", shows none), and the phases'
-        steps add up to T + 1.
+    motion : gvgraster.motion.Motion
+        What the robots drive.
     fps : int
         Frames a second.
     max_seconds : float
-        The longest the movie runs: at most ``fps * max_seconds`` frames,
-        the steps between them left out (the first and last step always
-        shown).
+        The longest the movie runs: at most ``fps * max_seconds`` frames, at
+        the rows' times if there are no more, else at times evenly spread
+        from the start to the last arrival.
     trail : int
         The trails reach back this many frames.
 
@@ -393,7 +413,6 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, trajectory: np.ndarray, ph
     The frame's layout is :data:`ANIMATION_LAYOUT`. The map is drawn once;
     each frame redraws only the markers, trails and title.
     """
-    trajectory = np.asarray(trajectory, dtype=float)
     box, frame = _view(cells, gvg.frame)
     fig, ax = _background(cells[box], frame, gvg, gvg.free[box])
     trails = LineCollection([], colors=[np.divide(ANIMATION_LAYOUT["trail"], 255)], linewidths=1.2,
@@ -403,14 +422,15 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, trajectory: np.ndarray, ph
                       color=np.divide(ANIMATION_LAYOUT["robot"], 255), antialiased=False, zorder=6)
     band, height = ANIMATION_LAYOUT["band"], fig.bbox.height
     title = fig.text(0.5, 1.0 - 0.5 * band / height, "", ha="center", va="center", fontsize=11)
-    steps = _frame_steps(len(trajectory), int(fps * max_seconds))
+    times = _frame_times(motion.t, int(fps * max_seconds))
+    positions = motion.at(times)
     writer, rc = _movie_writer(path, fps)
     with matplotlib.rc_context(rc), writer.saving(fig, str(path), dpi=ANIMATION_LAYOUT["dpi"]):
-        for i, step in enumerate(steps):
-            part = trajectory[steps[max(0, i - trail)]:step + 1]
-            trails.set_segments(list(np.swapaxes(part, 0, 1)) if len(part) > 1 else [])
-            robots.set_data(trajectory[step, :, 0], trajectory[step, :, 1])
-            title.set_text(_title(phases, step, len(trajectory)))
+        for i, t in enumerate(times):
+            since = times[max(0, i - trail)]
+            trails.set_segments([_trail(motion, k, since, t) for k in range(motion.robots)] if i else [])
+            robots.set_data(positions[i, :, 0], positions[i, :, 1])
+            title.set_text(_title(motion, t))
             writer.grab_frame()
     plt.close(fig)
-    return len(steps)
+    return len(times)

@@ -2,8 +2,8 @@
 
 ``gvg`` writes gvg.json, route_graph.geojson (for the Nav2 route server),
 gvg.graphml, cells.png, free.png (and fig_gvg.png); ``cover``
-adds allocation.json, trajectory.csv, cost.csv, run.json, its figures (and
-coverage.gif or coverage.mp4 when animated);
+adds allocation.json, trajectory.csv, paths.geojson, cost.csv, run.json, its
+figures (and coverage.gif or coverage.mp4 when animated);
 ``compare`` writes compare.json, compare.csv and fig_compare.png. Each job
 also has its one summary line. A result goes into a folder that appears
 whole or not at all (:mod:`gvgraster._output`).
@@ -26,6 +26,7 @@ import numpy as np
 from gvgraster._output import atomic_output_dir, write_json, write_png
 from gvgraster.balance import allocation_to_dict
 from gvgraster.exceptions import MapError, OutputError
+from gvgraster.motion import measure, paths_geojson
 from gvgraster.route_graph import graphml_graph, route_graph
 from gvgraster.serialise import gvg_to_dict
 from gvgraster.settings import check
@@ -120,26 +121,26 @@ def _versions():
             "matplotlib": importlib.metadata.version("matplotlib")}
 
 
+def _cells_under(run, xy):
+    """(M,) the merged cell under each world point (M, 2), 0 off the cells."""
+    rows, cols, inside = run.gvg.frame.pixel_of(xy)
+    out = np.zeros(len(xy), np.int64)
+    out[inside] = run.cells[rows[inside], cols[inside]]
+    return out
+
+
 def _write_trajectory(path, run):
-    """trajectory.csv: (step, phase, robot, x, y, cell) for every robot at
-    every step of every phase, steps increasing; whole arrays, no row loop."""
-    cov = run.coverage
-    n_bal, k = run.balance_positions.shape[:2]
-    order = np.argsort(run.robot_order)  # coverage column of every robot
-    phases = [("balance", 0, run.balance_positions, run.balance_cells),
-              ("coverage", n_bal, cov.positions[:, order],
-               np.broadcast_to(np.asarray(cov.cell, int)[order] + 1, cov.positions.shape[:2]))]
-    if run.polish is not None:
-        xy = run.polish.positions[1:]
-        rows, cols, _ = run.gvg.frame.pixel_of(xy)
-        phases.append(("polish", n_bal + cov.positions.shape[0], xy, run.cells[rows, cols].reshape(xy.shape[:2])))
+    """trajectory.csv: (step, t, phase, robot, x, y, cell) for every row of
+    the motion (:class:`gvgraster.motion.Motion`), in order of time, then
+    robot; ``step`` the index of the row's time among all rows' times."""
+    motion = run.motion
+    cell = _cells_under(run, motion.xy)
+    phase = np.array(motion.phases)[motion.phase]
     with open(path, "w") as handle:
-        handle.write("step,phase,robot,x,y,cell\n")
-        for phase, first, xy, cell in phases:
-            steps = xy.shape[0]
-            table = np.column_stack([np.repeat(np.arange(first, first + steps), k), np.tile(np.arange(k), steps),
-                                     xy.reshape(-1, 2), np.asarray(cell).reshape(-1)])
-            np.savetxt(handle, table, fmt=f"%d,{phase},%d,%.6f,%.6f,%d")
+        handle.write("step,t,phase,robot,x,y,cell\n")
+        handle.writelines(f"{n},{t:.6f},{p},{r},{x:.6f},{y:.6f},{c}\n" for n, t, p, r, x, y, c in
+                          zip(motion.step.tolist(), motion.t.tolist(), phase.tolist(), motion.robot.tolist(),
+                              motion.xy[:, 0].tolist(), motion.xy[:, 1].tolist(), cell.tolist()))
 
 
 def _allocation(run):
@@ -152,7 +153,25 @@ def _allocation(run):
     allocation["drives"] = [{"round": r.round, "robot": r.robot, "from": r.src, "to": r.dst,
                              "length": round(float(np.hypot(*np.diff(r.points, axis=0).T).sum()), 9)}
                             for r in run.routes]
+    allocation["drives_driven"] = run.settings["motion"] == "phases"  # else planned: the robots drive to goals
     return allocation
+
+
+def _motion_json(run):
+    """run.json's ``motion`` block: the setting, what the C-space is, and
+    what the rows hold (:func:`gvgraster.motion.measure`)."""
+    settings, scene, gvg = run.settings, run.scene, run.gvg
+    measured = measure(run.motion, frame=gvg.frame, free=run.map_gvg.occupancy.free, clearance=scene.cspace.clearance,
+                       max_speed=settings["max_speed"], dt=settings["dt"])
+    return {"mode": settings["motion"], "robot_radius": settings["robot_radius"],
+            "max_speed": settings["max_speed"], "dt": settings["dt"], **measured,
+            "entries": [{"robot": k, "start": _xy(points[0]), "entry": _xy(points[-1])}
+                        for k, points in scene.entry_legs],
+            "cspace": scene.cspace.report()}
+
+
+def _xy(point):
+    return [round(float(v), 9) for v in point]
 
 
 def run_json(run: CoverRun, allocation: dict) -> dict:
@@ -176,6 +195,7 @@ def run_json(run: CoverRun, allocation: dict) -> dict:
                     "drives": len(run.routes), "S_final": allocation["S_final"],
                     "S_ideal": allocation["S_ideal"], "S2": allocation["S2"], "bound": allocation["bound"]},
         "J": run.J,
+        "motion": _motion_json(run),
         "polish": None if run.polish is None else {"steps": int(run.polish.steps),
                                                    "converged": bool(run.polish.converged),
                                                    "J_before": float(run.polish.cost[0])},
@@ -197,16 +217,6 @@ def check_animate(animate: str) -> str:
     return animate
 
 
-def _animation_phases(run):
-    """The phases of :meth:`CoverRun.trajectory`'s steps, as
-    :func:`gvgraster.figures.animate_coverage` takes them."""
-    phases = [("balancing drives", "", np.full(run.balance_positions.shape[0], np.nan)),
-              ("coverage", "H", run.coverage.cost)]
-    if run.polish is not None:
-        phases.append(("polish", "J", run.polish.cost[1:]))
-    return phases
-
-
 def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, animate: str = "off") -> None:
     """Write every file of a :class:`gvgraster.pipeline.CoverRun` into
     ``folder``; with ``animate`` gif or mp4 also coverage.gif or coverage.mp4."""
@@ -221,12 +231,12 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
     allocation = _allocation(run)
     write_json(folder / "allocation.json", allocation)
     _write_trajectory(folder / "trajectory.csv", run)
-    n_bal = run.balance_positions.shape[0]
+    write_json(folder / "paths.geojson", paths_geojson(run.motion, _cells_under(run, run.motion.last)))
     with open(folder / "cost.csv", "w", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
-        out.writerow(["step", "coverage_step", "H"])
+        out.writerow(["coverage_step", "H"])
         for t, h in enumerate(run.coverage.cost):
-            out.writerow([n_bal + t, t, repr(float(h))])
+            out.writerow([t, repr(float(h))])
     write_json(folder / "run.json", run_json(run, allocation))
     if figures:
         from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage, fig_gvg
@@ -237,15 +247,14 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
         alloc = run.allocation
         fig_balance(folder / "fig_balance.png", alloc.history, alloc.ideal)
         fig_allocation(folder / "fig_allocation.png", alloc.ideal, alloc.final)
-        fig_coverage(folder / "fig_coverage.png", gvg, cells, phi=run.phi,
-                     initial=run.balance_positions[0], balanced=run.balance_positions[-1],
-                     trajectory=run.trajectory(), final=run.final)
+        fig_coverage(folder / "fig_coverage.png", gvg, cells, phi=run.phi, initial=run.motion.first,
+                     balanced=run.balance_positions[-1], motion=run.motion, final=run.final,
+                     planned=run.settings["motion"] == "plan")
         fig_cost(folder / "fig_cost.png", run.coverage.cost)
     if animate != "off":
         from gvgraster.figures import animate_coverage
 
-        animate_coverage(folder / f"coverage.{animate}", gvg, cells, trajectory=run.trajectory(),
-                         phases=_animation_phases(run))
+        animate_coverage(folder / f"coverage.{animate}", gvg, cells, motion=run.motion)
 
 
 def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool = True, animate: str = "off",
@@ -302,6 +311,7 @@ def compare_to_dict(result: Comparison, map_name: str) -> dict:
         "seed": result.settings["seed"],
         "methods": [{"name": m.name, "J_start": m.J_start, "J_final": m.J_final, "steps": m.steps,
                      "seconds": round(m.seconds, 4), "through_walls": m.through_walls,
+                     "distance_total": m.distance_total, "distance_max": m.distance_max, "makespan": m.makespan,
                      "unreached_pixels": m.unreached_pixels,
                      "final_positions": np.round(m.final_positions, 6).tolist()}
                     for m in result.methods],
@@ -315,16 +325,18 @@ def write_compare_files(folder: Path, result: Comparison, map_name: str, *, figu
     with open(folder / "compare.csv", "w", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
         out.writerow(["method", "J_start", "J_final", "J_final_over_start", "steps", "seconds",
-                      "through_walls"])
+                      "through_walls", "distance_total", "distance_max", "makespan"])
         for m in result.methods:
             out.writerow([m.name, repr(m.J_start), repr(m.J_final), f"{m.J_final / m.J_start:.6f}",
-                          m.steps, f"{m.seconds:.4f}", m.through_walls])
+                          m.steps, f"{m.seconds:.4f}", m.through_walls, repr(m.distance_total),
+                          repr(m.distance_max), repr(m.makespan)])
     if figures:
         from gvgraster.figures import fig_compare
 
         fig_compare(folder / "fig_compare.png", result.scene.map_gvg.gvg, result.scene.map_gvg.cells,
                     start=result.scene.xy0, start_cost=result.methods[0].J_start,
-                    methods=[(m.name, m.final_positions, m.J_final) for m in result.methods])
+                    methods=[(m.name, m.final_positions, m.J_final, m.distance_total, m.makespan)
+                             for m in result.methods])
 
 
 def compare_summary(result: Comparison, map_name: str) -> str:

@@ -1,11 +1,22 @@
 """The pipeline: the stages of a run, in order, and what they return.
 
-``read -> GVG and cells -> density and start -> merging -> allocation ->
-transfers -> coverage in the cells -> polish -> J``. Each stage is a
-function of arrays and plain parameters in the module that owns its idea
-(:mod:`gvgraster.gvg`, :mod:`gvgraster.cells`, :mod:`gvgraster.balance`,
-:mod:`gvgraster.transfers`, :mod:`gvgraster.simulate`, ...); this module
-chains them, and :mod:`gvgraster.files` writes what they return.
+``read -> GVG and cells -> C-space, density and start -> merging ->
+allocation -> transfers -> coverage in the cells -> polish -> motion -> J``.
+Each stage is a function of arrays and plain parameters in the module that
+owns its idea (:mod:`gvgraster.gvg`, :mod:`gvgraster.cells`,
+:mod:`gvgraster.cspace`, :mod:`gvgraster.balance`, :mod:`gvgraster.transfers`,
+:mod:`gvgraster.simulate`, :mod:`gvgraster.motion`, ...); this module chains
+them, and :mod:`gvgraster.files` writes what they return.
+
+Motion (the setting ``motion``). The stages compute configurations; what the
+robots drive is made by :mod:`gvgraster.motion`. ``"plan"`` (the default,
+ours): the stages plan the final configuration, and every robot then drives
+once, from its start to its goal along a shortest path of drivable pixels,
+goals matched to robots by the least total path length; the balancing's
+transfers are part of the plan (they place the robots from which the cells'
+coverage starts) and are not driven. ``"phases"`` (the paper's): every stage
+is driven as it computes it: the transfers along the GVG, round by round,
+then every step of the coverage and of the polish.
 
 Settings come from :mod:`gvgraster.settings`. Every random choice flows from
 one seed: ``numpy.random.SeedSequence(seed)`` spawns one generator for the
@@ -35,14 +46,16 @@ from gvgraster.balance import Allocation, allocate_parts, split_robots
 from gvgraster.baselines import LloydResult, coarse_graph, geodesic_lloyd
 from gvgraster.cells import cell_adjacency, cell_areas, cell_moments, gvg_cells, merge_components, merged_graph
 from gvgraster.control import CoverageResult, run_coverage
+from gvgraster.cspace import CSpace, configuration_space
 from gvgraster.density import cell_masses, density_from_image, evaluate_density
 from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
 from gvgraster.frame import Frame
 from gvgraster.geodesic import Grid, coverage_cost
 from gvgraster.gvg import GVG, extract_gvg
 from gvgraster.labels import free_component_labels, free_components
+from gvgraster.motion import Drive, Motion, corners, drive_steps, drive_to_goals
 from gvgraster.occupancy import OccupancyMap, read_map
-from gvgraster.simulate import cell_frames, cover_voronoi, drive, in_cell_graph
+from gvgraster.simulate import cell_frames, cover_voronoi, in_cell_graph, transfer_rounds
 from gvgraster.transfers import Route, net_transfers, plan_transfers
 
 __all__ = ["MapGVG", "build_map_gvg", "remove_small_obstacles", "Scene", "prepare", "CoverRun", "run_cover",
@@ -71,6 +84,8 @@ class MapGVG:
     free_specks : int
         With ``component="all"``, the free components below the minimum
         obstacle area that were filled (blocked).
+    robot_radius : float
+        The robots' radius, of :attr:`cspace`.
     """
 
     occupancy: OccupancyMap
@@ -81,6 +96,18 @@ class MapGVG:
     removed_obstacles: list = field(default_factory=list)
     components: np.ndarray | None = None
     free_specks: int = 0
+    robot_radius: float = 0.0
+
+    @cached_property
+    def cspace(self) -> CSpace:
+        """Where robots of :attr:`robot_radius` fit on the covered pixels
+        (``cells > 0``; :func:`gvgraster.cspace.configuration_space`): the
+        removed obstacles are blocked for them, and with several components
+        each has its drivable piece. Its ``covered`` grid is the domain of J."""
+        gvg = self.gvg
+        grid = Grid.from_mask(self.cells > 0, resolution=gvg.resolution, origin=gvg.origin, yaw=gvg.yaw)
+        specks = gvg.free & ~self.occupancy.free if self.removed_obstacles else None
+        return configuration_space(grid, gvg.sqdist_p, specks, self.robot_radius, components=self.components)
 
 
 def remove_small_obstacles(free: np.ndarray, min_area: float) -> tuple[np.ndarray, np.ndarray]:
@@ -183,7 +210,7 @@ def build_map_gvg(occupancy: OccupancyMap, *, criterion: str = "strict", compone
     if removed:
         cells[~occupancy.free] = 0  # the removed specks: no robot stands on them
     seconds["cells"] = time.perf_counter() - t
-    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels, specks)
+    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels, specks, robot_radius)
 
 
 def read_occupancy(path: str | os.PathLike, settings: dict) -> OccupancyMap:
@@ -224,7 +251,7 @@ def initial_positions(frame: Frame, cells: np.ndarray, robots: int, rng: np.rand
     of the flat indices ``pixels``) drawn uniformly by ``rng``."""
     free = np.flatnonzero(cells.ravel() > 0) if pixels is None else pixels
     if robots > free.size:
-        raise BalanceError(f"{robots} robots do not fit on {free.size} free pixels")
+        raise BalanceError(f"{robots} robots do not fit on {free.size} free pixels where a robot fits")
     pick = np.sort(rng.choice(free.size, size=robots, replace=False))
     return frame.centres(*np.divmod(free[pick], cells.shape[1]))
 
@@ -241,24 +268,50 @@ def _check_start(frame, cells, xy, name):
     return xy
 
 
-def _place(map_gvg, component_of, components, counts, start, rng):
-    """Initial robot positions: ``start``, or uniform over the free pixels;
+def _place(map_gvg, cspace, component_of, components, counts, rng):
+    """Random initial robot positions, uniform over the drivable pixels;
     with several free components, ``counts[i]`` robots drawn within
     ``components[i]``."""
     frame, cells = map_gvg.gvg.frame, map_gvg.cells
-    if start is not None:
-        from gvgraster.files import read_start
-
-        return _check_start(frame, cells, read_start(start), start)
+    drivable = np.flatnonzero(cspace.drivable.ravel())
     robots = int(counts.sum())
     if len(components) == 1:
-        return initial_positions(frame, cells, robots, rng)
-    free = np.flatnonzero(cells.ravel() > 0)
-    component = component_of[cells.ravel()[free]]  # one pass over the free pixels
+        return initial_positions(frame, cells, robots, rng, pixels=drivable)
+    component = component_of[cells.ravel()[drivable]]  # one pass over the drivable pixels
     order = np.argsort(component, kind="stable")
     bounds = np.searchsorted(component[order], components + [np.inf])
-    return np.concatenate([initial_positions(frame, cells, int(k), rng, pixels=free[order[bounds[i]:bounds[i + 1]]])
+    return np.concatenate([initial_positions(frame, cells, int(k), rng,
+                                             pixels=drivable[order[bounds[i]:bounds[i + 1]]])
                            for i, k in enumerate(counts) if k])
+
+
+def _entries(grid, cspace, xy, name):
+    """Where each robot at ``xy`` (K, 2) joins the drivable pixels: (K, 2),
+    and the legs (robot, (P, 2) world points) of those that start off them,
+    with a warning each: the shortest way through the covered pixels (every
+    step between pixels the grid's, so no blocked pixel is touched) to the
+    nearest drivable pixel."""
+    entry, legs = xy.copy(), []
+    nodes = grid.nodes_of(xy)
+    off = np.flatnonzero(cspace.allowed[nodes] == 0)
+    for k in off:
+        dist, _ = grid.nearest([nodes[k]])
+        dist = np.where(cspace.allowed > 0, dist, np.inf)
+        target = int(np.argmin(dist))
+        if not np.isfinite(dist[target]):
+            raise MapError(f"`start={name}`: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is in a part of the free "
+                           f"space where no robot of radius {cspace.radius:g} fits; move it")
+        path = grid.routes(int(nodes[k]), [target], until=0)[2][0]
+        points = grid.frame.centres(*corners(np.column_stack(np.divmod(grid.pixels[path], grid.shape[1]))).T)
+        points[0] = xy[k]
+        legs.append((int(k), points))
+        entry[k] = points[-1]
+        warnings.warn(GvgrasterWarning(
+            f"`start={name}`: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is closer to a wall than the robot's radius "
+            f"{cspace.radius:g} (or cut off from the other robots by a passage narrower than it): its first move "
+            f"takes it {dist[target]:.6g} to ({entry[k, 0]:g}, {entry[k, 1]:g}) (listed in run.json)"),
+            stacklevel=3)
+    return entry, legs
 
 
 @dataclass
@@ -269,18 +322,13 @@ class Scene:
     phi: np.ndarray           # (H, W) density, 0 off the covered pixels
     edge_masses: np.ndarray   # (E,) mass of every GVG edge's cell
     component_of: np.ndarray  # (E + 1,) free component of every edge (all 0 unless component="all")
-    components: list          # the components with an edge
+    components: list          # the components with an edge and room for a robot
+    grid: Grid                # the covered pixels, the domain of J (see prepare)
+    cspace: CSpace            # where the robots fit
     xy0: np.ndarray           # (K, 2) initial world positions
+    entry: np.ndarray         # (K, 2) where they join the drivable pixels (xy0 for those on them)
+    entry_legs: list          # the first moves of the robots that start off them: (robot, (P, 2))
     seconds: dict = field(default_factory=dict)
-
-    @cached_property
-    def grid(self):
-        """The covered pixels as a :class:`gvgraster.geodesic.Grid`, the
-        domain of J: every processed free pixel (``gvg_cells.png > 0``),
-        also those of free components left without a robot, which count as
-        unreached."""
-        gvg = self.map_gvg.gvg
-        return Grid.from_mask(self.map_gvg.cells > 0, resolution=gvg.resolution, origin=gvg.origin, yaw=gvg.yaw)
 
     @cached_property
     def phi_nodes(self):
@@ -302,15 +350,15 @@ class Scene:
         """The coarse graph of geodesic Lloyd over the covered pixels for
         the scene's robots (None on a small grid), built once for the runs
         of :meth:`geodesic_lloyd`."""
-        return coarse_graph(self.grid, self.phi_nodes, len(self.xy0))
+        return coarse_graph(self.grid, self.phi_nodes, len(self.xy0), allowed=self.cspace.allowed)
 
     def geodesic_lloyd(self, positions, settings, progress=None, executor=None) -> LloydResult:
-        """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2)
-        with a run's ``steps`` and ``coarse`` settings: cover's polish, and
-        compare's baseline."""
+        """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2),
+        robots on the drivable pixels, with a run's ``steps`` and ``coarse``
+        settings: cover's polish, and compare's baseline."""
         coarse = settings["coarse"] and (self.coarse_graph or True)
         return geodesic_lloyd(self.grid, self.phi_nodes, positions, steps=settings["steps"], coarse=coarse,
-                              progress=progress, executor=executor)
+                              allowed=self.cspace.allowed, progress=progress, executor=executor)
 
     @cached_property
     def J_start(self):
@@ -327,8 +375,15 @@ def run_settings(settings: dict) -> dict:
 
 
 def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str], None] | None = None) -> Scene:
-    """The map's GVG and cells, the density, and the robots' initial
-    positions: the part of a run that does not depend on the method.
+    """The map's GVG and cells, where the robots fit, the density, and the
+    robots' initial positions: the part of a run that does not depend on the
+    method.
+
+    The covered pixels (the domain of J) are every processed free pixel
+    (``gvg_cells.png > 0``), also those of free components left without a
+    robot, which count as unreached. Random starts are drawn from the
+    drivable pixels (:mod:`gvgraster.cspace`); a ``start`` file's robot off
+    them first drives onto them (with a warning).
 
     Parameters
     ----------
@@ -363,10 +418,29 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str]
         component_of = np.array([0] + [int(labels[tuple(d["pixels"][0])]) for d in gvg.edges()], dtype=int)
     else:
         component_of = np.zeros(gvg.n_edges + 1, int)
-    components = sorted(set(component_of[1:].tolist()))
-    counts = split_robots(settings["robots"], [edge_masses[component_of[1:] == c].sum() for c in components])
-    xy0 = _place(map_gvg, component_of, components, counts, settings["start"], place_rng)
-    return Scene(map_gvg, phi, edge_masses, component_of, components, xy0, seconds)
+    t = time.perf_counter()
+    say("where the robots fit")
+    cspace = map_gvg.cspace
+    grid = cspace.covered
+    components = [c for c in sorted(set(component_of[1:].tolist())) if c in cspace.rooms]
+    if not components:
+        raise MapError(f"{occupancy.source}: no covered pixel has a clearance of at least the robot's radius "
+                       f"{settings['robot_radius']:g}: no robot fits anywhere; give a smaller radius than "
+                       f"`robot_radius={settings['robot_radius']:g}`")
+    if cspace.left_out["components"]:
+        warnings.warn(GvgrasterWarning(
+            f"{len(cspace.left_out['components'])} free components are narrower everywhere than a robot of radius "
+            f"{settings['robot_radius']:g}: no robot goes there (listed in run.json)"), stacklevel=2)
+    seconds["cspace"] = time.perf_counter() - t
+    if settings["start"] is not None:
+        from gvgraster.files import read_start
+
+        xy0 = _check_start(gvg.frame, edge_cells, read_start(settings["start"]), settings["start"])
+    else:
+        counts = split_robots(settings["robots"], [edge_masses[component_of[1:] == c].sum() for c in components])
+        xy0 = _place(map_gvg, cspace, component_of, components, counts, place_rng)
+    entry, legs = _entries(grid, cspace, xy0, settings["start"])
+    return Scene(map_gvg, phi, edge_masses, component_of, components, grid, cspace, xy0, entry, legs, seconds)
 
 
 @dataclass
@@ -374,7 +448,9 @@ class CoverRun:
     """Everything a cover run computed (see :func:`run_cover`).
 
     The cost H of the cells' coverage is ``coverage.cost`` (per step), J
-    the geodesic cost at the start, after balancing and at the end.
+    the geodesic cost at the start, after balancing and at the end. The
+    stages' configurations are :meth:`trajectory`; what the robots drive is
+    ``motion`` (:class:`gvgraster.motion.Motion`).
     """
 
     settings: dict
@@ -383,12 +459,14 @@ class CoverRun:
     masses: np.ndarray             # (G,) of the merged cells
     allocation: Allocation
     routes: list[Route]
-    balance_positions: np.ndarray  # (T_b + 1, K, 2)
-    balance_cells: np.ndarray      # (T_b + 1, K)
+    balance_positions: np.ndarray  # (R + 1, K, 2) at the start and after every round of transfers
+    balance_cells: np.ndarray      # (R + 1, K)
     coverage: CoverageResult
     robot_order: np.ndarray        # robot id of every coverage column
     group: np.ndarray              # (E + 1,) merged cell of every GVG edge id
     cells: np.ndarray              # (H, W) merged cell labels
+    motion: Motion                 # what the robots drive
+    scene: Scene                   # what the run started from
     seconds: dict = field(default_factory=dict)
     uncovered: list = field(default_factory=list)  # px of the free components left without a robot
     J: dict = field(default_factory=dict)  # the geodesic cost at start, balanced and final; unreached_pixels
@@ -405,8 +483,11 @@ class CoverRun:
         return self.coverage.cost
 
     def trajectory(self):
-        """(T + 1, K, 2) positions of every robot (by id) at every step of
-        every phase: balancing drives, coverage, polish."""
+        """(T + 1, K, 2) the configurations of every step of every stage (the
+        robots by id): the start on the drivable pixels and every round of
+        transfers, the coverage, the polish. With motion "phases" the robots
+        drive from each to the next; with "plan", only to the last (their
+        goals matched anew, see :attr:`final`)."""
         parts = [self.balance_positions, self.coverage.positions[:, np.argsort(self.robot_order)]]
         if self.polish is not None:
             parts.append(self.polish.positions[1:])
@@ -420,10 +501,8 @@ class CoverRun:
 
     @property
     def final(self):
-        """(K, 2) final positions, by robot id."""
-        if self.polish is not None:
-            return self.polish.positions[-1]
-        return self.coverage.positions[-1][np.argsort(self.robot_order)]
+        """(K, 2) where every robot (by id) ends, as it drives."""
+        return self.motion.last
 
 
 def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str], None] | None = None,
@@ -451,15 +530,16 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
         scene = prepare(occupancy, settings, progress=say)
     seconds = dict(scene.seconds)
     balance_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[1])
-    gvg, edge_cells, xy0 = scene.map_gvg.gvg, scene.map_gvg.cells, scene.xy0
+    gvg, edge_cells, xy0, cspace = scene.map_gvg.gvg, scene.map_gvg.cells, scene.entry, scene.cspace
 
     t = time.perf_counter()
     adjacency = scene.adjacency  # shared by the runs of one scene (compare's methods)
     rows, cols, _ = gvg.frame.pixel_of(xy0)
     robots, uncovered = _robot_components(scene, edge_cells[rows, cols])
     moments = scene.moments if settings["merge"] else None
+    standable = np.bincount(edge_cells[cspace.drivable], minlength=gvg.n_edges + 1)[1:] > 0
     group, parts = merge_components(adjacency, scene.edge_masses, scene.component_of, robots, moments=moments,
-                                    merge=settings["merge"])
+                                    merge=settings["merge"], standable=standable, radius=cspace.radius)
     n_cells = int(group.max())
     if n_cells < sum(ids.size for ids in parts):
         say(f"merged {sum(ids.size for ids in parts)} cells into {n_cells} (every cell's share >= 1 robot)")
@@ -477,7 +557,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     with ThreadPoolExecutor(max_workers=1) as pool:
         in_cells = None
         if voronoi and settings["coarse"]:
-            in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0))
+            in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0), allowed=cspace.allowed)
 
         def passes_for_J():
             return pool.submit(lambda: scene.J_start), pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
@@ -491,8 +571,8 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
         t = time.perf_counter()
         transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
         say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
-        routes, xy1, cell1 = plan_transfers(gvg, cells, xy0, cell0, transfers, group=group)
-        balance_xy, balance_cells = drive(routes, xy0, cell0)
+        routes, xy1, cell1 = plan_transfers(gvg, cspace, cells, xy0, cell0, transfers, group=group)
+        balance_xy, balance_cells, balance_legs = transfer_rounds(routes, xy0, cell0)
         seconds["transfers"] = time.perf_counter() - t
 
         def report(step, cost):
@@ -508,13 +588,14 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
             # in-cell pixel steps would be lost (baselines' module notes)
             coarse = False if in_cells is None else in_cells.result() or True  # as Scene.geodesic_lloyd's
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
-                                            coarse=coarse, refine=not settings["polish"], progress=report,
-                                            executor=pool)
+                                            coarse=coarse, refine=not settings["polish"], allowed=cspace.allowed,
+                                            progress=report, executor=pool)
             J_passes = passes_for_J()
         else:
             J_passes = passes_for_J()
             say("Frenet frames of the cells")
-            frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1)
+            frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1,
+                                                         drivable=cspace.drivable)
             seconds["frames"] = time.perf_counter() - t
             t = time.perf_counter()
             coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"],
@@ -523,6 +604,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
 
         polish, final = _polish(scene, coverage.positions[-1][np.argsort(order)], settings, say, seconds, pool)
         t = time.perf_counter()
+        say(f"motion ({settings['motion']}): robots of radius {cspace.radius:g} at {settings['max_speed']:g} a unit "
+            "of time")
+        motion = _motion(scene, settings, balance_legs, coverage.positions[:, np.argsort(order)], polish, final)
+        seconds["motion"] = time.perf_counter() - t
+        t = time.perf_counter()
         start, balanced = (future.result() for future in J_passes)
     J = {"start": start, "balanced": balanced,
          # the polish ends where it measured J (on the same grid): no pass more
@@ -530,9 +616,29 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
          else coverage_cost(grid, phi_nodes, final)}
     seconds["J"] = time.perf_counter() - t
     return CoverRun(settings, scene.map_gvg, scene.phi, masses, alloc, routes, balance_xy, balance_cells,
-                    coverage, order, group, cells, seconds, uncovered,
+                    coverage, order, group, cells, motion, scene, seconds, uncovered,
                     J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
                     polish=polish)
+
+
+def _motion(scene, settings, balance_legs, coverage, polish, final):
+    """What the robots drive (see the module notes): from their starts onto
+    the drivable pixels, then to the goals ``final`` (K, 2) by the assignment
+    (motion "plan"), or ("phases") the transfers' routes round by round
+    (``balance_legs``), every step of the ``coverage`` (T + 1, K, 2) (robots
+    by id; its first configuration is where the robots are placed in their
+    cells) and of the ``polish`` (a LloydResult, or None)."""
+    drive = Drive(scene.xy0, settings["max_speed"], settings["dt"])
+    drive.step(scene.entry_legs, "enter")
+    if settings["motion"] == "plan":
+        drive.step(drive_to_goals(scene.cspace, scene.entry, final), "drive")
+        return drive.motion()
+    for legs in balance_legs:  # the routes along the GVG, round by round
+        drive.step(legs, "balance")
+    drive_steps(drive, np.concatenate([drive.here[None], coverage]), "coverage", scene.cspace)
+    if polish is not None:
+        drive_steps(drive, polish.positions, "polish", scene.cspace)
+    return drive.motion()
 
 
 def _polish(scene, positions, settings, say, seconds, executor):

@@ -170,8 +170,10 @@ SETTINGS = (
             rule="nonnegative", gvg_default=0.0, group="gvg"),
     Setting("spur_length", "float", 1.0, "under gvg auto, prune leaf edges shorter than this",
             unit="world units", rule="nonnegative", group="gvg"),
-    Setting("robot_radius", "float", 0.15, "under gvg auto, cut leaf edges back to where they are this wide "
-            "and prune those narrower", unit="world units", rule="nonnegative", gvg_default=0.0, group="gvg"),
+    Setting("robot_radius", "float", 0.15, "the robots' radius: their centres stand and move only where the "
+            "clearance is at least this (the C-space), which the route graph's edges keep to; under gvg auto, also "
+            "cut leaf edges back to where they are this wide and prune those narrower", unit="world units",
+            rule="nonnegative", gvg_default=0.0, group="gvg"),
     Setting("component", "choice", "largest", "free components covered: the largest, or all of them with the "
             "robots split by mass and never passed between components", choices=("largest", "all"),
             commands=_COVER, group="gvg"),
@@ -201,7 +203,14 @@ SETTINGS = (
             "final J up to 2.2 % higher; without, every step is on the pixels", commands=_COVER),
     Setting("steps", "int", 400, "most coverage steps", rule="positive", commands=_COVER),
     Setting("gain", "float", 0.1, "controller gain k_g (the paper's 0.1)", rule="positive", commands=_COVER),
-    Setting("dt", "float", 1.0, "time step of the controller", rule="positive", commands=_COVER),
+    Setting("dt", "float", 1.0, "time step of the controller, and the longest time between two rows of a moving "
+            "robot in trajectory.csv", rule="positive", commands=_COVER),
+    Setting("max_speed", "float", 0.26, "the robots' top speed: no move in trajectory.csv is longer than "
+            "max_speed * dt", unit="world units / unit time", rule="positive", commands=_COVER),
+    Setting("motion", "choice", "plan", "what the robots drive: plan = the stages plan the final configuration, "
+            "then every robot drives once to its goal along a shortest path, goals matched by least total length "
+            "(ours); phases = every stage is driven as computed: the transfers along the GVG, then every step of "
+            "the coverage and the polish (the paper's)", choices=("plan", "phases"), commands=_COVER),
     # what is written
     Setting("out", "path", None, "output folder (default gvgraster-out/<map stem>/, for compare "
             "gvgraster-out/<map stem>-compare/)", group="output"),

@@ -1,7 +1,7 @@
 """The robots' motion: drives along the GVG, and coverage inside the cells.
 
-:func:`drive` replays the transfers' routes step by step. Coverage in the
-cells follows the run's ``law``: ``"voronoi"`` (:func:`cover_voronoi`) runs
+:func:`transfer_rounds` gives the configurations of the transfers, a step
+per round of their routes. Coverage in the cells follows the run's ``law``: ``"voronoi"`` (:func:`cover_voronoi`) runs
 the geodesic Lloyd of :mod:`gvgraster.baselines` on the grid cut along the
 cell boundaries, so robots never leave their cell (its ``CoverageResult``
 has no Frenet state: ``s``, ``delta`` and ``cell_cost`` are None, and its
@@ -9,7 +9,10 @@ has no Frenet state: ``s``, ``delta`` and ``cell_cost`` are None, and its
 ``"rewritten"`` run the Frenet controller of :mod:`gvgraster.control` on the
 frames of :func:`cell_frames`.
 
-Shapes: K robots; G cells; T steps.
+Robots have a body (:mod:`gvgraster.cspace`): both laws keep them on the
+drivable pixels of their cells (``allowed``, ``drivable``).
+
+Shapes: K robots; G cells; T steps; N covered pixels.
 """
 
 from __future__ import annotations
@@ -27,42 +30,46 @@ from gvgraster.geodesic import Grid
 from gvgraster.gvg import GVG
 from gvgraster.transfers import Route
 
-__all__ = ["drive", "cover_voronoi", "in_cell_graph", "cell_frames"]
+__all__ = ["transfer_rounds", "cover_voronoi", "in_cell_graph", "cell_frames"]
 
 
-def drive(routes: list[Route], positions: np.ndarray, cells_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per balance step positions (T_b + 1, K, 2) and cells (T_b + 1, K).
+def transfer_rounds(routes: list[Route], positions: np.ndarray,
+                    cells_of: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[list]]:
+    """The transfers as steps, one per round: the routes of a round are
+    driven at once, and rounds follow each other.
 
-    A route is a chain of 8-adjacent pixel centres, driven one pixel per
-    step (so a robot never cuts a corner across a blocked pixel); the routes
-    of one round are driven at once, and rounds follow each other.
+    Returns
+    -------
+    positions : (R + 1, K, 2)
+        At the start and after every round.
+    cells : (R + 1, K)
+        The robots' cells then.
+    legs : list of R lists of (robot, (P, 2) route)
+        What every round drives.
     """
-    frames_xy = [positions.copy()]
-    frames_cell = [cells_of.copy()]
     xy, cell = positions.copy(), cells_of.copy()
+    frames_xy, frames_cell, legs = [xy.copy()], [cell.copy()], []
     by_round: dict[int, list[Route]] = {}
     for route in routes:
         by_round.setdefault(route.round, []).append(route)
     for rnd in sorted(by_round):
-        moving = by_round[rnd]
-        for i in range(1, max(len(r.points) for r in moving)):
-            for route in moving:
-                if i < len(route.points):
-                    xy[route.robot] = route.points[i]
-                    if i == len(route.points) - 1:
-                        cell[route.robot] = route.dst
-            frames_xy.append(xy.copy())
-            frames_cell.append(cell.copy())
-    return np.array(frames_xy), np.array(frames_cell)
+        legs.append([(route.robot, route.points) for route in by_round[rnd]])
+        for route in by_round[rnd]:
+            xy[route.robot], cell[route.robot] = route.points[-1], route.dst
+        frames_xy.append(xy.copy())
+        frames_cell.append(cell.copy())
+    return np.array(frames_xy), np.array(frames_cell), legs
 
 
-def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int) -> CoarseGraph | None:
+def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int, *,
+                  allowed: np.ndarray | None = None) -> CoarseGraph | None:
     """The coarse graph on which :func:`cover_voronoi` starts for ``robots``
     robots: that of ``grid`` split by ``cells`` (H, W), with density ``phi``
-    (H, W) (see :func:`gvgraster.baselines.coarse_graph`); None where it
-    runs on the pixels. The pipeline builds it while the robots are balanced."""
+    (H, W) and robots standing where ``allowed`` (N,) is not 0 (see
+    :func:`gvgraster.baselines.coarse_graph`); None where it runs on the
+    pixels. The pipeline builds it while the robots are balanced."""
     in_cells, phi_in = _cut(grid, cells, phi)
-    return coarse_graph(in_cells, phi_in, robots)
+    return coarse_graph(in_cells, phi_in, robots, allowed=allowed)
 
 
 def _cut(grid: Grid, cells: np.ndarray, phi: np.ndarray) -> tuple[Grid, np.ndarray]:
@@ -73,7 +80,7 @@ def _cut(grid: Grid, cells: np.ndarray, phi: np.ndarray) -> tuple[Grid, np.ndarr
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
                   steps: int, coarse: bool | CoarseGraph = True, refine: bool = True,
-                  progress: Callable[[int, float], None] | None = None,
+                  allowed: np.ndarray | None = None, progress: Callable[[int, float], None] | None = None,
                   executor: Executor | None = None) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
@@ -95,6 +102,8 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     refine : bool
         After a coarse start, go on over the pixels (False when cover's
         polish goes on from here, on a coarse graph of its own).
+    allowed : (N,) uint8, optional
+        Robots stand only on the nodes of ``grid`` where it is not 0.
     progress : callable(step, cost), optional
     executor : concurrent.futures.Executor, optional
         For the pass of J at the start (see :func:`gvgraster.baselines.geodesic_lloyd`).
@@ -111,15 +120,16 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
             raise ValueError("coarse is not the in_cell_graph of this grid")
     else:
         in_cells, phi_in = _cut(grid, cells, phi)
-    inner = geodesic_lloyd(in_cells, phi_in, xy, steps=steps, coarse=coarse, refine=refine, progress=progress,
-                           executor=executor)
+    inner = geodesic_lloyd(in_cells, phi_in, xy, steps=steps, coarse=coarse, refine=refine, allowed=allowed,
+                           progress=progress, executor=executor)
     coverage = CoverageResult(positions=inner.positions, s=None, delta=None, cost=inner.cost, cell_cost=None,
                               cell=cell_of - 1, steps=inner.steps, converged=inner.converged)
     return coverage, np.arange(len(xy))
 
 
 def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray, xy: np.ndarray,
-                cell_of: np.ndarray) -> tuple[list[CellFrame], list[np.ndarray], list[Callable], np.ndarray]:
+                cell_of: np.ndarray, *, drivable: np.ndarray | None = None
+                ) -> tuple[list[CellFrame], list[np.ndarray], list[Callable], np.ndarray]:
     """The Frenet frame of every merged cell and the robots in it, for
     :func:`gvgraster.control.run_coverage` (laws centroid and rewritten).
 
@@ -133,6 +143,8 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     phi : (H, W) float
     xy : (K, 2)
         Positions, each in its cell ``cell_of`` (K,).
+    drivable : (H, W) bool, optional
+        Where robots may stand (default: the whole cell).
 
     Returns
     -------
@@ -140,7 +152,7 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     starts : list of (K_g, 2)
         The positions of every cell's robots.
     insides : list of callable(x, y) -> bool
-        Whether points are in the cell.
+        Whether points are in the cell (and drivable).
     order : (K,) int
         The robot id of every column of the coverage, cell after cell.
     """
@@ -158,15 +170,17 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
         mine = np.flatnonzero(cell_of == cid)
         order.extend(mine.tolist())
         starts.append(xy[mine])
-        insides.append(_inside(frame, cells, cid))
+        insides.append(_inside(frame, cells, cid, drivable))
     return frames, starts, insides, np.array(order, int)
 
 
-def _inside(frame, cells, cell_id):
+def _inside(frame, cells, cell_id, drivable):
     def inside(x, y):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         rows, cols, ok = frame.pixel_of(np.stack([x.ravel(), y.ravel()], axis=1))
         out = np.zeros(ok.shape, bool)
         out[ok] = cells[rows[ok], cols[ok]] == cell_id
+        if drivable is not None:
+            out[ok] &= drivable[rows[ok], cols[ok]]
         return out.reshape(x.shape)
     return inside

@@ -2,19 +2,22 @@
 
 Algorithm 2 (and the ideal method) only say that cell i passes a robot to its
 neighbour h. Here a real robot makes that move: the robot of cell i nearest
-the node that i's edge shares with h's edge drives onto its own edge, along
-it to the shared node, and into h's edge, stopping inside h's cell. Every
-point of the route is on a free pixel of cell i or h, or on a GVG pixel.
+the node that i's edge shares with h's edge drives onto its own edge (through
+its cell where it can), along it to the shared node, and into h's edge,
+stopping inside h's cell. A robot has a body (:mod:`gvgraster.cspace`): the
+route keeps to drivable pixels, going round the stretches of the GVG where
+the robot does not fit (a narrow spot, a speck that cleaning removed) by
+shortest drivable paths, and every step between its pixels is one of the
+drivable grid's (no corner cut).
 
 Shapes: K robots; P points of a route.
 """
 
+import functools
 from collections import defaultdict
 
 import networkx as nx
 import numpy as np
-
-from gvgraster.paths import free_path
 
 __all__ = ["Route", "net_transfers", "plan_transfers", "route_to_neighbour"]
 
@@ -38,48 +41,57 @@ class Route:
         self.round, self.robot, self.src, self.dst, self.points = round, robot, src, dst, points
 
 
-def _onto_edge(gvg, cells, cell, xy, path):
-    """Pixels from the robot at ``xy`` to the nearest pixel of its edge, through its cell."""
+def _onto_edge(gvg, cspace, in_cells, cells, cell, xy, path):
+    """Pixels from the robot at ``xy`` to the nearest drivable pixel of its
+    edge in its cell (its edge ``path`` (P, 2)), through its cell's drivable
+    pixels where they join, and that pixel's index in ``path``."""
     (r0,), (c0,), _ = gvg.frame.pixel_of(xy)
-    k = int(np.argmin((path[:, 0] - r0) ** 2 + (path[:, 1] - c0) ** 2))
+    drivable = cspace.drivable
+    mine = np.flatnonzero(drivable[path[:, 0], path[:, 1]] & (cells[path[:, 0], path[:, 1]] == cell))
+    mine = mine if mine.size else np.arange(len(path))  # none: the nearest pixel, which _connect goes round
+    k = int(mine[np.argmin((path[mine, 0] - r0) ** 2 + (path[mine, 1] - c0) ** 2)])
     target = path[k]
     n = int(max(abs(target[0] - r0), abs(target[1] - c0))) + 1
     line = np.rint(np.linspace([r0, c0], target, n + 1)).astype(int)
-    if (cells[line[:, 0], line[:, 1]] == cell).all():
+    if (cells[line[:, 0], line[:, 1]] == cell).all() and drivable[line[:, 0], line[:, 1]].all():
         return line, k
-    # the straight line leaves the cell: the shortest path through the cell,
-    # or through the free space if the cell is in pieces
-    try:
-        return free_path(lambda box: cells[box] == cell, np.array([r0, c0]), target, cells.shape,
-                         bounds=_cell_box(cells, cell)), k
-    except ValueError:
-        return free_path(lambda box: gvg.free[box], np.array([r0, c0]), target, cells.shape), k
+    # the straight line leaves the cell's drivable pixels: the shortest path
+    # through them, or _connect's through all drivable pixels
+    inside = cspace.path((r0, c0), target, grid=in_cells()) if drivable[tuple(target)] else None
+    return (np.array([[r0, c0], target]) if inside is None else inside), k
 
 
-def _cell_box(cells, cell):
-    """The bounding box (rows, cols) of the pixels of ``cell``."""
-    inside = cells == cell
-    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
-    return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
-
-
-def _connect(cells, pixels):
-    """Make a pixel route 8-connected through the cells: its pixels outside
-    them (a removed speck under the GVG) are dropped, and each gap
-    (also from a node pixel to an edge's first pixel across the junction) is
-    bridged by the shortest path through the cells. Driving between
-    8-neighbours then never crosses a blocked pixel."""
-    pixels = pixels[cells[pixels[:, 0], pixels[:, 1]] > 0]
-    gaps = np.flatnonzero(np.abs(np.diff(pixels, axis=0)).max(axis=1) > 1)
+def _connect(cspace, pixels):
+    """A pixel route made drivable: its pixels where a robot does not fit
+    are dropped (a narrow spot, a removed speck under the GVG), and each
+    step that is not a step of the drivable grid (a gap, or a diagonal that
+    cuts a corner) is bridged by the shortest path of drivable pixels."""
+    drivable = cspace.drivable
+    pixels = pixels[drivable[pixels[:, 0], pixels[:, 1]]]
+    pixels = pixels[np.r_[True, (np.diff(pixels, axis=0) != 0).any(axis=1)]]
+    step = np.diff(pixels, axis=0)
+    a = pixels[:-1]
+    far = np.abs(step).max(axis=1) > 1
+    cut = ~far & (step != 0).all(axis=1) & ~(drivable[a[:, 0] + step[:, 0], a[:, 1]]
+                                              & drivable[a[:, 0], a[:, 1] + step[:, 1]])
+    gaps = np.flatnonzero(far | cut)
     if not gaps.size:
         return pixels
     parts, last = [], 0
     for g in gaps:
-        a, b = pixels[g], pixels[g + 1]
-        parts += [pixels[last:g], free_path(lambda box: cells[box] > 0, a, b, cells.shape)[:-1]]
+        parts += [pixels[last:g], _bridge(cspace, pixels[g], pixels[g + 1])[:-1]]
         last = g + 1
     parts.append(pixels[last:])
     return np.concatenate(parts)
+
+
+def _bridge(cspace, a, b):
+    """The shortest drivable path from pixel a to pixel b, which a drivable
+    component joins."""
+    path = cspace.path(a, b)
+    if path is None:
+        raise RuntimeError(f"no drivable path joins pixels {tuple(a)} and {tuple(b)} of one component")
+    return path
 
 
 def _toward(path, k, at_start):
@@ -110,12 +122,15 @@ def _shared(gvg, group, src, dst):
     return out
 
 
-def route_to_neighbour(gvg, cells, src, dst, xy, *, group=None):
+def route_to_neighbour(gvg, cspace, cells, src, dst, xy, *, group=None, in_cells=None):
     """World route of a robot at ``xy`` in cell ``src`` into the adjacent cell ``dst``.
 
     Parameters
     ----------
     gvg : gvgraster.gvg.GVG
+    cspace : gvgraster.cspace.CSpace
+        Where the robot fits; ``xy`` is on a drivable pixel, and so is some
+        pixel of ``dst``.
     cells : (H, W) int32
         Cell labels (merged cells, when ``group`` is given).
     src, dst : int
@@ -124,20 +139,25 @@ def route_to_neighbour(gvg, cells, src, dst, xy, *, group=None):
         The robot's world position, in cell ``src``.
     group : (E + 1,) int, optional
         The merged cell of every GVG edge id (:func:`gvgraster.cells.merge_cells`).
+    in_cells : callable, optional
+        Gives ``cspace.split(cells)``, made when first needed.
 
     Returns
     -------
     (P, 2) float
         From ``xy`` onto the edge of ``src`` at the shared node nearest the
         robot, along it to that node, and into the edge of ``dst`` there up
-        to the node circle's radius (or half the edge).
+        to the node circle's radius (or half the edge), on drivable pixels;
+        every piece between two points is a step of the drivable grid, and
+        the last point is in ``dst``.
     """
     meets = _shared(gvg, group, src, dst)
     if not meets:
         raise ValueError(f"cells {src} and {dst} are not adjacent")
     node, (u1, v1, e1), (u2, v2, e2) = min(
         meets, key=lambda m: np.hypot(*(np.asarray(gvg.graph.nodes[m[0]]["xy"]) - xy)))
-    lead, k = _onto_edge(gvg, cells, src, xy, e1["pixels"])
+    in_cells = functools.cache(lambda: cspace.split(cells)) if in_cells is None else in_cells
+    lead, k = _onto_edge(gvg, cspace, in_cells, cells, src, xy, e1["pixels"])
     path1 = e1["pixels"]
     options = ([True] if node == u1 else []) + ([False] if node == v1 else [])
     along = min((_toward(path1, k, at_start) for at_start in options), key=len)
@@ -146,9 +166,12 @@ def route_to_neighbour(gvg, cells, src, dst, xy, *, group=None):
     reach = min(gvg.graph.nodes[node]["radius"], e2["length"] / 2) / gvg.resolution
     steps = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path2, axis=0).T))]
     into = path2[: max(1, int(np.searchsorted(steps, reach)) + 1)]
-    pixels = np.concatenate([lead, along, node_rc, into])
-    keep = np.r_[True, (np.diff(pixels, axis=0) != 0).any(axis=1)]
-    points = gvg.frame.centres(*_connect(cells, pixels[keep]).T)
+    pixels = _connect(cspace, np.concatenate([lead, along, node_rc, into]))
+    if cells[tuple(pixels[-1])] != dst:  # no drivable pixel of dst on the way: on to the one nearest the node
+        rows, cols = np.nonzero((cells == dst) & cspace.drivable)
+        at = int(np.argmin((rows - node_rc[0, 0]) ** 2 + (cols - node_rc[0, 1]) ** 2))
+        pixels = np.concatenate([pixels, _bridge(cspace, pixels[-1], (rows[at], cols[at]))[1:]])
+    points = gvg.frame.centres(*pixels.T)
     points[0] = xy
     return points
 
@@ -202,12 +225,14 @@ def net_transfers(transfers):
     return sorted(moves)
 
 
-def plan_transfers(gvg, cells, positions, robot_cell, transfers, *, group=None):
+def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, group=None):
     """Turn the cell-level transfers of a balancing run into robot routes.
 
     Parameters
     ----------
     gvg : gvgraster.gvg.GVG
+    cspace : gvgraster.cspace.CSpace
+        Where the robots fit; they stand on drivable pixels.
     cells : (H, W) int32
     positions : (K, 2) float
         World positions of the robots before balancing.
@@ -230,11 +255,12 @@ def plan_transfers(gvg, cells, positions, robot_cell, transfers, *, group=None):
     -----
     The robot that leaves cell i for h is the one of cell i nearest the node
     that their edges share: the cheapest to move. A Python loop over
-    transfers; each route costs O(P) plus, rarely, a path search in the
-    robot's cell.
+    transfers; each route costs O(P) plus, rarely, path searches that stop
+    at their ends.
     """
     positions = np.array(positions, float)
     robot_cell = np.array(robot_cell, int)
+    in_cells = functools.cache(lambda: cspace.split(cells))  # made if a robot's way onto its edge needs it
     routes = []
     for rnd, src, dst in transfers:
         nodes = sorted({m[0] for m in _shared(gvg, group, src, dst)})
@@ -245,7 +271,7 @@ def plan_transfers(gvg, cells, positions, robot_cell, transfers, *, group=None):
         d = np.hypot(positions[members, None, 0] - node_xy[None, :, 0],
                      positions[members, None, 1] - node_xy[None, :, 1]).min(axis=1)
         robot = int(members[np.argmin(d)])
-        points = route_to_neighbour(gvg, cells, src, dst, positions[robot], group=group)
+        points = route_to_neighbour(gvg, cspace, cells, src, dst, positions[robot], group=group, in_cells=in_cells)
         routes.append(Route(rnd, robot, src, dst, points))
         positions[robot] = points[-1]
         robot_cell[robot] = dst

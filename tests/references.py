@@ -280,3 +280,30 @@ def public_maps():
                 named.add((y.parent / line.split(":", 1)[1].strip()).resolve())
     images = [p for p in sorted(PUBLIC.rglob("*")) if p.suffix in (".png", ".pgm") and p.resolve() not in named]
     return yamls + sorted(PUBLIC.rglob("*.map")) + images
+
+
+def read_trajectory(path):
+    """trajectory.csv as arrays, in the file's order: step (R,), t (R,),
+    phase (R,) str, robot (R,), xy (R, 2), cell (R,)."""
+    import csv
+
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    step = np.array([int(r["step"]) for r in rows])
+    t = np.array([float(r["t"]) for r in rows])
+    phase = np.array([r["phase"] for r in rows])
+    robot = np.array([int(r["robot"]) for r in rows])
+    xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
+    cell = np.array([int(r["cell"]) for r in rows])
+    return step, t, phase, robot, xy, cell
+
+
+def first_and_last(path):
+    """(K, 2) every robot's first and (K, 2) last position in trajectory.csv
+    (a robot stands still after its last row), and the cell of the last."""
+    step, t, _, robot, xy, cell = read_trajectory(path)
+    order = np.lexsort((t, robot))
+    robot, xy, cell = robot[order], xy[order], cell[order]
+    first = np.r_[0, np.flatnonzero(np.diff(robot)) + 1]
+    last = np.r_[first[1:] - 1, len(robot) - 1]
+    return xy[first], xy[last], cell[last]

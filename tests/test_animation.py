@@ -1,5 +1,6 @@
-"""`gvgraster cover --animate`: coverage.gif shows the run, its last frame
-the final positions; at most 15 s at 10 fps; mp4 only with imageio-ffmpeg.
+"""`gvgraster cover --animate`: coverage.gif shows the motion as written, its
+first frame the start and its last the final positions; at most 15 s at 10
+fps; mp4 only with imageio-ffmpeg.
 
 The frame's layout is figures.ANIMATION_LAYOUT: a title band on top, below
 it the axes filling the frame, showing the cells' bounding box with a 5 %
@@ -20,8 +21,8 @@ from scipy.optimize import linear_sum_assignment
 
 import gvgraster
 from gvgraster.cli import main
-from gvgraster.figures import ANIMATION_LAYOUT, _frame_steps
-from references import MAPS, PUBLIC
+from gvgraster.figures import ANIMATION_LAYOUT, _frame_times
+from references import MAPS, PUBLIC, first_and_last, read_trajectory
 
 PAPER = ["cover", MAPS / "paper_four_holes.png", "--config", MAPS / "paper_four_holes.toml"]
 MAX_BYTES = 10_000_000
@@ -90,17 +91,10 @@ def assert_markers_at(rgb, want):
         assert nearest.max() <= 8.0
 
 
-def final_positions(out):
-    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=(0, 2, 3, 4))
-    steps = table[:, 0]
-    first, last = table[steps == 0], table[steps == steps.max()]
-    return first[np.argsort(first[:, 1]), 2:], last[np.argsort(last[:, 1]), 2:], int(steps.max()) + 1
-
-
 def test_the_papers_gif_ends_at_the_final_positions(paper):
     cells = cv2.imread(str(paper / "cells.png"), cv2.IMREAD_UNCHANGED)
-    start, final, n_steps = final_positions(paper)
-    assert n_steps > 150  # so that the frames are a subsample
+    start, final, _ = first_and_last(paper / "trajectory.csv")
+    assert read_trajectory(paper / "trajectory.csv")[0].max() > 150  # so that the frames are a subsample
     with Image.open(paper / "coverage.gif") as gif:
         assert gif.format == "GIF" and 20 <= gif.n_frames <= 150
         extent = view_extent(cells)
@@ -115,7 +109,7 @@ def test_at_most_15_seconds_at_10_fps(paper):
             gif.seek(i)
             durations.append(gif.info["duration"])
         assert gif.n_frames == 150
-    assert set(durations) == {100} and sum(durations) == 15_000  # every frame differs: its title names the step
+    assert set(durations) == {100} and sum(durations) == 15_000  # every frame differs: its title names the time
 
 
 def test_the_gif_stays_small(paper):
@@ -131,26 +125,29 @@ def test_no_gif_without_animate(tmp_path):
     assert not list(out.glob("coverage.*"))
 
 
-@pytest.mark.parametrize("n_steps, most, want", [(1, 150, [0]), (5, 150, [0, 1, 2, 3, 4]), (150, 150, None),
-                                                 (151, 150, None), (10_000, 150, None), (7, 2, [0, 6])])
-def test_frame_steps_keep_the_first_and_last(n_steps, most, want):
-    steps = _frame_steps(n_steps, most)
-    assert steps[0] == 0 and steps[-1] == n_steps - 1 and len(steps) == min(n_steps, most)
-    assert (np.diff(steps) > 0).all()
+@pytest.mark.parametrize("times, most, want", [([0.0], 150, [0]), ([0, 1, 1, 2.5, 2], 150, [0, 1, 2, 2.5]),
+                                               (np.arange(150.0), 150, None), (np.arange(151.0), 150, None),
+                                               (np.arange(10_000.0), 150, None), ([0, 3, 7], 2, [0, 7])])
+def test_frame_times_keep_the_first_and_last(times, most, want):
+    frames = _frame_times(times, most)
+    assert frames[0] == min(times) and frames[-1] == max(times) and len(frames) == min(len(set(times)), most)
+    assert (np.diff(frames) > 0).all()
     if want is not None:
-        assert steps.tolist() == want
+        assert frames.tolist() == want
 
 
-def test_a_short_run_by_the_api_shows_every_step(tmp_path):
-    run = gvgraster.cover(str(MAPS / "t_junction.png"), robots=6, steps=4, polish=False, method="paper")
+def test_a_short_run_by_the_api_shows_every_row_time(tmp_path):
+    run = gvgraster.cover(str(MAPS / "t_junction.png"), robots=6, steps=4, polish=False, method="paper",
+                          max_speed=10.0)
     folder = gvgraster.write_results(run, tmp_path / "out", figures=False, animate="gif")
-    trajectory = run.trajectory()
-    assert len(trajectory) <= 150
+    step, t, _, _, _, _ = read_trajectory(folder / "trajectory.csv")
+    assert step.max() + 1 <= 150
     cells = cv2.imread(str(folder / "cells.png"), cv2.IMREAD_UNCHANGED)
+    start, final, _ = first_and_last(folder / "trajectory.csv")
     with Image.open(folder / "coverage.gif") as gif:
-        assert gif.n_frames == len(trajectory)
-        assert_markers_at(frame_rgb(gif, gif.n_frames - 1), to_pixels(trajectory[-1], view_extent(cells),
-                                                                      gif.size))
+        assert gif.n_frames == step.max() + 1
+        assert_markers_at(frame_rgb(gif, 0), to_pixels(start, view_extent(cells), gif.size))
+        assert_markers_at(frame_rgb(gif, gif.n_frames - 1), to_pixels(final, view_extent(cells), gif.size))
     with pytest.raises(ValueError, match="animate must be one of 'off', 'gif', 'mp4', got 'avi'"):
         gvgraster.write_results(run, tmp_path / "bad", animate="avi")
     assert not (tmp_path / "bad").exists()

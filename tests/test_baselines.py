@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from gvgraster.baselines import coarse_factor, geodesic_lloyd, lloyd, through_walls
+from gvgraster.baselines import coarse_factor, geodesic_lloyd, lloyd
+from gvgraster.frame import Frame
+from gvgraster.motion import through_walls
 from gvgraster.geodesic import Grid, coverage_cost
 from references import PUBLIC, geodesic_cost, plain_geodesic_lloyd, random_hole_map, read_free
 
@@ -52,17 +54,22 @@ def test_two_robots_in_a_corridor_end_near_the_best_pair():
         np.testing.assert_allclose(np.sort(res.positions[-1][:, 0]), [10, 30], atol=1.5)
 
 
+def _moves(traj):
+    """The moves (start, end) of every robot between consecutive steps of (T + 1, K, 2)."""
+    return traj[:-1].reshape(-1, 2), traj[1:].reshape(-1, 2)
+
+
 def test_through_walls_counts_moves_that_cross_a_blocked_pixel():
     free = np.ones((5, 9), bool)
     free[:, 4] = False  # a wall at x in [4, 5)
     traj = np.array([[[1.5, 2.5], [1.5, 0.5]],
                      [[7.5, 2.5], [3.5, 0.5]],   # robot 0 jumps the wall; robot 1 moves on its side
                      [[7.5, 2.5], [3.5, 0.5]]])  # nobody moves
-    assert through_walls(traj, free, resolution=1.0, origin=(0.0, 0.0)) == 1
-    assert through_walls(traj[:, 1:], free, resolution=1.0, origin=(0.0, 0.0)) == 0
+    assert through_walls(Frame(free.shape, 1.0, (0.0, 0.0)), free, *_moves(traj)) == 1
+    assert through_walls(Frame(free.shape, 1.0, (0.0, 0.0)), free, *_moves(traj[:, 1:])) == 0
     # the same in a frame of 0.5 m per pixel, origin (-2, 3)
     world = traj * 0.5 + np.array([-2.0, 3.0])
-    assert through_walls(world, free, resolution=0.5, origin=(-2.0, 3.0)) == 1
+    assert through_walls(Frame(free.shape, 0.5, (-2.0, 3.0)), free, *_moves(world)) == 1
 
 
 def test_lloyd_jumps_through_walls_where_geodesic_lloyd_goes_round():
@@ -74,7 +81,7 @@ def test_lloyd_jumps_through_walls_where_geodesic_lloyd_goes_round():
     res = lloyd(grid, np.ones(grid.n), start, steps=1)
     # the right robot's Euclidean region holds the right room: its mass centre is there
     assert res.positions[-1, 1, 0] > 23
-    assert through_walls(res.positions, covered, resolution=1.0, origin=(0.0, 0.0)) == 1
+    assert through_walls(Frame(covered.shape, 1.0, (0.0, 0.0)), covered, *_moves(res.positions)) == 1
     geo = geodesic_lloyd(grid, np.ones(grid.n), start)
     # geodesic regions: one robot goes through the door into the right room
     assert (geo.positions[-1, :, 0] > 23).sum() == 1 and (geo.positions[-1, :, 0] < 21).sum() == 1
@@ -278,10 +285,12 @@ def test_a_coarse_graph_built_once_starts_runs_as_their_own_would(monkeypatch):
         assert own.coarse > 0
         np.testing.assert_array_equal(reused.positions, own.positions)
         np.testing.assert_array_equal(reused.cost, own.cost)
-    with pytest.raises(ValueError, match="another grid, density or robot count"):
+    with pytest.raises(ValueError, match="another grid, density, robot count or standing mask"):
         geodesic_lloyd(grid, phi.copy(), start, coarse=shared)
-    with pytest.raises(ValueError, match="another grid, density or robot count"):
+    with pytest.raises(ValueError, match="another grid, density, robot count or standing mask"):
         geodesic_lloyd(grid, phi, start[:1], coarse=shared)
+    with pytest.raises(ValueError, match="another grid, density, robot count or standing mask"):
+        geodesic_lloyd(grid, phi, start, coarse=shared, allowed=np.ones(grid.n, np.uint8))
     assert coarse_graph(Grid.from_mask(np.ones((8, 8), bool)), np.ones(64), 3) is None  # runs on its pixels
 
 

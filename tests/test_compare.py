@@ -9,7 +9,7 @@ import pytest
 
 from gvgraster.cli import METHODS_DEFAULT, main
 from gvgraster.compare import METHODS
-from references import MAPS, geodesic_cost
+from references import MAPS, first_and_last, geodesic_cost, read_trajectory
 
 T_JUNCTION = MAPS / "t_junction.png"
 
@@ -58,8 +58,7 @@ def test_compare_writes_every_method_from_the_same_start(compared, covered, in_c
     cells = cv2.imread(str(covered / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
     mask = cells > 0
     phi = np.ones(mask.shape)
-    start = np.array([[float(r["x"]), float(r["y"])] for r in read_rows(covered / "trajectory.csv")
-                      if r["step"] == "0"])
+    start, _, _ = first_and_last(covered / "trajectory.csv")
     assert data["methods"][0]["J_start"] == pytest.approx(geodesic_cost(mask, phi, start)[0], rel=1e-9)
     for m in data["methods"]:
         assert len(m["final_positions"]) == 6
@@ -67,11 +66,15 @@ def test_compare_writes_every_method_from_the_same_start(compared, covered, in_c
         assert m["J_final"] == pytest.approx(want, rel=1e-9) and m["unreached_pixels"] == unreached == 0
         assert m["J_final"] < m["J_start"], m["name"]
     by = {m["name"]: m for m in data["methods"]}
-    assert by["geodesic-lloyd"]["through_walls"] == 0 and by["gvg-voronoi"]["through_walls"] == 0
+    assert all(by[name]["through_walls"] == 0 for name in METHODS if name != "lloyd")
+    assert by["lloyd"]["through_walls"] > 0  # the textbook Lloyd jumps across the T's holes
+    assert all(m["distance_max"] <= m["distance_total"] and m["makespan"] > 0 for m in data["methods"])
     # gvg-polish is cover with the defaults, gvg-voronoi with --no-polish, from the same seed
     for name, out in (("gvg-polish", covered), ("gvg-voronoi", in_cells)):
         run = json.loads((out / "run.json").read_text())
         assert run["J"]["final"] == pytest.approx(by[name]["J_final"], rel=1e-12), name
+        assert run["motion"]["distance"]["total"] == pytest.approx(by[name]["distance_total"], rel=1e-12), name
+        assert run["motion"]["makespan"] == pytest.approx(by[name]["makespan"], rel=1e-12), name
     rows = read_rows(compared / "compare.csv")
     assert [r["method"] for r in rows] == list(METHODS)
     assert float(rows[-1]["J_final"]) == by["geodesic-lloyd"]["J_final"]
@@ -97,17 +100,14 @@ def test_cover_reports_J_start_balanced_and_final(covered):
     assert run["settings"]["method"] == "ideal"
     # the polish ends where its J is lowest, and starts where the cells' coverage ended
     assert run["J"]["final"] <= run["polish"]["J_before"]
-    rows = read_rows(covered / "trajectory.csv")
-    last = max(int(r["step"]) for r in rows)
     cells = cv2.imread(str(covered / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
     mask = cells > 0
-    final = [[float(r["x"]), float(r["y"])] for r in rows if int(r["step"]) == last]
+    _, final, _ = first_and_last(covered / "trajectory.csv")
     assert run["J"]["final"] == pytest.approx(geodesic_cost(mask, np.ones(mask.shape), final)[0], rel=1e-9)
-    polish = [r for r in rows if r["phase"] == "polish"]
-    assert len(polish) == 6 * run["polish"]["steps"]
-    for r in polish:  # robots may change cells: every row's cell is the cell under the robot
-        x, y = float(r["x"]), float(r["y"])
-        assert cells[cells.shape[0] - 1 - int(np.floor(y)), int(np.floor(x))] == int(r["cell"])
+    _, _, phase, _, xy, cell = read_trajectory(covered / "trajectory.csv")
+    assert set(phase) == {"start", "drive"}  # the plan: every robot drives once, to its goal
+    # every row's cell is the cell under the robot
+    assert (cells[cells.shape[0] - 1 - np.floor(xy[:, 1]).astype(int), np.floor(xy[:, 0]).astype(int)] == cell).all()
 
 
 @pytest.mark.parametrize("argv,message", [
@@ -124,14 +124,15 @@ def test_bad_compare_input_is_one_line_and_writes_nothing(argv, message, tmp_pat
     assert not out.exists() and not list(tmp_path.iterdir())
 
 
-def test_voronoi_law_keeps_robots_in_their_cells_and_lowers_its_cost(covered):
-    cells = cv2.imread(str(covered / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
-    rows = list(read_rows(covered / "trajectory.csv"))
-    cov = [r for r in rows if r["phase"] == "coverage"]
-    xy = np.array([[float(r["x"]), float(r["y"])] for r in cov])
-    label = cells[cells.shape[0] - 1 - np.floor(xy[:, 1]).astype(int), np.floor(xy[:, 0]).astype(int)]
-    assert (label == np.array([int(r["cell"]) for r in cov])).all()
-    h = np.array([float(r["H"]) for r in read_rows(covered / "cost.csv")])
+def test_voronoi_law_keeps_robots_in_their_cells_and_lowers_its_cost(tmp_path_factory):
+    """Driven as computed (motion phases), every robot stays in its cell
+    through the coverage: its rows there are in the cell it ends in."""
+    out = cover(tmp_path_factory, "--no-polish", "--motion", "phases")
+    _, _, phase, robot, _, cell = read_trajectory(out / "trajectory.csv")
+    _, _, final_cell = first_and_last(out / "trajectory.csv")
+    cov = phase == "coverage"
+    assert cov.any() and (cell[cov] == final_cell[robot[cov]]).all()
+    h = np.array([float(r["H"]) for r in read_rows(out / "cost.csv")])
     assert h[-1] == h.min() < h[0]
 
 
@@ -149,9 +150,7 @@ def test_cover_with_defaults_never_makes_coverage_worse(seed, tmp_path):
     cells = cv2.imread(str(out / "cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
     mask = cells > 0
     x = np.broadcast_to(np.arange(mask.shape[1]) + 0.5, mask.shape)
-    rows = read_rows(out / "trajectory.csv")
-    last = max(int(r["step"]) for r in rows)
-    final = [[float(r["x"]), float(r["y"])] for r in rows if int(r["step"]) == last]
+    _, final, _ = first_and_last(out / "trajectory.csv")
     assert run["J"]["final"] == pytest.approx(geodesic_cost(mask, 1 + x / 50, final)[0], rel=1e-9)
 
 

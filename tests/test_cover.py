@@ -8,7 +8,7 @@ import pytest
 
 from gvgraster.cli import main
 from gvgraster.occupancy import world_to_pixel
-from references import MAPS, read_free
+from references import MAPS, first_and_last, read_free, read_trajectory
 from test_golden import GOLDEN, first_field_difference
 
 PAPER = ["cover", MAPS / "paper_four_holes.png", "--config", MAPS / "paper_four_holes.toml"]
@@ -43,16 +43,6 @@ def read_rows(path):
         return list(csv.DictReader(handle))
 
 
-def trajectory(out):
-    rows = read_rows(out / "trajectory.csv")
-    step = np.array([int(r["step"]) for r in rows])
-    robot = np.array([int(r["robot"]) for r in rows])
-    xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
-    cell = np.array([int(r["cell"]) for r in rows])
-    phase = np.array([r["phase"] for r in rows])
-    return step, phase, robot, xy, cell
-
-
 def cells_image(out):
     import cv2
 
@@ -63,32 +53,32 @@ def cells_image(out):
 def test_every_trajectory_point_is_free_and_in_its_cell(run, request):
     out = request.getfixturevalue(run)
     cells = cells_image(out)
-    step, phase, robot, xy, cell = trajectory(out)
+    step, t, phase, robot, xy, cell = read_trajectory(out / "trajectory.csv")
     rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
     rows, cols = np.floor(rows + 0.5).astype(int), np.floor(cols + 0.5).astype(int)
     assert ((rows >= 0) & (rows < cells.shape[0]) & (cols >= 0) & (cols < cells.shape[1])).all()
     label = cells[rows, cols]
     assert (label > 0).all(), "a robot stood on a blocked pixel"
-    # in coverage every robot stays in its own cell
-    cov = phase == "coverage"
-    assert (label[cov] == cell[cov]).all()
-    # steps increase over both phases, every robot at every step
-    steps = np.unique(step)
-    assert (np.diff(steps) == 1).all() and steps[0] == 0
-    assert (np.bincount(step) == robot.max() + 1).all()
-    assert phase[step == steps.max()][0] in ("coverage", "polish") and phase[0] == "balance"
-    # the phases follow each other: balance, coverage, polish
-    order = {"balance": 0, "coverage": 1, "polish": 2}
-    assert (np.diff([order[p] for p in phase[np.r_[0, np.flatnonzero(np.diff(step)) + 1]]]) >= 0).all()
+    assert (label == cell).all()  # the cell under the robot
+    # rows in order of step, then robot; step numbers the distinct times (rounded alike in t)
+    assert ((np.diff(step) == 1) | ((np.diff(step) == 0) & (np.diff(robot) > 0))).all() and step[0] == 0
+    assert (np.diff(t) >= 0).all() and (np.diff(t)[np.diff(step) == 0] == 0).all()
+    # every robot starts at t = 0, then its rows follow the phases in order
+    k = robot.max() + 1
+    assert (robot[:k] == np.arange(k)).all() and (t[:k] == 0).all() and (phase[:k] == "start").all()
+    order = {"start": 0, "enter": 1, "balance": 2, "coverage": 3, "polish": 4, "drive": 5}
+    for r in range(k):
+        assert (np.diff([order[p] for p in phase[robot == r]]) >= 0).all()
+    motion = json.loads((out / "run.json").read_text())["settings"]["motion"]
+    assert set(phase) <= ({"start", "drive"} if motion == "plan" else {"start", "balance", "coverage", "polish"})
 
 
 @pytest.mark.parametrize("run", ["paper", "t_uniform"])
 def test_robots_end_in_their_allocated_cells(run, request):
     out = request.getfixturevalue(run)
     alloc = json.loads((out / "allocation.json").read_text())
-    step, _, robot, xy, cell = trajectory(out)
-    last = step == step.max()
-    counts = np.bincount(cell[last], minlength=len(alloc["cells"]) + 1)[1:]
+    _, _, cell = first_and_last(out / "trajectory.csv")
+    counts = np.bincount(cell, minlength=len(alloc["cells"]) + 1)[1:]
     assert counts.tolist() == [c["final"] for c in alloc["cells"]]
     assert sum(c["final"] for c in alloc["cells"]) == alloc["robots"]
     assert all(c["final"] >= 1 for c in alloc["cells"])
@@ -104,10 +94,7 @@ def test_cost_falls_and_robots_converge(run, request):
     assert rise < 0.01 * fall, f"H rose by {rise:.4g} against a fall of {fall:.4g}"
     run_info = json.loads((out / "run.json").read_text())
     assert run_info["coverage"]["converged"] and run_info["coverage"]["steps"] <= 400
-    step, phase, robot, xy, _ = trajectory(out)
-    k = robot.max() + 1
-    last_two = xy[-2 * k:].reshape(2, k, 2)
-    assert np.hypot(*(last_two[1] - last_two[0]).T).max() < 0.1
+    assert len(h) == run_info["coverage"]["steps"] + 1
 
 
 def test_paper_scenario_matches_goldens(paper):
@@ -120,24 +107,24 @@ def test_paper_scenario_matches_goldens(paper):
         want = read_rows(GOLDEN / "cover_paper" / name)
         assert len(got) == len(want), name
         for g, w in zip(got, want):
-            assert g["step"] == w["step"]
-            assert float(g["H"]) == pytest.approx(float(w["H"]), rel=1e-9), f"{name} step {w['step']}"
-    step, _, robot, xy, _ = trajectory(paper)
+            assert g["coverage_step"] == w["coverage_step"]
+            assert float(g["H"]) == pytest.approx(float(w["H"]), rel=1e-9), f"{name} step {w['coverage_step']}"
+    _, last, _ = first_and_last(paper / "trajectory.csv")
     final = read_rows(GOLDEN / "cover_paper" / "final.csv")
-    assert int(final[0]["step"]) == step.max()
+    assert [int(r["robot"]) for r in final] == list(range(len(last)))
     want = np.array([[float(r["x"]), float(r["y"])] for r in final])
-    np.testing.assert_allclose(xy[step == step.max()], want, atol=1e-6)
+    np.testing.assert_allclose(last, want, atol=1e-6)
 
 
 def test_paper_scenario_writes_the_figures(paper):
     names = sorted(p.name for p in paper.iterdir())
     assert names == ["allocation.json", "cells.png", "cost.csv", "fig_allocation.png", "fig_balance.png",
                      "fig_cost.png", "fig_coverage.png", "fig_gvg.png", "free.png", "gvg.graphml",
-                     "gvg.json", "route_graph.geojson", "run.json", "trajectory.csv"]
+                     "gvg.json", "paths.geojson", "route_graph.geojson", "run.json", "trajectory.csv"]
     info = json.loads((paper / "run.json").read_text())
     assert info["settings"]["density"] == "1e-8*((x-186)**2+(y-86)**2)"
     assert info["settings"]["robots"] == 20 and info["seed"] == 1
-    assert set(info["seconds"]) >= {"gvg", "cells", "balance", "transfers", "coverage"}
+    assert set(info["seconds"]) >= {"gvg", "cells", "cspace", "balance", "transfers", "coverage", "motion"}
     assert "numpy" in info["versions"]
 
 
@@ -159,9 +146,9 @@ def test_another_seed_gives_another_start(tmp_path):
     out = tmp_path / "s2"
     assert main([str(a) for a in PAPER] + ["--seed", "2", "--out", str(out), "--quiet", "--no-figures",
                                            "--steps", "5"]) == 0
-    step, _, _, xy, _ = trajectory(out)
+    _, last, _ = first_and_last(out / "trajectory.csv")
     ref = read_rows(GOLDEN / "cover_paper" / "final.csv")
-    assert not np.allclose(xy[step == step.max()][:3], [[float(r["x"]), float(r["y"])] for r in ref[:3]])
+    assert not np.allclose(last[:3], [[float(r["x"]), float(r["y"])] for r in ref[:3]])
 
 
 def test_flags_override_config(tmp_path):
@@ -184,9 +171,8 @@ def test_start_positions_from_csv(tmp_path):
     out = tmp_path / "o"
     assert main(["cover", str(MAPS / "corridor.png"), "--start", str(start), "--out", str(out),
                  "--no-figures", "--quiet", "--steps", "2"]) == 0
-    step, _, robot, xy, _ = trajectory(out)
-    assert robot.max() == 3
-    np.testing.assert_allclose(xy[step == 0], [[cols[k] + 0.5, free.shape[0] - rows[k] - 0.5] for k in pick])
+    first, _, _ = first_and_last(out / "trajectory.csv")
+    np.testing.assert_allclose(first, [[cols[k] + 0.5, free.shape[0] - rows[k] - 0.5] for k in pick])
 
 
 @pytest.mark.parametrize("argv, fragment", [
@@ -257,10 +243,10 @@ def test_fewer_robots_than_cells_merges_cells_until_each_holds_a_robot(tmp_path)
     assert sum(c["final"] for c in alloc["cells"]) == 4 and min(c["final"] for c in alloc["cells"]) >= 1
     info = json.loads((out / "run.json").read_text())
     assert info["cells"] == n and info["cells_before_merge"] == 9
-    step, phase, robot, xy, cell = trajectory(out)
+    _, _, _, _, xy, cell = read_trajectory(out / "trajectory.csv")
     rows, cols = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
     label = cells[np.floor(rows + 0.5).astype(int), np.floor(cols + 0.5).astype(int)]
-    assert (label > 0).all() and (label[phase == "coverage"] == cell[phase == "coverage"]).all()
+    assert (label > 0).all() and (label == cell).all()
 
 
 def test_figures_show_the_cells_bounding_box_with_a_margin():
@@ -302,11 +288,11 @@ def test_no_robot_drives_over_a_removed_speck(tmp_path):
     assert len(run["removed"]["obstacles"]) > 20
     cells = cells_image(out)
     assert not cells[specks].any() and (cells[free & ~specks] > 0).all()
-    _, phase, _, xy, _ = trajectory(out)
+    _, _, phase, _, xy, _ = read_trajectory(out / "trajectory.csv")
     r, c = world_to_pixel(xy[:, 0], xy[:, 1], height=cells.shape[0], resolution=1.0, origin=(0, 0))
     on = specks[np.floor(r + 0.5).astype(int), np.floor(c + 0.5).astype(int)]
     assert not on.any()
-    assert (phase == "balance").sum() > 9  # some robots drove
+    assert (phase == "drive").sum() > 9  # the robots drove
 
 
 def test_in_cell_graph_built_ahead_runs_law_voronoi_as_its_own_would(monkeypatch):

@@ -17,7 +17,7 @@ from references import MAPS
 MAP = MAPS / "t_junction.png"
 BASE = {"robots": 8, "steps": 5}  # small runs; 8 robots for its 6 cells, also unmerged
 RESULT_FILES = ("trajectory.csv", "allocation.json", "cost.csv", "cells.png", "gvg.json", "route_graph.geojson",
-                "gvg.graphml")
+                "gvg.graphml", "paths.geojson")
 
 
 def _inputs(tmp_path):
@@ -37,7 +37,7 @@ SAMPLES = {
     "min_obstacle_area": 0.5, "spur_length": 2.0, "robot_radius": 0.3, "component": "all", "robots": 9,
     "density": "x + 1", "density_image": "phi.png", "start": "start.csv", "seed": 3, "merge": False,
     "method": "paper", "rounds": 10, "law": "centroid", "polish": False, "coarse": False, "steps": 3, "gain": 0.2,
-    "dt": 0.5, "out": "elsewhere", "figures": True, "animate": "gif",
+    "dt": 0.5, "max_speed": 2.0, "motion": "phases", "out": "elsewhere", "figures": True, "animate": "gif",
 }
 PATHS = ("density_image", "start", "out")
 
@@ -131,7 +131,7 @@ BAD = {
     "min_obstacle_area": -1.0, "spur_length": -0.5, "robot_radius": -2.0, "component": "some", "robots": 0,
     "density": "x +", "density_image": "missing.png", "start": "missing.csv", "seed": -1, "merge": "yes",
     "method": "best", "rounds": 0, "law": "fast", "polish": 1, "coarse": "no", "steps": -3, "gain": 0.0,
-    "dt": -1.0, "out": "", "figures": "no", "animate": "avi",
+    "dt": -1.0, "max_speed": 0.0, "motion": "teleport", "out": "", "figures": "no", "animate": "avi",
 }
 
 

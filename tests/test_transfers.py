@@ -1,10 +1,15 @@
-"""Where two cells meet, against a brute-force search over all edge pairs."""
+"""The transfers: where two cells meet, against a brute-force search over
+all edge pairs, and the routes, against the definitions of drivable steps."""
 
 import numpy as np
 import pytest
+from scipy import ndimage as ndi
 
+from gvgraster.cells import cell_adjacency, gvg_cells
+from gvgraster.cspace import configuration_space
+from gvgraster.geodesic import Grid
 from gvgraster.gvg import extract_gvg
-from gvgraster.transfers import _shared
+from gvgraster.transfers import _shared, route_to_neighbour
 from references import read_free
 
 
@@ -33,17 +38,36 @@ def test_shared_nodes_are_every_meeting_in_order(name):
     assert met > 0
 
 
-def test_a_path_searched_in_its_cell_s_box_is_the_one_searched_in_the_whole_image():
-    from gvgraster.paths import free_path
-    from gvgraster.transfers import _cell_box
-
-    cells = np.zeros((300, 260), int)
-    cells[40:260, 20:60] = cells[40:80, 20:220] = cells[40:260, 180:220] = 3  # a U, 200 pixels wide
-    cells[100:200, 100:140] = 5
-    a, b = np.array([250, 30]), np.array([250, 210])  # the two feet: no box of 32 pixels round them joins them
-    box = _cell_box(cells, 3)
-    assert (box[0].start, box[0].stop, box[1].start, box[1].stop) == (40, 260, 20, 220)
-    whole = free_path(lambda b_: cells[b_] == 3, a, b, cells.shape)
-    boxed = free_path(lambda b_: cells[b_] == 3, a, b, cells.shape, bounds=box)
-    np.testing.assert_array_equal(boxed, whole)
-    assert (cells[boxed[:, 0], boxed[:, 1]] == 3).all() and boxed[:, 0].min() < 80  # round by the top
+@pytest.mark.parametrize("name, radius", [("paper_four_holes", 0.15), ("rooms_doors", 2.0), ("t_junction", 4.0)])
+def test_every_route_is_a_chain_of_drivable_steps_into_its_neighbour(name, radius):
+    """Each route, checked by hand: from the robot, 8-adjacent pixel centres
+    on drivable pixels (clearance >= the radius, from scipy's EDT of the
+    free space with a blocked frame, in the largest 4-connected piece), no
+    diagonal step past a pixel that is not, ending in the neighbour cell."""
+    free = read_free(name)
+    gvg = extract_gvg(free)
+    cells = gvg_cells(gvg)
+    cspace = configuration_space(Grid.from_mask(cells > 0), gvg.sqdist_p, None, radius)
+    clearance = ndi.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1]
+    labels, _ = ndi.label((cells > 0) & (clearance >= radius))
+    drivable = labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1
+    assert (cspace.drivable == drivable).all()
+    rng = np.random.default_rng(4)
+    routes = 0
+    for src, dst in cell_adjacency(gvg.graph).edges:
+        for a, b in ((src, dst), (dst, src)):
+            if not (drivable & (cells == a)).any() or not (drivable & (cells == b)).any():
+                continue
+            rows, cols = np.nonzero(drivable & (cells == a))
+            k = rng.integers(rows.size)
+            xy = gvg.frame.centres([rows[k]], [cols[k]])[0]
+            points = route_to_neighbour(gvg, cspace, cells, a, b, xy)
+            np.testing.assert_array_equal(points[0], xy)
+            r, c = np.round(gvg.frame.to_pixel(points[:, 0], points[:, 1])).astype(int)
+            step = np.abs(np.diff(np.c_[r, c], axis=0))
+            assert drivable[r, c].all() and (step.max(axis=1) == 1).all()
+            diagonal = np.flatnonzero(step.min(axis=1) == 1)
+            assert drivable[r[diagonal], c[diagonal + 1]].all() and drivable[r[diagonal + 1], c[diagonal]].all()
+            assert cells[r[-1], c[-1]] == b
+            routes += 1
+    assert routes >= 4

@@ -10,7 +10,7 @@ import pytest
 from gvgraster import read_map
 from gvgraster.cli import main
 from gvgraster.frame import Frame
-from references import MAPS
+from references import MAPS, first_and_last
 
 YAW = math.radians(30)
 ORIGIN = (-3.5, 12.25)
@@ -67,11 +67,16 @@ def test_a_cover_run_on_a_turned_map_is_the_flat_run_turned(tmp_path):
         assert main(["cover", str(yaml_of(tmp_path, "paper_four_holes", yaw)), "--robots", "12", "--steps", "60",
                      "--out", str(out), "--quiet", "--no-figures"]) == 0
         runs[yaw] = out
-    rows = {yaw: np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(0, 2, 3, 4, 5))
-            for yaw, out in runs.items()}
+    # robot, t, x, y, cell by robot and time: equal times may differ in their
+    # last bits between the two runs, and so the order of rows and their steps
+    rows = {}
+    for yaw, out in runs.items():
+        table = np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(3, 1, 4, 5, 6))
+        rows[yaw] = table[np.lexsort((table[:, 1], table[:, 0]))]
     flat, turned = rows[0.0], rows[YAW]
     assert flat.shape == turned.shape
-    np.testing.assert_array_equal(flat[:, [0, 1, 4]], turned[:, [0, 1, 4]])  # steps, robots, cells
+    np.testing.assert_array_equal(flat[:, [0, 4]], turned[:, [0, 4]])  # robots, cells
+    np.testing.assert_allclose(turned[:, 1], flat[:, 1], rtol=0, atol=2e-6)
     np.testing.assert_allclose(turned[:, 2:4], turn(flat[:, 2:4]), rtol=0, atol=2e-6)  # 6 decimals in the CSV
     J = [json.loads((runs[y] / "run.json").read_text())["J"] for y in (0.0, YAW)]
     assert J[1]["final"] == pytest.approx(J[0]["final"], rel=1e-9)
@@ -87,8 +92,8 @@ def test_start_positions_are_read_in_the_turned_frame(tmp_path):
     out = tmp_path / "o"
     assert main(["cover", str(yaml_of(tmp_path, "corridor", YAW)), "--start", str(start), "--steps", "2",
                  "--out", str(out), "--quiet", "--no-figures"]) == 0
-    first = np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(0, 3, 4))
-    np.testing.assert_allclose(first[first[:, 0] == 0][:, 1:], xy, atol=1e-6)
+    first, _, _ = first_and_last(out / "trajectory.csv")
+    np.testing.assert_allclose(first, xy, atol=1e-6)
 
 
 def test_the_animation_of_a_turned_map_shows_the_robots_where_they_are(tmp_path):
@@ -106,8 +111,7 @@ def test_the_animation_of_a_turned_map_shows_the_robots_where_they_are(tmp_path)
     c0, c1, y0, y1 = view_extent(cells)  # in pixels of the flat map: its corners, turned, bound the view
     corners = turn(np.array([[c0, y0], [c1, y0], [c1, y1], [c0, y1]]) * 0.1 + ORIGIN)
     bounds = (corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max())
-    rows = np.genfromtxt(out / "trajectory.csv", delimiter=",", skip_header=1, usecols=(0, 3, 4))
-    final = rows[rows[:, 0] == rows[:, 0].max()][:, 1:]
+    _, final, _ = first_and_last(out / "trajectory.csv")
     with Image.open(out / "coverage.gif") as gif:
         size = gif.size
         gif.seek(gif.n_frames - 1)

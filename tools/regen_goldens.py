@@ -7,8 +7,8 @@ Run from the repository root after a deliberate change of output:
 For every map in maps/*.png it writes tests/golden/<map>/ with
 ``gvg_edges.png`` (16-bit: the edge id of every GVG pixel), ``cells.png`` and
 ``gvg.json``, as ``gvgraster gvg`` computes them; and tests/golden/cover_paper/
-with ``allocation.json``, ``cost.csv`` and ``final.csv`` (the last step of
-trajectory.csv) of the bundled paper scenario. Review the diff before
+with ``allocation.json``, ``cost.csv`` and ``final.csv`` (every robot's last
+row of trajectory.csv) of the bundled paper scenario. Review the diff before
 committing: a golden is only as good as the change that produced it.
 """
 
@@ -54,8 +54,13 @@ def main():
     for name in ("allocation.json", "cost.csv"):
         shutil.copy(tmp / name, out / name)
     rows = (tmp / "trajectory.csv").read_text().splitlines()
-    last = rows[-1].split(",")[0]
-    (out / "final.csv").write_text("\n".join([rows[0]] + [r for r in rows[1:] if r.split(",")[0] == last]) + "\n")
+    header = rows[0].split(",")
+    robot = header.index("robot")
+    last = {}  # every robot's last row (a robot stands still after it)
+    for row in rows[1:]:
+        fields = row.split(",")
+        last[int(fields[robot])] = row
+    (out / "final.csv").write_text("\n".join([rows[0]] + [last[k] for k in sorted(last)]) + "\n")
     shutil.rmtree(tmp)
     print(out.relative_to(ROOT))
 

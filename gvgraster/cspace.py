@@ -1,0 +1,303 @@
+"""The configuration space: where the centre of a robot with a body may be.
+
+DESIGN item 10. A robot is a disc of radius R (the setting ``robot_radius``).
+Its centre stands and moves only where the *clearance* is at least R: the
+distance from a pixel's centre to the centre of the nearest blocked pixel of
+the map as read (the outside of the image, and the small obstacles that the
+GVG's cleaning removed, count as blocked), in world units. The covered
+pixels of at least that clearance are the *C-space*.
+
+A covered free component's C-space can fall apart where a passage is
+narrower than the robot: a robot in one piece cannot reach another. Of
+every covered component the robots therefore use one piece, its largest:
+the *drivable* pixels. Two drivable pixels of one component are joined by a
+path of 8-connected steps between drivable pixels, none cutting a corner
+(which joins what 4-connected steps join), so every robot there can drive to
+every goal there. Pixels of the C-space outside it, and components without
+C-space, are still covered (J counts them) but no robot stands on them;
+:meth:`CSpace.report` says how many there are.
+
+A straight move is drivable when every pixel its segment touches is
+drivable (:func:`segments_clear`).
+
+Shapes: (H, W) the image; N drivable pixels; M segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import cv2
+import numpy as np
+
+from gvgraster.geodesic import Grid
+
+__all__ = ["CSpace", "configuration_space", "min_sqdist", "segments_clear"]
+
+# A segment "touches" a pixel whose square, widened by this (pixels), it meets:
+# grazing a corner or a side counts, also through the rounding of world
+# coordinates (pixel centres computed from world points are whole numbers
+# only to about 1e-12).
+_TOUCH = 1e-9
+
+# The 3 x 3 neighbourhood of a pixel.
+_NEAR = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 2)
+
+
+def min_sqdist(radius: float, resolution: float) -> int:
+    """The least squared distance in pixels (a whole number, as the exact
+    EDT gives them) whose clearance ``sqrt(s) * resolution`` is at least
+    ``radius``: a pixel is in the C-space when its squared distance to the
+    nearest blocked pixel is at least this."""
+    if radius <= 0:
+        return 0
+    s = max(int((radius / resolution) ** 2) - 2, 0)
+    while np.sqrt(s) * resolution < radius:
+        s += 1
+    return s
+
+
+@dataclass(frozen=True, eq=False)
+class CSpace:
+    """The C-space of a covered map for robots of one radius.
+
+    Attributes
+    ----------
+    radius : float
+        R, world units.
+    mask : (H, W) bool
+        The C-space: covered pixels of clearance >= R.
+    drivable : (H, W) bool
+        The pixels robots stand on: the largest 4-connected piece of the
+        C-space in every covered component that has one.
+    covered : gvgraster.geodesic.Grid
+        The covered pixels (the domain of J), through which a robot that
+        starts off the drivable pixels finds its way onto them.
+    rooms : tuple of int
+        The covered components (their labels, 0 for the one component when
+        there are no labels) that have drivable pixels.
+    parts : (H, W) int or None
+        With several covered components, their labels (the drivable pixels
+        of two of them are not joined).
+    left_out : dict
+        ``pixels`` of the C-space outside the drivable pieces, and
+        ``components`` the sizes of the covered components without C-space.
+    sqdist_p, specks
+        What the clearance was read from (see :func:`configuration_space`).
+    """
+
+    radius: float
+    mask: np.ndarray
+    drivable: np.ndarray
+    covered: Grid
+    rooms: tuple
+    left_out: dict
+    sqdist_p: np.ndarray
+    parts: np.ndarray | None = None
+    specks: np.ndarray | None = None
+
+    @cached_property
+    def grid(self) -> Grid:
+        """The covered grid split into its drivable pixels and the others
+        (:meth:`gvgraster.geodesic.Grid.split` with ``sides``): from a
+        drivable node, its steps and routes keep to drivable pixels and cut
+        no corner of another. Its nodes are the covered grid's."""
+        return self.covered.split(self.drivable, sides=True)
+
+    @cached_property
+    def mask_grid(self) -> Grid:
+        """The covered grid split into the C-space and the rest (with
+        ``sides``): routes in the C-space, across all its pieces."""
+        return self.covered.split(self.mask, sides=True)
+
+    def split(self, cells: np.ndarray) -> Grid:
+        """:attr:`grid` split by ``cells`` (H, W) int too: routes in one
+        cell's drivable pixels."""
+        return self.covered.split(cells.astype(np.int64) * 2 + self.drivable, sides=True)
+
+    @cached_property
+    def allowed(self) -> np.ndarray:
+        """(N_covered,) uint8: 1 where a node of the covered grid is drivable,
+        the ``allowed`` of the geodesic Lloyd iterations."""
+        return self.drivable.ravel()[self.covered.pixels].view(np.uint8)
+
+    def path(self, a, b, *, grid: Grid | None = None, ends: np.ndarray | None = None) -> np.ndarray | None:
+        """A shortest path (P, 2) of (row, col) from pixel ``a`` to pixel
+        ``b``, both included and both drivable (or True in ``ends`` (H, W)),
+        on the drivable grid (8-connected steps, no corner cut) or on
+        ``grid`` (:meth:`split`, :attr:`mask_grid`); None where they are not
+        joined. The search stops at ``b``."""
+        grid = self.grid if grid is None else grid
+        ends = self.drivable if ends is None else ends
+        for p in (a, b):
+            if not ends[int(p[0]), int(p[1])]:
+                raise ValueError(f"pixel {tuple(int(v) for v in p)} is not one a route may start or end on")
+        width = grid.shape[1]
+        nodes = grid.routes(int(grid.node[int(a[0]) * width + int(a[1])]), [int(grid.node[int(b[0]) * width + int(b[1])])],
+                            until=0)[2][0]
+        return None if nodes is None else np.column_stack(np.divmod(grid.pixels[nodes], width))
+
+    def detour(self, a, b) -> np.ndarray | None:
+        """:meth:`path` in the C-space, across all its pieces: the route
+        graph's way round where the GVG leaves it (None where none joins)."""
+        return self.path(a, b, grid=self.mask_grid, ends=self.mask)
+
+    def clearance(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The clearance (world units) of pixels (rows, cols) of the image, as
+        the C-space reads it: the specks blocked."""
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        out = np.sqrt(self.sqdist_p[rows + 1, cols + 1].astype(float))
+        if self._specks is not None:
+            out = np.minimum(out, self._specks.query(np.column_stack([rows, cols]))[0])
+        return out * self.covered.resolution
+
+    @cached_property
+    def _specks(self):
+        """A k-d tree of the specks' pixels, or None."""
+        if self.specks is None or not self.specks.any():
+            return None
+        from scipy.spatial import cKDTree
+
+        return cKDTree(np.argwhere(self.specks))
+
+    def report(self) -> dict:
+        """What run.json says of the C-space."""
+        return {"robot_radius": self.radius, "cspace_pixels": int(np.count_nonzero(self.mask)),
+                "drivable_pixels": int(np.count_nonzero(self.allowed)), "left_out": self.left_out}
+
+
+def configuration_space(covered: Grid, sqdist_p: np.ndarray, specks: np.ndarray | None, radius: float, *,
+                        components: np.ndarray | None = None) -> CSpace:
+    """The C-space of robots of radius ``radius`` on the covered pixels.
+
+    Parameters
+    ----------
+    covered : gvgraster.geodesic.Grid
+        The covered pixels.
+    sqdist_p : (H + 2, W + 2) int32
+        The squared distance in pixels of every pixel to the nearest blocked
+        pixel, on the image padded by a blocked frame (the GVG's
+        :attr:`~gvgraster.gvg.GVG.sqdist_p`).
+    specks : (H, W) bool or None
+        Pixels blocked in the map that ``sqdist_p`` counts as free (the
+        obstacles that cleaning removed): no centre comes nearer than R.
+    radius : float
+        R, world units.
+    components : (H, W) int, optional
+        The free components (0 off them) when several are covered; the
+        drivable piece is chosen in each.
+
+    Returns
+    -------
+    CSpace
+
+    Notes
+    -----
+    Whole-array work: a comparison, a dilation of the specks by a disc of
+    radius R, and one labelling of the C-space's 4-connected pieces.
+    """
+    shape, resolution = covered.shape, covered.resolution
+    threshold = min_sqdist(radius, resolution)
+    inside = np.zeros(shape, bool)
+    inside.ravel()[covered.pixels] = True
+    mask = inside & (sqdist_p[1:-1, 1:-1] >= threshold)
+    if specks is not None and specks.any():
+        reach = int(np.ceil(np.sqrt(threshold)))
+        dr, dc = np.mgrid[-reach:reach + 1, -reach:reach + 1]
+        disc = (dr ** 2 + dc ** 2 < max(threshold, 1)).astype(np.uint8)  # the offsets nearer than R (and 0)
+        mask &= cv2.dilate(specks.view(np.uint8), disc) == 0
+    n, labelled, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    pieces = np.asarray(labelled, np.int64)
+    areas = np.asarray(stats)[1:, cv2.CC_STAT_AREA]
+    if components is None:
+        component = np.zeros(n - 1, np.int64)
+        sizes = {0: covered.n}
+    else:  # the component of every piece, read at one of its pixels
+        first = np.zeros(n, np.int64)
+        flat = pieces.ravel()
+        at = np.flatnonzero(flat)
+        first[flat[at[::-1]]] = at[::-1]
+        component = components.ravel()[first[1:]].astype(np.int64)
+        labels, counts = np.unique(components.ravel()[covered.pixels], return_counts=True)
+        sizes = dict(zip(labels.tolist(), counts.tolist()))
+    keep = np.zeros(n, bool)
+    rooms = tuple(np.unique(component).tolist())
+    for c in rooms:
+        mine = np.flatnonzero(component == c)
+        keep[1 + mine[np.argmax(areas[mine])]] = True
+    drivable = keep[pieces]
+    left_out = {"pixels": int(np.count_nonzero(mask)) - int(np.count_nonzero(drivable)),
+                "components": sorted((size for c, size in sizes.items() if c not in rooms), reverse=True)}
+    return CSpace(float(radius), mask, drivable, covered, rooms, left_out, sqdist_p, components, specks)
+
+
+def segments_clear(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether each straight segment ``a[i] -> b[i]`` stays on the pixels of
+    ``mask`` (H, W): every pixel whose square the segment touches (a side or
+    a corner grazed counts) is True in it.
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+    a, b : (M, 2) float
+        Fractional pixel (row, col) of the ends (pixel centres are whole
+        numbers; pixel (r, c) is the square [r - 0.5, r + 0.5] x
+        [c - 0.5, c + 0.5]).
+
+    Returns
+    -------
+    (M,) bool
+
+    Notes
+    -----
+    A segment is sampled every half pixel; every pixel its squares meet
+    lies in the 3 x 3 neighbourhood of a sample's pixel, and each of those
+    is tested exactly against the segment (the slab test). O(total length).
+
+    Examples
+    --------
+    >>> mask = np.ones((3, 3), bool); mask[1, 1] = False
+    >>> segments_clear(mask, np.array([[0.0, 0], [0, 0]]), np.array([[0.0, 2], [2, 2]])).tolist()
+    [True, False]
+    """
+    a = np.asarray(a, float).reshape(-1, 2)
+    b = np.asarray(b, float).reshape(-1, 2)
+    m = len(a)
+    if m == 0:
+        return np.zeros(0, bool)
+    n = np.ceil(np.hypot(*(b - a).T) / 0.5).astype(np.int64) + 1
+    seg = np.repeat(np.arange(m), n)
+    first = np.repeat(np.cumsum(n) - n, n)
+    f = (np.arange(seg.size) - first) / np.repeat(np.maximum(n - 1, 1), n)
+    samples = a[seg] + f[:, None] * (b - a)[seg]
+    pixel = (np.floor(samples + 0.5).astype(np.int64)[:, None, :] + _NEAR).reshape(-1, 2)
+    seg = np.repeat(seg, len(_NEAR))
+    touch = _touches(a[seg], b[seg], pixel)
+    height, width = mask.shape
+    inside = (pixel[:, 0] >= 0) & (pixel[:, 0] < height) & (pixel[:, 1] >= 0) & (pixel[:, 1] < width)
+    good = inside & mask[np.clip(pixel[:, 0], 0, height - 1), np.clip(pixel[:, 1], 0, width - 1)]
+    clear = np.ones(m, bool)
+    clear[seg[touch & ~good]] = False
+    return clear
+
+
+def _touches(a, b, pixel):
+    """Whether the segment a -> b meets the square of ``pixel`` widened by
+    ``_TOUCH`` (the slab test, (Q,) segments against (Q,) pixels)."""
+    enter = np.zeros(len(a))
+    leave = np.ones(len(a))
+    for k in range(2):
+        d = b[:, k] - a[:, k]
+        lo = pixel[:, k] - 0.5 - _TOUCH - a[:, k]
+        hi = pixel[:, k] + 0.5 + _TOUCH - a[:, k]
+        flat = d == 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = lo / d, hi / d
+        near, far = np.minimum(t1, t2), np.maximum(t1, t2)
+        within = (lo <= 0) & (hi >= 0)
+        near = np.where(flat, np.where(within, -np.inf, np.inf), near)
+        far = np.where(flat, np.where(within, np.inf, -np.inf), far)
+        enter = np.maximum(enter, near)
+        leave = np.minimum(leave, far)
+    return enter <= leave

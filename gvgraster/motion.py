@@ -1,0 +1,480 @@
+"""What the robots drive: straight moves inside the C-space, at a bounded speed.
+
+A run's stages compute *configurations*, where every robot is after each of
+their steps; this module turns them into motion that robots with a body and
+a top speed can drive (DESIGN item 10), and measures what it wrote.
+
+Legs
+    One robot's drive in one step is a *leg*: a polyline of world points,
+    every piece a straight segment on drivable pixels
+    (:mod:`gvgraster.cspace`). :func:`leg_between` makes the leg of a move
+    between two drivable points: the straight segment where it stays on
+    drivable pixels, else a shortest path on their grid (8-connected, no
+    corner cut), written as its corners.
+Time
+    All legs of a step start together, when the last leg of the step before
+    has ended; a robot drives its leg at ``max_speed`` and then waits. Every
+    piece longer than ``max_speed * dt`` is cut into equal pieces, so that
+    no two consecutive rows of a robot are more than ``dt`` apart while it
+    moves, and no move is longer than ``max_speed * dt``.
+Rows
+    :class:`Motion` holds the rows: a robot's time, position and phase at its
+    start (t = 0), at every corner and cut of its legs, and where it waits
+    before a leg; between two of its rows it moves along the straight segment
+    at constant speed, and after its last row it stands still. A robot that
+    does not move in a step has no row in it.
+Plan, then drive
+    :func:`assign_goals` matches robots to goals by the least total path
+    length: ``scipy.optimize.linear_sum_assignment`` on geodesic distances,
+    computed only where the matching needs them (see its notes).
+
+Shapes: K robots; R rows; P points of a leg; G goals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from gvgraster.cspace import CSpace, segments_clear
+from gvgraster.frame import Frame
+
+__all__ = ["Motion", "Drive", "leg_between", "legs_between", "drive_steps", "corners", "assign_goals",
+           "drive_to_goals", "through_walls", "summary", "measure", "paths_geojson"]
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """The rows of what the robots drive (see the module notes).
+
+    Attributes
+    ----------
+    t : (R,) float
+        Time of every row; the rows are in order of time, then robot.
+    robot : (R,) int64
+    xy : (R, 2) float
+        World position.
+    phase : (R,) int64
+        Index into ``phases`` of the phase whose leg the row belongs to.
+    phases : tuple of str
+        ``phases[0]`` is ``"start"``, the rows at t = 0.
+    robots : int
+        K.
+    """
+
+    t: np.ndarray
+    robot: np.ndarray
+    xy: np.ndarray
+    phase: np.ndarray
+    phases: tuple
+    robots: int
+
+    @cached_property
+    def by_robot(self) -> np.ndarray:
+        """(R,) the rows in order of robot, then time."""
+        return np.lexsort((self.t, self.robot))
+
+    @cached_property
+    def bounds(self) -> np.ndarray:
+        """(K + 1,) robot k's rows are ``by_robot[bounds[k]:bounds[k + 1]]``."""
+        return np.searchsorted(self.robot[self.by_robot], np.arange(self.robots + 1))
+
+    @cached_property
+    def step(self) -> np.ndarray:
+        """(R,) the index of every row's time among the distinct times of all
+        rows (0 at t = 0): trajectory.csv's ``step``."""
+        return np.unique(self.t, return_inverse=True)[1].ravel()
+
+    def rows_of(self, robot: int) -> tuple[np.ndarray, np.ndarray]:
+        """(t (n,), xy (n, 2)) of one robot's rows, in time order."""
+        rows = self.by_robot[self.bounds[robot]:self.bounds[robot + 1]]
+        return self.t[rows], self.xy[rows]
+
+    def moves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every move: (start (M, 2), end (M, 2), robot (M,)), from one row of a
+        robot to its next."""
+        rows = self.by_robot
+        same = self.robot[rows[1:]] == self.robot[rows[:-1]]
+        return self.xy[rows[:-1][same]], self.xy[rows[1:][same]], self.robot[rows[1:][same]]
+
+    @property
+    def makespan(self) -> float:
+        """The time of the last arrival."""
+        return float(self.t.max(initial=0.0))
+
+    @cached_property
+    def first(self) -> np.ndarray:
+        """(K, 2) every robot's first position."""
+        return self.xy[self.by_robot[self.bounds[:-1]]]
+
+    @cached_property
+    def last(self) -> np.ndarray:
+        """(K, 2) every robot's last position."""
+        return self.xy[self.by_robot[self.bounds[1:] - 1]]
+
+    def at(self, times: np.ndarray, robots=None) -> np.ndarray:
+        """(T, K', 2) the positions at each of ``times`` (T,) of every robot,
+        or of the robots ``robots`` (K',)."""
+        times = np.asarray(times, float)
+        robots = range(self.robots) if robots is None else robots
+        out = np.empty((times.size, len(robots), 2))
+        for i, k in enumerate(robots):
+            t, xy = self.rows_of(k)
+            out[:, i, 0] = np.interp(times, t, xy[:, 0])
+            out[:, i, 1] = np.interp(times, t, xy[:, 1])
+        return out
+
+
+class Drive:
+    """Builds a :class:`Motion` step by step (see the module notes).
+
+    Parameters
+    ----------
+    start : (K, 2) float
+        World positions at t = 0.
+    max_speed : float
+        World units per unit time, > 0.
+    dt : float
+        The longest time between two rows of a moving robot, > 0.
+    """
+
+    def __init__(self, start, max_speed: float, dt: float):
+        start = np.asarray(start, float).reshape(-1, 2)
+        self.speed, self.dt = float(max_speed), float(dt)
+        self.now = 0.0
+        self.here = start.copy()
+        self.last = np.zeros(len(start))  # the time of each robot's last row
+        self.phases = ["start"]
+        self.rows = [(np.zeros(len(start)), np.arange(len(start)), start.copy(), np.zeros(len(start), np.int64))]
+
+    def step(self, legs: list, phase: str) -> None:
+        """Drive one step: ``legs`` is a list of (robot, (P, 2) world
+        polyline from where the robot is); every leg starts now, and the
+        step ends with its last arrival. Pieces shorter than a billionth of
+        ``max_speed * dt`` (rounding, not motion) are left out."""
+        legs = [(r, _dedupe(np.asarray(p, float), 1e-9 * self.speed * self.dt)) for r, p in legs]
+        legs = [(r, p) for r, p in legs if len(p) > 1]
+        if not legs:
+            return
+        if phase not in self.phases:
+            self.phases.append(phase)
+        code = self.phases.index(phase)
+        robots = np.array([r for r, _ in legs], np.int64)
+        if len(np.unique(robots)) != len(robots):
+            raise ValueError("a robot has two legs in one step")
+        waiting = robots[self.last[robots] < self.now]
+        if waiting.size:  # it stood still until now
+            self._add(np.full(waiting.size, self.now), waiting, self.here[waiting], code)
+        points = [p for _, p in legs]
+        counts = np.array([len(p) for p in points])
+        pts = np.concatenate(points)
+        leg_of = np.repeat(np.arange(len(points)), counts)
+        starts = np.cumsum(counts) - counts
+        if np.abs(pts[starts] - self.here[robots]).max() > 1e-9 * max(1.0, np.abs(pts).max()):
+            raise ValueError("a leg does not start where its robot is")
+        pts[starts] = self.here[robots]
+        seg = np.flatnonzero(leg_of[1:] == leg_of[:-1])  # the pieces (point seg to seg + 1)
+        a, b = pts[seg], pts[seg + 1]
+        length = np.hypot(*(b - a).T)
+        arc = np.cumsum(length)
+        before = arc - length  # arc at the piece's start, from the leg's start
+        leg_first = np.searchsorted(seg, starts)  # the first piece of every leg
+        before -= np.repeat((arc - length)[leg_first], np.diff(np.r_[leg_first, seg.size]))
+        cuts = np.maximum(1, np.ceil(length / (self.speed * self.dt) - 1e-9)).astype(np.int64)  # (rounding)
+        piece = np.repeat(np.arange(seg.size), cuts)
+        k = np.arange(piece.size) - np.repeat(np.cumsum(cuts) - cuts, cuts) + 1
+        f = k / cuts[piece]
+        xy = a[piece] + f[:, None] * (b - a)[piece]
+        end = k == cuts[piece]
+        xy[end] = b[piece[end]]  # corners exactly
+        t = self.now + (before[piece] + f * length[piece]) / self.speed
+        robot = robots[leg_of[seg[piece]]]
+        self._add(t, robot, xy, code)
+        ends = np.r_[np.flatnonzero(np.diff(robot)), robot.size - 1]  # the last row of every leg
+        self.here[robot[ends]] = xy[ends]
+        self.last[robot[ends]] = t[ends]
+        self.now = float(t[ends].max())
+
+    def _add(self, t, robot, xy, code):
+        self.rows.append((t, robot, xy, np.full(len(t), code, np.int64)))
+
+    def motion(self) -> Motion:
+        """The rows so far, in order of time, then robot."""
+        t, robot, xy, phase = (np.concatenate(part) for part in zip(*self.rows))
+        order = np.lexsort((robot, t))
+        return Motion(t[order], robot[order], xy[order], phase[order], tuple(self.phases), len(self.here))
+
+
+def corners(rc: np.ndarray) -> np.ndarray:
+    """The corners of a pixel path (P, 2) of 8-adjacent (row, col): its ends
+    and the pixels where its direction changes (the straight runs between
+    them are the path)."""
+    rc = np.asarray(rc)
+    if len(rc) <= 2:
+        return rc
+    step = np.diff(rc, axis=0)
+    turn = np.flatnonzero((step[1:] != step[:-1]).any(axis=1)) + 1
+    return rc[np.r_[0, turn, len(rc) - 1]]
+
+
+def _path_points(cspace: CSpace, nodes: np.ndarray) -> np.ndarray:
+    """World points of the corners of a path of nodes of the drivable grid."""
+    grid = cspace.grid
+    return grid.frame.centres(*corners(np.column_stack(np.divmod(grid.pixels[nodes], grid.shape[1]))).T)
+
+
+def leg_between(cspace: CSpace, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The leg (P, 2) of a move between two drivable world points: the
+    straight segment if it stays on drivable pixels, else from ``a`` to its
+    pixel's centre, the corners of a shortest path on the drivable grid, and
+    on to ``b`` (the first and last pieces inside the ends' own pixels)."""
+    return legs_between(cspace, np.reshape(a, (1, 2)), np.reshape(b, (1, 2)))[0]
+
+
+def legs_between(cspace: CSpace, a: np.ndarray, b: np.ndarray) -> list:
+    """:func:`leg_between` of the moves ``a[i] -> b[i]`` ((M, 2) each), with
+    one test of all the straight segments; a shortest path is searched for
+    each of the others."""
+    a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+    frame = cspace.grid.frame
+    ra, ca = frame.to_pixel(a[:, 0], a[:, 1])
+    rb, cb = frame.to_pixel(b[:, 0], b[:, 1])
+    straight = segments_clear(cspace.drivable, np.column_stack([ra, ca]), np.column_stack([rb, cb]))
+    legs = [np.array([p, q]) for p, q in zip(a, b)]
+    bent = np.flatnonzero(~straight)
+    if bent.size:
+        grid = cspace.grid
+        ends = grid.nodes_of(np.concatenate([a[bent], b[bent]]))
+        if (ends < 0).any() or not cspace.allowed[ends].all():
+            raise ValueError("a move starts or ends off the drivable pixels")
+        for i, s, g in zip(bent, ends[:bent.size], ends[bent.size:]):
+            path = _path_points(cspace, grid.routes(int(s), [int(g)], until=0)[2][0])
+            legs[i] = _dedupe(np.concatenate([a[i:i + 1], path, b[i:i + 1]]))
+    return legs
+
+
+def drive_steps(drive: Drive, positions: np.ndarray, phase: str, cspace: CSpace | None = None) -> None:
+    """Drive the steps of a run of configurations ``positions`` (T + 1, K, 2)
+    (the first where the robots are): every robot that moves in a step by
+    :func:`legs_between` on ``cspace``, or in a straight line without it
+    (the Euclidean Lloyd's jumps, which are its own)."""
+    positions = np.asarray(positions, float)
+    moved = np.argwhere((positions[:-1] != positions[1:]).any(axis=2))  # (step, robot) of every move
+    a, b = positions[moved[:, 0], moved[:, 1]], positions[moved[:, 0] + 1, moved[:, 1]]
+    legs = [np.array([p, q]) for p, q in zip(a, b)] if cspace is None else legs_between(cspace, a, b)
+    by_step = np.searchsorted(moved[:, 0], np.arange(len(positions)))
+    for step in range(len(positions) - 1):
+        drive.step([(int(moved[i, 1]), legs[i]) for i in range(by_step[step], by_step[step + 1])], phase)
+
+
+def _dedupe(points, tol=0.0):
+    """``points`` without consecutive repeats (nearer than ``tol`` to the
+    point before)."""
+    keep = np.r_[True, np.hypot(*np.diff(points, axis=0).T) > tol]
+    return points[keep]
+
+
+def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | None = None
+                 ) -> tuple[np.ndarray, list]:
+    """Robots matched to goals by the least total shortest-path length on
+    ``grid`` (a :class:`gvgraster.geodesic.Grid`).
+
+    Parameters
+    ----------
+    grid : gvgraster.geodesic.Grid
+    starts, goals : (K,) int
+        Nodes of the robots and of the goals.
+    parts : ((K,) int, (K,) int), optional
+        The connected part of the grid of every start and every goal, where
+        the grid has several (a start reaches only the goals of its part);
+        default one part.
+
+    Returns
+    -------
+    goal : (K,) int64
+        The index into ``goals`` of every robot's goal.
+    paths : list of (P,) int64
+        Every robot's shortest path to its goal, in nodes.
+
+    Notes
+    -----
+    ``scipy.optimize.linear_sum_assignment`` on a matrix that holds the exact
+    geodesic distance where it is known and a lower bound elsewhere: at
+    first the octile distance (the grid's without walls); each pass from a
+    start to a goal the matching uses but does not know settles every goal
+    nearer than that one, and bounds the others from below by its radius.
+    When the matching uses known distances only, it is optimal for the exact
+    matrix too: its cost is exact, and every other matching costs at least
+    its lower bound. Each pass stops at its goal, so that most cost a
+    fraction of a pass over the grid.
+    """
+    starts, goals = np.asarray(starts, np.int64), np.asarray(goals, np.int64)
+    k = len(starts)
+    width = grid.shape[1]
+    rs, cs = np.divmod(grid.pixels[starts], width)
+    rg, cg = np.divmod(grid.pixels[goals], width)
+    dr, dc = np.abs(rs[:, None] - rg[None]), np.abs(cs[:, None] - cg[None])
+    cost = grid.resolution * (np.maximum(dr, dc) + (np.sqrt(2.0) - 1.0) * np.minimum(dr, dc)) * (1 - 1e-12)
+    known = np.zeros((k, k), bool)
+    if parts is not None:
+        apart = np.asarray(parts[0])[:, None] != np.asarray(parts[1])[None]
+        cost[apart], known[apart] = np.inf, True
+    paths: dict = {}
+    while True:
+        rows, cols = linear_sum_assignment(cost)
+        missing = [(i, j) for i, j in zip(rows, cols) if not known[i, j]]
+        if not missing:
+            return cols.astype(np.int64), [paths[i, j] for i, j in zip(rows, cols)]
+        for i, j in missing:
+            dist, bound, found = grid.routes(int(starts[i]), goals, until=j)
+            settled = np.isfinite(dist)
+            cost[i, settled] = dist[settled]
+            cost[i, ~settled] = np.maximum(cost[i, ~settled], bound)
+            known[i, settled] = True
+            paths.update({(i, g): found[g] for g in np.flatnonzero(settled)})
+
+
+def drive_to_goals(cspace: CSpace, starts: np.ndarray, goals: np.ndarray) -> list:
+    """The legs (robot, (P, 2) world points) of robots at the drivable points
+    ``starts`` (K, 2) to the drivable points ``goals`` (K, 2), matched by
+    :func:`assign_goals`: shortest paths on the drivable grid, as their
+    corners, with the first and last pieces inside the ends' own pixels."""
+    grid = cspace.grid
+    a, b = grid.nodes_of(starts), grid.nodes_of(goals)
+    if (a < 0).any() or (b < 0).any() or not (cspace.allowed[a].all() and cspace.allowed[b].all()):
+        raise ValueError("a start or a goal is off the drivable pixels")
+    goal, paths = assign_goals(grid, a, b, parts=None if cspace.parts is None
+                               else (cspace.parts.ravel()[grid.pixels[a]], cspace.parts.ravel()[grid.pixels[b]]))
+    return [(k, _dedupe(np.concatenate([starts[k:k + 1], _path_points(cspace, path), goals[g:g + 1]])))
+            for k, (g, path) in enumerate(zip(goal, paths))]
+
+
+def _samples(frame: Frame, a: np.ndarray, b: np.ndarray, spacing: float):
+    """Points every ``spacing`` pixels (and the ends) on each segment a -> b:
+    (their pixels' rows, cols, inside the image, and the segment of each)."""
+    length = np.hypot(*(b - a).T) / frame.resolution
+    n = np.ceil(length / spacing).astype(np.int64) + 1
+    move = np.repeat(np.arange(len(a)), n)
+    f = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(np.maximum(n - 1, 1), n)
+    rows, cols, inside = frame.pixel_of(a[move] + f[:, None] * (b - a)[move])
+    return rows, cols, inside, move
+
+
+def through_walls(frame: Frame, free: np.ndarray, a: np.ndarray, b: np.ndarray, *, spacing: float = 0.1) -> int:
+    """How many straight moves a -> b ((M, 2) world points each) cross a pixel
+    that is not ``free`` (H, W) or leave the image: a point sampled every
+    ``spacing`` pixels on the move (and its ends) lies there."""
+    a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+    rows, cols, inside, move = _samples(frame, a, b, spacing)
+    blocked = ~inside
+    blocked[inside] = ~free[rows[inside], cols[inside]]
+    return int(np.unique(move[blocked]).size)
+
+
+def _closest_approach(motion: Motion, max_speed: float, dt: float) -> dict | None:
+    """The least distance between two robots' centres over the whole
+    motion, positions linear between rows: found among the pairs that come
+    within ``max_speed * dt`` of the least distance at times ``dt`` apart
+    (no robot moves faster), then exactly between their rows."""
+    k = motion.robots
+    if k < 2:
+        return None
+    times = np.arange(0.0, motion.makespan + dt, dt)
+    pos = motion.at(times)  # (T, K, 2)
+    upper = np.triu(np.ones((k, k), bool), 1)
+    least = np.full((k, k), np.inf)
+    for chunk in np.array_split(np.arange(len(times)), max(1, len(times) * k * k // 4_000_000)):
+        d = np.hypot(*np.moveaxis(pos[chunk, :, None, :] - pos[chunk, None, :, :], -1, 0))
+        least = np.minimum(least, d.min(axis=0))
+    least[~upper] = np.inf
+    best = {"distance": np.inf, "robots": [0, 1], "t": 0.0}
+    for i, j in zip(*np.nonzero(least <= least.min() + max_speed * dt)):
+        ti, _ = motion.rows_of(i)
+        tj, _ = motion.rows_of(j)
+        t = np.union1d(ti, tj)
+        p = motion.at(t, [i, j])
+        rel = p[:, 0] - p[:, 1]
+        d0, d1 = rel[:-1], rel[1:]
+        span = d1 - d0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = np.clip(-(d0 * span).sum(axis=1) / (span * span).sum(axis=1), 0.0, 1.0)
+        tau = np.nan_to_num(tau)
+        close = np.hypot(*(d0 + tau[:, None] * span).T) if len(t) > 1 else np.hypot(*rel.T)
+        at = int(np.argmin(close))
+        if close[at] < best["distance"]:
+            when = t[at] + tau[at] * (t[at + 1] - t[at]) if len(t) > 1 else t[0]
+            best = {"distance": float(close[at]), "robots": [int(i), int(j)], "t": float(when)}
+    return best
+
+
+def summary(motion: Motion, *, frame: Frame, free: np.ndarray) -> dict:
+    """``distance_total``, ``distance_max`` (of one robot), ``makespan`` and
+    ``through_walls`` (:func:`through_walls` against ``free``) of the rows."""
+    a, b, robot = motion.moves()
+    per_robot = np.bincount(robot, weights=np.hypot(*(b - a).T), minlength=motion.robots)
+    return {"distance_total": float(per_robot.sum()), "distance_max": float(per_robot.max(initial=0.0)),
+            "makespan": motion.makespan, "through_walls": through_walls(frame, free, a, b)}
+
+
+def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, max_speed: float, dt: float) -> dict:
+    """run.json's ``motion`` block, measured from the rows.
+
+    Parameters
+    ----------
+    motion : Motion
+    frame : gvgraster.frame.Frame
+    free : (H, W) bool
+        The map as read (its blocked pixels are the walls).
+    clearance : callable
+        ``clearance(rows, cols)``: the clearance (world units) of pixels of
+        the image.
+    max_speed, dt : float
+
+    Returns
+    -------
+    dict
+        ``distance`` {``total``, ``max``, ``per_robot``}, ``makespan``,
+        ``clearance_min`` (the least clearance of a pixel that a move passes,
+        sampled every tenth of a pixel), ``through_walls`` (moves that cross
+        a blocked pixel or leave the image), ``longest_move`` and
+        ``closest_approach`` {``distance``, ``robots``, ``t``} (None for one
+        robot).
+    """
+    a, b, robot = motion.moves()
+    length = np.hypot(*(b - a).T)
+    per_robot = np.bincount(robot, weights=length, minlength=motion.robots)
+    rows, cols, inside = _samples(frame, a, b, 0.1)[:3] if len(a) else frame.pixel_of(motion.first)
+    low = float(clearance(rows, cols).min()) if inside.all() else 0.0
+    return {"distance": {"total": float(length.sum()), "max": float(per_robot.max(initial=0.0)),
+                         "per_robot": per_robot.tolist()},
+            "makespan": motion.makespan, "clearance_min": low,
+            "through_walls": through_walls(frame, free, a, b),
+            "longest_move": float(length.max(initial=0.0)),
+            "closest_approach": _closest_approach(motion, max_speed, dt)}
+
+
+def _r(value):
+    return round(float(value), 9)
+
+
+def paths_geojson(motion: Motion, goal_cells: np.ndarray, *, frame_id: str = "map") -> dict:
+    """paths.geojson's content: one ``LineString`` per robot, the path it
+    drives (its rows' positions without repeats; ``[p, p]`` for a robot that
+    does not move), with ``properties`` ``robot``, ``frame``, ``length``,
+    ``start``, ``goal`` and ``goal_cell`` (``goal_cells`` (K,), the cell
+    under each robot's last position)."""
+    features = []
+    for k in range(motion.robots):
+        _, xy = motion.rows_of(k)
+        xy = _dedupe(xy)
+        line = np.round(xy if len(xy) > 1 else np.repeat(xy, 2, axis=0), 9)
+        features.append({"type": "Feature",
+                         "properties": {"robot": k, "frame": frame_id,
+                                        "length": _r(np.hypot(*np.diff(xy, axis=0).T).sum()),
+                                        "start": [_r(v) for v in xy[0]], "goal": [_r(v) for v in xy[-1]],
+                                        "goal_cell": int(goal_cells[k])},
+                         "geometry": {"type": "LineString", "coordinates": line.tolist()}})
+    return {"type": "FeatureCollection", "name": "paths", "features": features}

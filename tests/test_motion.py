@@ -1,0 +1,117 @@
+"""What the robots drive (gvgraster.motion): rows by hand, the goals'
+assignment against brute force, legs against the definitions."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from gvgraster.cspace import configuration_space
+from gvgraster.frame import Frame
+from gvgraster.geodesic import Grid
+from gvgraster.motion import Drive, assign_goals, corners, legs_between, measure, paths_geojson
+from references import geodesic_distances, random_hole_map
+
+
+def test_corners_keep_the_ends_and_the_turns():
+    rc = np.array([[0, 0], [0, 1], [0, 2], [1, 3], [2, 4], [2, 5], [2, 6]])
+    assert corners(rc).tolist() == [[0, 0], [0, 2], [2, 4], [2, 6]]
+    assert corners(rc[:2]).tolist() == [[0, 0], [0, 1]]
+
+
+def test_rows_by_hand():
+    """Robot 0 drives 3 then 1.5 (speed 1, dt 1): rows at t 1, 2, 3, then
+    3.75 and 4.5; robot 1 waits, then in the next step drives 2: a row at
+    4.5 where it stood, then 5.5 and 6.5. Robot 2 never moves."""
+    drive = Drive([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]], 1.0, 1.0)
+    drive.step([(0, np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 1.5]]))], "a")
+    drive.step([(1, np.array([[10.0, 0.0], [10.0, 2.0]])), (0, np.array([[3.0, 1.5], [3.0, 1.5]]))], "b")
+    m = drive.motion()
+    rows = [(t, r, x, y, m.phases[p]) for t, r, (x, y), p in zip(m.t, m.robot, m.xy, m.phase)]
+    want = [(0, 0, 0, 0, "start"), (0, 1, 10, 0, "start"), (0, 2, 20, 0, "start"),
+            (1, 0, 1, 0, "a"), (2, 0, 2, 0, "a"), (3, 0, 3, 0, "a"), (3.75, 0, 3, 0.75, "a"), (4.5, 0, 3, 1.5, "a"),
+            (4.5, 1, 10, 0, "b"), (5.5, 1, 10, 1, "b"), (6.5, 1, 10, 2, "b")]
+    assert len(rows) == len(want)
+    for got, exp in zip(rows, want):
+        assert got[1] == exp[1] and got[4] == exp[4]
+        np.testing.assert_allclose([got[0], got[2], got[3]], [exp[0], exp[2], exp[3]], atol=1e-9)  # t, x, y
+    assert m.makespan == pytest.approx(6.5) and m.step.tolist() == [0, 0, 0, 1, 2, 3, 4, 5, 5, 6, 7]
+    np.testing.assert_allclose(m.last, [[3, 1.5], [10, 2], [20, 0]])
+    np.testing.assert_allclose(m.at([5.0])[0], [[3, 1.5], [10, 0.5], [20, 0]])
+    a, b, _ = m.moves()
+    assert np.hypot(*(b - a).T).max() <= 1.0
+    with pytest.raises(ValueError, match="does not start where its robot is"):
+        drive.step([(2, np.array([[0.0, 0.0], [1.0, 0.0]]))], "c")
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_assignment_is_the_least_total_geodesic_length(seed):
+    rng = np.random.default_rng(seed)
+    covered = random_hole_map(rng, shape=(40, 60), holes=4, gap=4)[0]
+    grid = Grid.from_mask(covered)
+    k = 5
+    starts, goals = rng.choice(grid.n, k, replace=False), rng.choice(grid.n, k, replace=False)
+    width = covered.shape[1]
+    dist = np.array([geodesic_distances(covered, [divmod(int(grid.pixels[s]), width)])[0].ravel()[grid.pixels[goals]]
+                     for s in starts])
+    best = min(sum(dist[i, p[i]] for i in range(k)) for p in itertools.permutations(range(k)))
+    goal, paths = assign_goals(grid, starts, goals)
+    assert sorted(goal.tolist()) == list(range(k))
+    assert sum(dist[i, goal[i]] for i in range(k)) == pytest.approx(best, abs=1e-9)
+    for i, path in enumerate(paths):
+        assert path[0] == starts[i] and path[-1] == goals[goal[i]]
+        rr, cc = np.divmod(grid.pixels[path], width)
+        assert np.hypot(np.diff(rr), np.diff(cc)).sum() == pytest.approx(dist[i, goal[i]], abs=1e-9)
+
+
+def test_the_assignment_keeps_to_each_part():
+    covered = np.zeros((10, 21), bool)
+    covered[1:9, 1:10] = covered[1:9, 11:20] = True  # two rooms, no door
+    grid = Grid.from_mask(covered)
+    node = lambda r, c: int(grid.node[r * 21 + c])  # noqa: E731
+    starts, goals = [node(4, 2), node(4, 18)], [node(4, 12), node(4, 8)]  # the nearer goal is across the wall
+    parts = ([0, 1], [1, 0])
+    goal, _ = assign_goals(grid, starts, goals, parts=parts)
+    assert goal.tolist() == [1, 0]
+
+
+def test_legs_are_straight_where_they_can_be_and_drivable_everywhere():
+    free = np.ones((20, 30), bool)
+    free[5:15, 14:16] = False  # a wall in the middle
+    gvg_sq = np.pad(np.full(free.shape, 100), 1).astype(np.int32)
+    cspace = configuration_space(Grid.from_mask(free), gvg_sq, None, 0.0)
+    frame = Frame(free.shape, 1.0, (0.0, 0.0))
+    a = frame.centres([10, 2], [5, 5])
+    b = frame.centres([10, 2], [25, 25])  # through the wall; above it
+    legs = legs_between(cspace, a, b)
+    assert len(legs[1]) == 2  # the straight segment
+    leg = legs[0]
+    assert len(leg) > 2 and np.allclose(leg[0], a[0]) and np.allclose(leg[-1], b[0])
+    # every piece clear of the wall, by samples every hundredth of a pixel
+    for p, q in zip(leg[:-1], leg[1:]):
+        pts = p + np.linspace(0, 1, 2000)[:, None] * (q - p)
+        rows, cols, inside = frame.pixel_of(pts)
+        assert inside.all() and free[rows, cols].all()
+    length = np.hypot(*np.diff(leg, axis=0).T).sum()
+    want = geodesic_distances(free, [(10, 5)])[0][10, 25]
+    assert length == pytest.approx(want, abs=1e-9)  # a shortest path of the grid, by its corners
+
+
+def test_what_the_rows_measure():
+    free = np.ones((10, 10), bool)
+    free[:, 5] = False
+    frame = Frame(free.shape, 1.0, (0.0, 0.0))
+    drive = Drive([[1.5, 2.5], [8.5, 5.5]], 1.0, 1.0)
+    drive.step([(0, np.array([[1.5, 2.5], [8.5, 2.5]])), (1, np.array([[8.5, 5.5], [8.5, 3.5]]))], "x")
+    m = drive.motion()
+    got = measure(m, frame=frame, free=free, clearance=lambda r, c: np.minimum(np.abs(c - 5), 9.0) * 1.0,
+                  max_speed=1.0, dt=1.0)
+    assert got["distance"]["total"] == pytest.approx(9.0) and got["distance"]["per_robot"] == pytest.approx([7, 2])
+    assert got["through_walls"] == 2  # robot 0's moves of one pixel from x 1.5 to 8.5 that meet column 5
+    assert got["clearance_min"] == 0.0 and got["makespan"] == pytest.approx(7.0)
+    # robot 1 reaches (8.5, 3.5) at t = 2, robot 0 passes x = 8.5 at t = 7: closest then, 1 apart
+    close = got["closest_approach"]
+    assert close["robots"] == [0, 1] and close["distance"] == pytest.approx(1.0) and close["t"] == pytest.approx(7.0)
+    paths = paths_geojson(m, np.array([3, 4]))
+    line = paths["features"][1]["geometry"]["coordinates"]
+    assert line == [[8.5, 5.5], [8.5, 4.5], [8.5, 3.5]] and paths["features"][1]["properties"]["goal_cell"] == 4
