@@ -71,7 +71,8 @@ def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = 
     """Write gvg.json, route_graph.geojson, gvg.graphml, cells.png, free.png
     (and fig_gvg.png) of a :class:`gvgraster.pipeline.MapGVG` into
     ``folder``; cells.png holds ``cells`` if given, else one cell per GVG
-    edge. See :mod:`gvgraster.route_graph` for the route graph and GraphML."""
+    edge. See :mod:`gvgraster.route_graph` for the route graph (its chords
+    kept in the map's C-space) and GraphML."""
     cells = result.cells if cells is None else cells
     if int(cells.max(initial=0)) > np.iinfo(np.uint16).max:
         raise MapError(f"{int(cells.max())} cells do not fit a 16-bit cells.png")
@@ -81,7 +82,8 @@ def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = 
         pngs = [pool.submit(write_png, folder / "cells.png", cells.astype(np.uint16)),
                 pool.submit(write_png, folder / "free.png", result.occupancy.free.view(np.uint8) * np.uint8(255))]
         write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
-        write_json(folder / "route_graph.geojson", route_graph(result.gvg))
+        cspace = result.cspace
+        write_json(folder / "route_graph.geojson", route_graph(result.gvg, clear=cspace.mask, detour=cspace.detour))
         nx.write_graphml(graphml_graph(result.gvg), folder / "gvg.graphml")
         for done in pngs:
             done.result()
