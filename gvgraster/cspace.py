@@ -134,8 +134,8 @@ class CSpace:
             if not ends[int(p[0]), int(p[1])]:
                 raise ValueError(f"pixel {tuple(int(v) for v in p)} is not one a route may start or end on")
         width = grid.shape[1]
-        nodes = grid.routes(int(grid.node[int(a[0]) * width + int(a[1])]), [int(grid.node[int(b[0]) * width + int(b[1])])],
-                            until=0)[2][0]
+        source, target = (int(grid.node[int(p[0]) * width + int(p[1])]) for p in (a, b))
+        nodes = grid.routes(source, [target], until=0)[2][0]
         return None if nodes is None else np.column_stack(np.divmod(grid.pixels[nodes], width))
 
     def detour(self, a, b) -> np.ndarray | None:

@@ -72,8 +72,8 @@ def _connect(cspace, pixels):
     step = np.diff(pixels, axis=0)
     a = pixels[:-1]
     far = np.abs(step).max(axis=1) > 1
-    cut = ~far & (step != 0).all(axis=1) & ~(drivable[a[:, 0] + step[:, 0], a[:, 1]]
-                                              & drivable[a[:, 0], a[:, 1] + step[:, 1]])
+    beside = drivable[a[:, 0] + step[:, 0], a[:, 1]] & drivable[a[:, 0], a[:, 1] + step[:, 1]]
+    cut = ~far & (step != 0).all(axis=1) & ~beside
     gaps = np.flatnonzero(far | cut)
     if not gaps.size:
         return pixels

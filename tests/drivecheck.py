@@ -245,7 +245,8 @@ def segments_of(lines):
 def read_paths(path):
     """paths.geojson as {robot id: (n, 2) LineString coordinates}."""
     features = json.loads(Path(path).read_text())["features"]
-    return {int(f["properties"]["robot"]): np.asarray(f["geometry"]["coordinates"], float).reshape(-1, 2) for f in features}
+    return {int(f["properties"]["robot"]): np.asarray(f["geometry"]["coordinates"], float).reshape(-1, 2)
+            for f in features}
 
 
 def read_route_chords(path):
@@ -337,7 +338,7 @@ def cspace_graph(cspace, resolution):
     def shifted(a, dr, dc, fill):
         """a[r + dr, c + dc] at each (r, c), ``fill`` outside the image."""
         padded = np.pad(a, 1, constant_values=fill)
-        return padded[1 + dr : 1 + dr + height, 1 + dc : 1 + dc + width]
+        return padded[1 + dr:1 + dr + height, 1 + dc:1 + dc + width]
 
     tails, heads, weights = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
@@ -448,4 +449,5 @@ def assert_drivable(report):
     assert not paths["ends_off"], f"paths: robots {paths['ends_off']} do not begin and end at their first and last rows"
     distance = report["distance"]
     for key in ("total_ok", "per_robot_ok", "max_ok"):
-        assert distance[key], f"distance: run.json motion.distance.{key[:-3]} is not the rows' (measured total {distance['total']}, per robot {distance['per_robot']})"
+        assert distance[key], (f"distance: run.json motion.distance.{key[:-3]} is not the rows' (measured total "
+                               f"{distance['total']}, per robot {distance['per_robot']})")

@@ -62,8 +62,7 @@ def test_bundled_maps(name, mode, tmp_path):
 def test_a_robot_with_a_body_on_a_plain_map(tmp_path):
     """robot_radius 3 px on t_junction: starts and moves keep 3 px from the
     walls, and every cell has room for a robot or was merged."""
-    out = _cover(MAPS / "t_junction.png", tmp_path / "o", ["--robots", "8", "--robot-radius", "3",
-                                                            "--max-speed", "2"])
+    out = _cover(MAPS / "t_junction.png", tmp_path / "o", ["--robots", "8", "--robot-radius", "3", "--max-speed", "2"])
     report = _drivable(out, bound=True)
     assert report["trajectory"]["clearance_min"] >= 3.0 and _ratio(report) <= 1.0 + 1e-9
     run = json.loads((out / "run.json").read_text())

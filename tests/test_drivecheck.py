@@ -71,7 +71,8 @@ def write_folder(folder, free, rows, *, covered=None, radius=0.5, max_speed=10.0
         for node, xy in ((2 * i, a), (2 * i + 1, b)):
             features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": list(xy)},
                              "properties": {"id": node}})
-        features.append({"type": "Feature", "geometry": {"type": "MultiLineString", "coordinates": [[list(a), list(b)]]},
+        features.append({"type": "Feature",
+                         "geometry": {"type": "MultiLineString", "coordinates": [[list(a), list(b)]]},
                          "properties": {"id": i, "startid": 2 * i, "endid": 2 * i + 1}})
     (folder / "route_graph.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": features}))
     return folder

@@ -68,8 +68,8 @@ def test_the_assignment_keeps_to_each_part():
     covered = np.zeros((10, 21), bool)
     covered[1:9, 1:10] = covered[1:9, 11:20] = True  # two rooms, no door
     grid = Grid.from_mask(covered)
-    node = lambda r, c: int(grid.node[r * 21 + c])  # noqa: E731
-    starts, goals = [node(4, 2), node(4, 18)], [node(4, 12), node(4, 8)]  # the nearer goal is across the wall
+    # the goal nearer each start lies across the wall
+    starts, goals = grid.node[[4 * 21 + 2, 4 * 21 + 18]], grid.node[[4 * 21 + 12, 4 * 21 + 8]]
     parts = ([0, 1], [1, 0])
     goal, _ = assign_goals(grid, starts, goals, parts=parts)
     assert goal.tolist() == [1, 0]

@@ -12,7 +12,7 @@ from scipy import ndimage as ndi
 from gvgraster.cells import gvg_cells
 from gvgraster.cli import main
 from gvgraster.gvg import extract_gvg, free_components
-from references import PUBLIC, geodesic_cost, public_maps
+from references import PUBLIC, first_and_last, geodesic_cost, public_maps, read_trajectory
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 
@@ -42,9 +42,8 @@ def test_cover_with_defaults_on_every_public_map(path, tmp_path, capsys):
     alloc = json.loads((out / "allocation.json").read_text())
     finals = [c["final"] for c in alloc["cells"]]
     assert sum(finals) == 20 and min(finals) >= 1 and len(finals) == cells.max()
-    # every trajectory point on a free pixel (DESIGN.md's frame, by hand)
-    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=(0, 3, 4))
-    xy = table[:, 1:]
+    # every trajectory point on a free pixel (DESIGN.md's frame, by hand; the moves: test_drivable.py)
+    xy = read_trajectory(out / "trajectory.csv")[4]
     res, (x0, y0) = run["map"]["resolution"], run["map"]["origin"]
     rows = np.floor(free.shape[0] - (xy[:, 1] - y0) / res).astype(int)
     cols = np.floor((xy[:, 0] - x0) / res).astype(int)
@@ -53,7 +52,7 @@ def test_cover_with_defaults_on_every_public_map(path, tmp_path, capsys):
     assert run["J"]["final"] <= run["J"]["start"]
     covered = cells > 0
     if covered.sum() < 300_000:  # the pure-Python reference takes about 10 s per 1e5 pixels
-        final = xy[table[:, 0] == table[:, 0].max()]
+        final = first_and_last(out / "trajectory.csv")[1]
         want, unreached = geodesic_cost(covered, np.ones(covered.shape), final, res, (x0, y0))
         assert run["J"]["final"] == pytest.approx(want, rel=1e-9)
         assert run["J"]["unreached_pixels"] == unreached
