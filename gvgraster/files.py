@@ -169,7 +169,15 @@ def _motion_json(run):
             "max_speed": settings["max_speed"], "dt": settings["dt"], **measured,
             "entries": [{"robot": k, "start": _xy(points[0]), "entry": _xy(points[-1])}
                         for k, points in scene.entry_legs],
-            "cspace": scene.cspace.report()}
+            "cspace": {**scene.cspace.report(), "gvg_cells_without_room": _without_room(run)}}
+
+
+def _without_room(run):
+    """The GVG cells (edge ids) without a drivable pixel: each was merged
+    into a neighbour (see :func:`gvgraster.cells.merge_cells`)."""
+    edge_cells = run.map_gvg.cells
+    room = np.bincount(edge_cells[run.scene.cspace.drivable], minlength=run.gvg.n_edges + 1)[1:]
+    return (np.flatnonzero(room == 0) + 1).tolist()
 
 
 def _xy(point):

@@ -5,7 +5,9 @@ GeoJSON graph file that the Nav2 route server (nav2_route's GeoJSON graph
 loader) reads. Nav2 drives a route edge along the straight chord between
 its two nodes, so every GVG edge, a curve, is written as a chain of links
 cut at vertices of its polyline (``"waypoint"`` nodes), as few as keep
-every chord in the C-space where the curve itself is. :func:`graphml_graph`
+every chord in the C-space where the curve itself is; a node off the
+C-space moves onto it, and a stretch that no robot can drive is left out
+(a gap, listed in the file). :func:`graphml_graph`
 gives the GVG itself with plain attributes only, which
 :func:`networkx.write_graphml` writes as ``gvg.graphml`` for networkx,
 Gephi or yEd. :func:`edge_clearance` is the clearance both carry.
@@ -71,6 +73,10 @@ def _r(value):
     return round(float(value), 9)
 
 
+def _xy(point):
+    return [_r(point[0]), _r(point[1])]
+
+
 def _line(points):
     return np.round(points, 9).tolist()
 
@@ -82,13 +88,14 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     A GeoJSON ``FeatureCollection`` in the map's world frame. Every GVG
     node is a ``Point`` feature with ``properties`` ``id`` (the node's
     number, as in gvg.json), ``frame`` (``frame_id``) and ``metadata``
-    ``{"kind", "radius"}``. Every GVG edge becomes a chain of links (below),
-    each written as two directed ``MultiLineString`` features, one along
-    its piece of the polyline and one back, with ``properties`` ``id``,
-    ``startid``, ``endid``, ``cost`` (the piece's length, world units) and
-    ``metadata`` ``{"cell", "obstacles", "clearance_min",
-    "clearance_median"}`` of the whole GVG edge; ``cell`` is its id (its
-    cell in gvg_cells.png, or in cells.png if cells were not merged).
+    ``{"kind", "radius"}`` (and ``"moved_from"``, below). Every GVG edge
+    becomes a chain of links (below), each written as two directed
+    ``MultiLineString`` features, one along its piece of the polyline and
+    one back, with ``properties`` ``id``, ``startid``, ``endid``, ``cost``
+    (the piece's length, world units) and ``metadata`` ``{"cell",
+    "obstacles", "clearance_min", "clearance_median"}`` of the whole GVG
+    edge; ``cell`` is its id (its cell in gvg_cells.png, or in cells.png if
+    cells were not merged).
 
     Loops. A loop (an edge from a node back to itself, or a closed loop
     without a node) is cut at the first vertex of its polyline at or past
@@ -97,6 +104,17 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     without a node gets the node of its anchor (kind ``"anchor"``) at its
     polyline's first point. So no edge starts and ends at one node.
 
+    Nodes off ``clear``. A node (of the GVG, an anchor or a midpoint) whose
+    pixel is not in ``clear`` moves to the pixel of ``clear`` nearest it
+    (the distance between pixel centres; ties to the lowest row, then the
+    lowest column), if ``clear`` has one: its coordinates are that pixel's
+    centre, its ``radius`` the clearance there, and its metadata gains
+    ``"moved_from": [x, y]``, its position in the GVG. The polylines from
+    and to it start and end at its new position: the stretch from there to
+    the polyline's first vertex in ``clear`` is out of ``clear``, detoured
+    or cut (below). Nothing moves with the default ``clear``, on which the
+    GVG lies.
+
     Chains. Nav2 drives an edge as the straight chord between its two
     nodes, so every edge (every half of a loop) is cut at vertices of its
     polyline, nodes of kind ``"waypoint"``, into links whose chords stay
@@ -104,10 +122,25 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     :func:`gvgraster.cspace.segments_clear` says so. Where the polyline's
     own steps leave ``clear``, the stretch between two vertices in
     ``clear`` is replaced by ``detour``'s path between them, if it gives
-    one; a stretch that stays outside keeps all its vertices as nodes,
-    joined step by step. Elsewhere the chain has the fewest nodes whose
-    links' chords are all clear. The pieces of a chain, in order, make up
-    the (detoured) polyline from ``u`` to ``v``.
+    one. Elsewhere the chain has the fewest nodes whose links' chords are
+    all clear. The pieces of a chain, in order, make up the (detoured)
+    polyline from ``u`` to ``v``, but for its gaps (below).
+
+    Gaps. With a ``detour``, a stretch out of ``clear`` that it does not
+    join (it gives None, or an end is not in ``clear``: only where
+    ``clear`` is empty) is no robot's way: no link is written for it. The
+    chain is cut there, its sides end at the stretch's two ends (a
+    waypoint with a single link, or the edge's end node, which may be left
+    without links), and every chord written is clear. An edge (a half of
+    a loop) whose two nodes moved onto one pixel, detoured to nothing in
+    between, is a gap too: Nav2 refuses a link of length 0. The member
+    ``"gaps"`` of the FeatureCollection lists them, ``{"cell", "startid",
+    "endid", "from": [x, y], "to": [x, y]}`` (the nodes at the two ends,
+    their coordinates), in the order of the edges and along them; ``[]``
+    when there are none. nav2_route's loader reads ``features`` only: the
+    file is still a plain route graph. Without a ``detour`` nothing is
+    known of the ways round: a stretch out of ``clear`` keeps all its
+    vertices as nodes, joined step by step, and there are no gaps.
 
     Ids are unique across nodes and edges together, as Nav2 requires: the
     GVG's nodes keep their numbers 0..V-1 (anchors last), the midpoints
@@ -138,8 +171,9 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     Raises
     ------
     NoGVGError
-        If the GVG has no edge: Nav2 needs at least one node and one edge.
-        (:func:`gvgraster.gvg.extract_gvg` never returns such a GVG.)
+        If the GVG has no edge, or no link is left between the gaps: Nav2
+        needs at least one node and one edge. (:func:`gvgraster.gvg.extract_gvg`
+        never returns a GVG without edges.)
     ValueError
         If ``clear`` is not of the map's shape, or a detour does not run
         between the pixels it was asked for.
@@ -163,8 +197,11 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     nearest pixel off ``clear``: it is read at 15 points, then walked in
     steps as long as that distance allows (one exact distance transform of
     ``clear``, O(H W)); only its half pixels beside pixels off ``clear`` go
-    to ``segments_clear``. The rest is O(V + total points). On nav2's
-    100by100_20 (2000 x 2000 pixels, 297 edges) it all takes about 0.1 s.
+    to ``segments_clear``. A node moves by a search in a window round it,
+    twice as wide each time until it holds the disc out to the nearest
+    pixel of ``clear`` found: O(d^2) for a node d pixels off ``clear``. The
+    rest is O(V + total points). On nav2's 100by100_20 (2000 x 2000 pixels,
+    297 edges) it all takes about 0.1 s.
     """
     graph = gvg.graph
     if graph.number_of_edges() == 0:
@@ -174,10 +211,88 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     clear = np.asarray(clear, dtype=bool)
     if clear.shape != gvg.free.shape:
         raise ValueError(f"clear must be a mask of the map's shape {gvg.free.shape}; got shape {clear.shape}")
-    edges = sorted(graph.edges(data=True), key=lambda e: e[2]["id"])
     clearance = edge_clearance(gvg)
     frame = gvg.frame
     sqdist = gvg.sqdist_p
+    pieces, position, kinds, radius, moved_from = _nodes_and_pieces(gvg, clear)
+    next_id = len(position)
+
+    def polyline(u, v, points):  # from a moved node's new position, to one
+        before = [position[u]] if u in moved_from else []
+        after = [position[v]] if v in moved_from else []
+        return np.concatenate([np.reshape(before, (-1, 2)), points, np.reshape(after, (-1, 2))])
+
+    # distance (pixels) from every pixel centre to the nearest one off clear, the image's outside included
+    room = cv2.distanceTransform(np.pad(clear, 1).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    lines = _go_round(frame, clear, room, detour, [polyline(u, v, points) for u, v, points, _ in pieces])
+    begin = np.cumsum([0] + [len(line[0]) for line in lines])  # where every piece's polyline starts, then the total
+    points = np.concatenate([line[0] for line in lines])
+    pixels = np.concatenate([line[1] for line in lines])
+    # whether the step from a vertex to the next leaves clear, is cut (False at a polyline's end)
+    out, cut = (np.concatenate([x for line in lines for x in (line[i], [False])]) for i in (2, 3))
+    at = _fewest_nodes(clear, room, pixels, begin, out)
+    node = np.zeros(len(points), np.int64)  # the node id of every chain node's vertex
+    node[begin[:-1]], node[begin[1:] - 1] = [u for u, _, _, _ in pieces], [v for _, v, _, _ in pieces]
+    ways = at[~np.isin(at, begin[:-1]) & ~np.isin(at, begin[1:] - 1)]
+    node[ways] = np.arange(next_id, next_id + len(ways))
+    next_id += len(ways)
+    widths = np.sqrt(sqdist[pixels[ways, 0] + 1, pixels[ways, 1] + 1]) * gvg.resolution
+    for n, xy, width in zip(node[ways].tolist(), points[ways], widths.tolist()):
+        kinds[n], position[n], radius[n] = "waypoint", tuple(xy), width
+    features = []
+    for n in sorted(position):
+        meta = {"kind": kinds[n], "radius": _r(radius[n])}
+        if n in moved_from:
+            meta["moved_from"] = _xy(moved_from[n])
+        features.append({"type": "Feature", "properties": {"id": int(n), "frame": frame_id, "metadata": meta},
+                         "geometry": {"type": "Point", "coordinates": _xy(position[n])}})
+    metadata = []
+    for _, _, _, d in pieces:
+        low, median = clearance[d["id"] - 1]
+        metadata.append({"cell": int(d["id"]), "obstacles": [int(o) for o in d["obstacles"]],
+                         "clearance_min": _r(low), "clearance_median": _r(median)})
+    coords = _line(points)
+    along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))].tolist()
+    head, tail = at[:-1], at[1:]
+    crossed = np.r_[0, np.cumsum(cut)]  # the cut steps before every vertex
+    links = ~np.isin(head, begin[1:] - 1)  # consecutive chain nodes of one piece
+    gap = links & (crossed[tail] > crossed[head])
+    links &= ~gap
+    if not links.any():
+        raise NoGVGError("no stretch of the GVG can be driven in clear; a Nav2 route graph needs at least one edge")
+    piece = np.searchsorted(begin, head, side="right") - 1
+    # a piece of one chain node: its ends moved onto one pixel, nothing between
+    alone = np.flatnonzero(np.bincount(np.searchsorted(begin, at, side="right") - 1, minlength=len(pieces)) == 1)
+    cuts = list(zip(head[gap].tolist(), piece[gap].tolist(), node[head[gap]].tolist(), node[tail[gap]].tolist()))
+    cuts += [(begin[k], k, pieces[k][0], pieces[k][1]) for k in alone.tolist()]  # (where, piece, ends)
+    gaps = [{"cell": metadata[k]["cell"], "startid": int(a), "endid": int(b), "from": _xy(position[a]),
+             "to": _xy(position[b])} for _, k, a, b in sorted(cuts)]
+    for k, first, last in zip(piece[links].tolist(), head[links].tolist(), tail[links].tolist()):
+        cost, line = _r(along[last] - along[first]), coords[first:last + 1]
+        start, end = int(node[first]), int(node[last])
+        for a, b, path in ((start, end, line), (end, start, line[::-1])):
+            features.append({"type": "Feature",
+                             "properties": {"id": next_id, "startid": a, "endid": b,
+                                            "cost": cost, "metadata": metadata[k]},
+                             "geometry": {"type": "MultiLineString", "coordinates": [path]}})
+            next_id += 1
+    return {"type": "FeatureCollection", "name": "gvg", "features": features, "gaps": gaps}
+
+
+def _nodes_and_pieces(gvg, clear):
+    """The nodes before the chains and the pieces of polyline between them:
+    the loops cut at their midpoints (and an anchor for a loop without a
+    node), every node off ``clear`` moved to the nearest clear pixel.
+
+    Returns
+    -------
+    pieces : list of (start node, end node, (P, 2) world points, GVG edge attributes)
+    position, kinds, radius : dict
+        Of every node: its world position, kind and clearance (world units).
+    moved_from : dict
+        The GVG position of every node that moved.
+    """
+    graph, frame = gvg.graph, gvg.frame
     position = {n: d["xy"] for n, d in graph.nodes(data=True)}
     kinds = {n: d["kind"] for n, d in graph.nodes(data=True)}
     radius = {n: d["radius"] for n, d in graph.nodes(data=True)}
@@ -185,11 +300,11 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     def add_node(n, kind, xy):
         row, col, _ = frame.pixel_of(xy)
         kinds[n], position[n] = kind, tuple(xy)
-        radius[n] = float(np.sqrt(sqdist[row[0] + 1, col[0] + 1]) * gvg.resolution)
+        radius[n] = float(np.sqrt(gvg.sqdist_p[row[0] + 1, col[0] + 1]) * gvg.resolution)
 
-    pieces = []  # (start node, end node, points, GVG edge attributes)
+    pieces = []
     next_id = graph.number_of_nodes()
-    for u, v, d in edges:
+    for u, v, d in sorted(graph.edges(data=True), key=lambda e: e[2]["id"]):
         points = d["points"]
         if u != v:
             pieces.append((u, v, points, d))
@@ -201,45 +316,14 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
         if kinds[u] == "anchor":
             add_node(u, "anchor", points[0])
         pieces += [(u, m, points[:mid + 1], d), (m, u, points[mid:], d)]
-    # distance (pixels) from every pixel centre to the nearest one off clear, the image's outside included
-    room = cv2.distanceTransform(np.pad(clear, 1).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    lines = _go_round(frame, clear, room, detour, [points for _, _, points, _ in pieces])
-    begin = np.cumsum([0] + [len(p) for p, _, _ in lines])  # where every piece's polyline starts, then the total
-    points = np.concatenate([p for p, _, _ in lines])
-    pixels = np.concatenate([p for _, p, _ in lines])
-    at = _fewest_nodes(clear, room, pixels, begin, np.concatenate([x for _, _, o in lines for x in (o, [False])]))
-    node = np.zeros(len(points), np.int64)  # the node id of every chain node's vertex
-    node[begin[:-1]], node[begin[1:] - 1] = [u for u, _, _, _ in pieces], [v for _, v, _, _ in pieces]
-    ways = at[~np.isin(at, begin[:-1]) & ~np.isin(at, begin[1:] - 1)]
-    node[ways] = np.arange(next_id, next_id + len(ways))
-    next_id += len(ways)
-    widths = np.sqrt(sqdist[pixels[ways, 0] + 1, pixels[ways, 1] + 1]) * gvg.resolution
-    for n, xy, width in zip(node[ways].tolist(), points[ways], widths.tolist()):
-        kinds[n], position[n], radius[n] = "waypoint", tuple(xy), width
-    features = [{"type": "Feature",
-                 "properties": {"id": int(n), "frame": frame_id,
-                                "metadata": {"kind": kinds[n], "radius": _r(radius[n])}},
-                 "geometry": {"type": "Point", "coordinates": [_r(position[n][0]), _r(position[n][1])]}}
-                for n in sorted(position)]
-    metadata = []
-    for _, _, _, d in pieces:
-        low, median = clearance[d["id"] - 1]
-        metadata.append({"cell": int(d["id"]), "obstacles": [int(o) for o in d["obstacles"]],
-                         "clearance_min": _r(low), "clearance_median": _r(median)})
-    coords = _line(points)
-    along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))].tolist()
-    links = ~np.isin(at[:-1], begin[1:] - 1)  # consecutive chain nodes of one piece
-    piece = np.searchsorted(begin, at[:-1][links], side="right") - 1
-    for k, first, last in zip(piece.tolist(), at[:-1][links].tolist(), at[1:][links].tolist()):
-        cost, line = _r(along[last] - along[first]), coords[first:last + 1]
-        start, end = int(node[first]), int(node[last])
-        for a, b, path in ((start, end, line), (end, start, line[::-1])):
-            features.append({"type": "Feature",
-                             "properties": {"id": next_id, "startid": a, "endid": b,
-                                            "cost": cost, "metadata": metadata[k]},
-                             "geometry": {"type": "MultiLineString", "coordinates": [path]}})
-            next_id += 1
-    return {"type": "FeatureCollection", "name": "gvg", "features": features}
+    ids = np.array(sorted(position))
+    rows, cols, _ = frame.pixel_of(np.array([position[n] for n in ids]))
+    off = ~clear[rows, cols] & clear.any()
+    moved_from = {}
+    for n, (row, col) in zip(ids[off].tolist(), _nearest_clear(clear, np.column_stack([rows[off], cols[off]]))):
+        moved_from[n] = position[n]
+        add_node(n, kinds[n], frame.centres([row], [col])[0])
+    return pieces, position, kinds, radius, moved_from
 
 
 def _steps_out(clear, room, lines):
@@ -251,42 +335,66 @@ def _steps_out(clear, room, lines):
 
 
 def _go_round(frame, clear, room, detour, polylines):
-    """Every world polyline as (points, pixels, out): its stretches out of
-    ``clear`` replaced by ``detour``'s paths where it has one, the pixels
-    (P, 2) of its points and whether each step still leaves ``clear``."""
+    """Every world polyline as (points, pixels, out, cut): its stretches out
+    of ``clear`` replaced by ``detour``'s paths where it has one, else (with
+    a detour) by one step between their ends, which is cut (no link); the
+    pixels (P, 2) of its points; whether each step still leaves ``clear``
+    (a cut one counts as leaving) and whether it is cut."""
     rows, cols, _ = frame.pixel_of(np.concatenate(polylines))
     pixels = np.split(np.stack([rows, cols], axis=1), np.cumsum([len(p) for p in polylines])[:-1])
-    lines = list(zip(polylines, pixels, _steps_out(clear, room, pixels)))
+    lines = [(points, rc, out, np.zeros_like(out)) for points, rc, out in
+             zip(polylines, pixels, _steps_out(clear, room, pixels))]
     if detour is None:
         return lines
     changed = []
-    for k, (points, rc, out) in enumerate(lines):
+    for k, (points, rc, out, _) in enumerate(lines):
         if not out.any():
             continue
         change = np.diff(out.view(np.int8), prepend=0, append=0)  # stretches out of clear: vertices a..b
-        keep, last = [], 0
+        keep, last = [], 0  # (points, pixels, whether the step from each is cut) in order
         for a, b in zip(np.flatnonzero(change == 1), np.flatnonzero(change == -1)):
             ends = (tuple(int(i) for i in rc[a]), tuple(int(i) for i in rc[b]))
             path = detour(*ends) if clear[ends[0]] and clear[ends[1]] else None
             if path is None:
-                continue
-            path = np.asarray(path, np.int64).reshape(-1, 2)
-            got = (tuple(path[0].tolist()), tuple(path[-1].tolist()))
-            if got != ends:
-                raise ValueError(f"detour{ends} must give a path from {ends[0]} to {ends[1]}; "
-                                 f"got one from {got[0]} to {got[1]}")
-            world = frame.centres(*path.T)
-            world[0], world[-1] = points[a], points[b]
-            keep += [(points[last:a], rc[last:a]), (world, path)]
+                world, path, cut = points[[a, b]], rc[[a, b]], np.array([True, False])
+            else:
+                path = np.asarray(path, np.int64).reshape(-1, 2)
+                got = (tuple(path[0].tolist()), tuple(path[-1].tolist()))
+                if got != ends:
+                    raise ValueError(f"detour{ends} must give a path from {ends[0]} to {ends[1]}; "
+                                     f"got one from {got[0]} to {got[1]}")
+                world, cut = frame.centres(*path.T), np.zeros(len(path), bool)
+                world[0], world[-1] = points[a], points[b]
+            keep += [(points[last:a], rc[last:a], np.zeros(a - last, bool)), (world, path, cut)]
             last = b + 1
-        if keep:
-            lines[k] = (np.concatenate([p for p, _ in keep] + [points[last:]]),
-                        np.concatenate([p for _, p in keep] + [rc[last:]]), None)
-            changed.append(k)
+        keep.append((points[last:], rc[last:], np.zeros(len(points) - last, bool)))
+        lines[k] = tuple(np.concatenate(x) for x in zip(*keep))
+        changed.append(k)
     if changed:  # their steps anew
         for k, out in zip(changed, _steps_out(clear, room, [lines[k][1] for k in changed])):
-            lines[k] = lines[k][:2] + (out,)
+            points, rc, cut = lines[k]
+            lines[k] = (points, rc, out | cut[:-1], cut[:-1])
     return lines
+
+
+def _nearest_clear(clear, pixels):
+    """The pixel (row, col) of ``clear`` nearest each pixel (K, 2), by the
+    distance between centres, ties to the lowest row, then column: the
+    pixels of ``clear`` in a window round it, twice as wide each time until
+    it holds the disc out to the nearest of them (``clear`` must have one).
+    O(d^2) for d the distance found."""
+    nearest = []
+    for row, col in pixels.tolist():
+        reach = 1
+        while True:
+            r0, c0 = max(row - reach, 0), max(col - reach, 0)
+            found = np.argwhere(clear[r0:row + reach + 1, c0:col + reach + 1]) + (r0, c0)
+            sq = ((found - (row, col)) ** 2).sum(axis=1)
+            if len(found) and sq.min() <= reach ** 2:
+                break
+            reach *= 2
+        nearest.append(found[np.argmin(sq)].tolist())  # row by row: the first of the nearest is the lowest
+    return nearest
 
 
 def _fewest_nodes(clear, room, rc, begin, steps_out):

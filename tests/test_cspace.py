@@ -165,12 +165,13 @@ def test_cells_where_no_robot_fits_are_merged_or_refused(tmp_path, capsys):
     assert (np.bincount(cells[drivable], minlength=cells.max() + 1)[1:] > 0).all()
     run = json.loads((out / "run.json").read_text())
     assert run["cells"] < run["cells_before_merge"] and run["motion"]["cspace"]["left_out"]["pixels"] > 0
-    report = drivecheck.check_folder(out)
-    for part in ("trajectory", "paths"):
-        assert report[part]["through_walls"] == report[part]["too_close"] == report[part]["too_long"] == 0
-    # the strict GVG's edges through the doors are narrower than the robot: their chords keep to the
-    # curve there (no wider way round exists), through no wall
-    assert report["route_graph"]["through_walls"] == 0 < report["route_graph"]["too_close"]
+    edges = cv2.imread(str(out / "gvg_cells.png"), cv2.IMREAD_UNCHANGED).astype(int)
+    without = sorted(set(range(1, edges.max() + 1)) - set(np.unique(edges[drivable]).tolist()))
+    assert run["motion"]["cspace"]["gvg_cells_without_room"] == without and without
+    drivecheck.assert_drivable(drivecheck.check_folder(out))
+    # the strict GVG's edges through the doors are narrower than the robot, with no way round:
+    # the route graph leaves them out and lists them
+    assert json.loads((out / "route_graph.geojson").read_text())["gaps"]
     assert main(argv + ["--no-merge", "--out", str(tmp_path / "n")]) == 2
     assert "has no pixel where a robot fits" in capsys.readouterr().err
     assert not (tmp_path / "n").exists()

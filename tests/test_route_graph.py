@@ -38,6 +38,9 @@ UINT_MAX = 2 ** 32 - 1
 TRIGGERS = ("NODE", "ON_ENTER", "ON_EXIT")  # NLOHMANN_JSON_SERIALIZE_ENUM(OperationTrigger) in the loader's header
 FEW_PUBLIC = ["movingai/room-64-64-8.map", "rtv-Stage/simple_rooms.png", "movingai/den520d.map",
               "ros-planning-navigation_tutorials/lse_arena.yaml"]
+# maps whose GVG nodes lie on or by specks, the small obstacles that the cleaning removed (blocked for robots)
+SPECKS_PUBLIC = ["aws-robotics-aws-robomaker-small-warehouse-world/002/map.yaml",
+                 "ros-navigation-navigation2/depot.yaml"]
 STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
 
 
@@ -147,12 +150,14 @@ def contract(data):
     """The route graph's links joined again at their waypoints.
 
     Every directed link has its reverse (the same piece back, with the same
-    cost, its piece's length, and metadata), and a waypoint exactly two
-    neighbours, both through links of one cell. Returns the node
-    coordinates by id and every directed path that runs from a node that
-    is no waypoint through waypoints only to the next one that is none:
-    ``(start, end, coordinates, cost, cell, pieces)``, with ``pieces`` the
-    coordinates of its links in order.
+    cost, its piece's length, and metadata; links alike, of edges detoured
+    onto one path between two nodes, as many). Every gap of the file's
+    ``"gaps"`` ends at two nodes (:func:`gap_ends`). A waypoint has exactly two
+    neighbours, both through links of one cell, or one, at an end of a gap
+    of its cell. Returns the node coordinates by id and every directed path
+    that runs from a node that is no waypoint of two links through those
+    only to the next one that is none: ``(start, end, coordinates, cost,
+    cell, pieces)``, with ``pieces`` the coordinates of its links in order.
     """
     nodes, edges = validate_nav2(data)
     kinds = {f["properties"]["id"]: f["properties"]["metadata"]["kind"]
@@ -166,17 +171,25 @@ def contract(data):
         assert p["cost"] == pytest.approx(np.hypot(*np.diff(line, axis=0).T).sum(), abs=1e-6)
         back = [g["properties"] for g in leaving[p["endid"]]
                 if g["properties"]["endid"] == p["startid"] and g["geometry"]["coordinates"] == [line[::-1]]]
-        assert [(b["cost"], b["metadata"]) for b in back] == [(p["cost"], p["metadata"])]
+        alike = [g["properties"] for g in leaving[p["startid"]]
+                 if g["properties"]["endid"] == p["endid"] and g["geometry"]["coordinates"] == [line]]
+        assert sorted(map(cost_and_metadata, back)) == sorted(map(cost_and_metadata, alike))
+    at_gaps = gap_ends(data, nodes)
+    through = set()  # the waypoints of two links
     for n in (n for n, kind in kinds.items() if kind == "waypoint"):
-        out = [f["properties"] for f in leaving[n]]
+        out = [f["properties"] for f in leaving.get(n, [])]
+        if len(out) == 1:
+            assert (out[0]["metadata"]["cell"], n) in at_gaps, f"waypoint {n}: one link, at no gap"
+            continue
         assert len(out) == 2 and out[0]["endid"] != out[1]["endid"]
         assert out[0]["metadata"]["cell"] == out[1]["metadata"]["cell"]
+        through.add(n)
     paths, passed = [], set()
     for f in edges:
-        if kinds[f["properties"]["startid"]] == "waypoint":
+        if f["properties"]["startid"] in through:
             continue
         chain = [f]
-        while kinds[chain[-1]["properties"]["endid"]] == "waypoint":
+        while chain[-1]["properties"]["endid"] in through:
             here, came = chain[-1]["properties"]["endid"], chain[-1]["properties"]["startid"]
             passed.add(here)
             (onward,) = [g for g in leaving[here] if g["properties"]["endid"] != came]
@@ -185,8 +198,24 @@ def contract(data):
         coords = pieces[0] + [xy for piece in pieces[1:] for xy in piece[1:]]
         paths.append((f["properties"]["startid"], chain[-1]["properties"]["endid"], coords,
                       sum(g["properties"]["cost"] for g in chain), f["properties"]["metadata"]["cell"], pieces))
-    assert passed == {n for n, kind in kinds.items() if kind == "waypoint"}
+    assert passed == through
     return nodes, paths
+
+
+def cost_and_metadata(properties):
+    return properties["cost"], json.dumps(properties["metadata"], sort_keys=True)
+
+
+def gap_ends(data, nodes):
+    """The ``(cell, node id)`` of both ends of every gap in ``data["gaps"]``
+    (a list, as the writer always gives it): nodes of ``nodes`` (their
+    coordinates by id) where the gap says."""
+    gaps = data["gaps"]
+    assert isinstance(gaps, list)
+    for g in gaps:
+        assert g["startid"] != g["endid"]
+        assert (nodes[g["startid"]], nodes[g["endid"]]) == (tuple(g["from"]), tuple(g["to"]))
+    return {(g["cell"], g[side]) for g in gaps for side in ("startid", "endid")}
 
 
 def check_ids(data, gvg):
@@ -206,25 +235,28 @@ def check_ids(data, gvg):
     assert [(p["startid"], p["endid"]) for p in links[::2]] == [(p["endid"], p["startid"]) for p in links[1::2]]
 
 
-def check_against_gvg(data, gvg_json, detoured=()):
+def check_against_gvg(data, gvg_json, changed=()):
     """The route graph holds the GVG of gvg.json: its nodes where gvg.json
-    has them, and, its chains contracted, both directions of every edge
-    along its polyline (a loop: both directions of both halves), but for
-    the polylines of the cells ``detoured`` (:func:`check_cspace` checks
-    those)."""
+    has them (a node moved: its ``moved_from``), and, its chains
+    contracted, both directions of every edge along its polyline (a loop:
+    both directions of both halves), but for the cells ``changed``, whose
+    polylines differ (:func:`check_cspace` checks those)."""
     nodes, paths = contract(data)
+    metadata = {f["properties"]["id"]: f["properties"]["metadata"]
+                for f in data["features"] if f["geometry"]["type"] == "Point"}
     for n in gvg_json["nodes"]:
-        np.testing.assert_allclose(nodes[n["id"]], (n["x"], n["y"]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(metadata[n["id"]].get("moved_from", nodes[n["id"]]), (n["x"], n["y"]),
+                                   rtol=0, atol=1e-9)
     by_cell = {}
     for path in paths:
         by_cell.setdefault(path[4], []).append(path)
-    assert sorted(by_cell) == [e["id"] for e in gvg_json["edges"]]
+    cells = {e["id"] for e in gvg_json["edges"]}
+    assert set(by_cell) <= cells and cells - set(by_cell) <= set(changed)
     for e in gvg_json["edges"]:
+        if e["id"] in changed:
+            continue
         directed = {(start, end, json.dumps(coords)) for start, end, coords, *_ in by_cell[e["id"]]}
         points = e["points"]
-        if e["id"] in detoured:
-            assert len(directed) == (2 if e["u"] is not None and e["u"] != e["v"] else 4)
-            continue
         if e["u"] is not None and e["u"] != e["v"]:
             assert directed == {(e["u"], e["v"], json.dumps(points)), (e["v"], e["u"], json.dumps(points[::-1]))}
             continue
@@ -242,11 +274,12 @@ def load_route_graph(data):
     """The route graph as an undirected networkx MultiGraph, by hand.
 
     Every directed edge is paired with its reverse (the same path back),
-    which becomes one undirected edge; then the chains are undone: each
-    ``"waypoint"`` node, whose two edges are of one cell, is contracted
-    into one edge between its neighbours; then the loop rule: each
-    ``"midpoint"`` node, whose two edges both lead to one node u, is
-    contracted into one loop at u. What is left should be the GVG's
+    which becomes one undirected edge (links alike, one each); every gap of
+    ``data["gaps"]`` one edge between the nodes at its ends; then the
+    chains are undone: each ``"waypoint"`` node, whose two edges are of one
+    cell, is contracted into one edge between its neighbours; then the loop
+    rule: each ``"midpoint"`` node, whose two edges both lead to one node
+    u, is contracted into one loop at u. What is left should be the GVG's
     MultiGraph itself, anchors included.
     """
     graph = nx.MultiGraph()
@@ -262,9 +295,13 @@ def load_route_graph(data):
     for (s, e, coords), props in back.items():
         (line,) = json.loads(coords)
         mates = back[(e, s, json.dumps([line[::-1]]))]
-        assert len(props) == len(mates) == 1
+        assert sorted(map(cost_and_metadata, props)) == sorted(map(cost_and_metadata, mates))
         if s < e:  # one undirected edge per pair (the validator refuses s == e)
-            graph.add_edge(s, e, cell=props[0]["metadata"]["cell"])
+            for p in props:
+                graph.add_edge(s, e, cell=p["metadata"]["cell"])
+    for g in data["gaps"]:
+        assert (graph.nodes[g["startid"]]["xy"], graph.nodes[g["endid"]]["xy"]) == (tuple(g["from"]), tuple(g["to"]))
+        graph.add_edge(g["startid"], g["endid"], cell=g["cell"])
     for w in [n for n, kind in graph.nodes(data="kind") if kind == "waypoint"]:
         (a, c1), (b, c2) = [(v, d["cell"]) for _, v, d in graph.edges(w, data=True)]
         assert c1 == c2 and w not in (a, b)
@@ -351,20 +388,26 @@ def forced(clear, piece, frame):
 
 
 def go_round(pixels, clear, detour):
-    """A pixel polyline as the route graph should follow it: every stretch
-    of steps out of ``clear`` replaced by ``detour``'s path if both its ends
-    are clear and it gives one."""
+    """A pixel polyline as the route graph should follow it, as its pieces
+    (lists of pixels) between its gaps and the gaps (pairs of pixels):
+    every stretch of steps out of ``clear`` replaced by ``detour``'s path
+    if both its ends are clear and it gives one, else, with a detour, a gap
+    between its ends; without one, the stretch stays."""
     pixels = [tuple(int(i) for i in p) for p in pixels]
     out = [step_out(clear, p, q) for p, q in zip(pixels, pixels[1:])]
-    result, k = pixels[:1], 0
+    pieces, gaps, k = [pixels[:1]], [], 0
     while k < len(out):
         b = k + 1
         while out[k] and b < len(out) and out[b]:
             b += 1  # the stretch out runs from vertex k to vertex b
         path = detour(pixels[k], pixels[b]) if out[k] and detour and clear[pixels[k]] and clear[pixels[b]] else None
-        result += pixels[k + 1:b + 1] if path is None else [tuple(int(i) for i in p) for p in path[1:]]
+        if out[k] and detour and path is None:
+            gaps.append((pixels[k], pixels[b]))
+            pieces.append([pixels[b]])
+        else:
+            pieces[-1] += pixels[k + 1:b + 1] if path is None else [tuple(int(i) for i in p) for p in path[1:]]
         k = b
-    return result
+    return pieces, gaps
 
 
 def bfs_detour(clear):
@@ -397,27 +440,62 @@ def bfs_detour(clear):
     return detour
 
 
+def nearest_clear(clear, pixel):
+    """The pixel of ``clear`` nearest ``pixel`` (between centres), ties to
+    the lowest row, then column: a brute force over all of them."""
+    candidates = np.argwhere(clear)
+    sq = ((candidates - pixel) ** 2).sum(axis=1)
+    ties = candidates[sq == sq.min()]
+    return ties[np.lexsort((ties[:, 1], ties[:, 0]))[0]]
+
+
 def check_cspace(data, gvg, clear, detour=None):
     """The route graph of ``route_graph(gvg, clear=clear, detour=detour)``.
 
-    Its chains contracted, it is the GVG; along every GVG edge (every half
-    of a loop) it follows the polyline with its stretches out of ``clear``
-    gone round where ``detour`` joins their ends (:func:`go_round`); every
-    step left out of clear is a link of its own; every other link's chord
-    stays in clear (:func:`chord_leaves`); and no waypoint could go (the
+    Its chains contracted and its gaps put back, it is the GVG. Every node
+    (no waypoint) whose pixel is off ``clear`` has moved to the nearest
+    pixel of ``clear`` (:func:`nearest_clear`), its ``moved_from`` where
+    the GVG has it. Along every GVG edge (every half of a loop), from and to
+    the moved nodes, it follows the polyline with its stretches out of
+    ``clear`` gone round where ``detour`` joins their ends, else cut, with
+    a detour (:func:`go_round`): the file's gaps, in order, whose two ends
+    are not in one 4-connected piece of ``clear`` (or off it). With a
+    detour every link's chord stays in clear (:func:`chord_leaves`);
+    without one, every step left out of clear is a link of its own and
+    every other link's chord stays in clear. And no waypoint could go (the
     chord that would replace its two links is not clear by the definition,
     :func:`gvgraster.cspace.segments_clear`). Returns the cells whose
-    polylines were detoured.
+    polylines are not the GVG's.
     """
     frame = gvg.frame
     nodes, paths = contract(data)
     check_ids(data, gvg)
     same_graph(load_route_graph(data), gvg)
-    got, detoured, joints = {}, set(), []
-    for start, end, coords, _, cell, pieces in paths:
-        got.setdefault(cell, set()).add((start, end, tuple(map(tuple, whole_pixels(coords, frame).tolist()))))
+    metadata = {f["properties"]["id"]: f["properties"]["metadata"]
+                for f in data["features"] if f["geometry"]["type"] == "Point"}
+    was, now = {}, {}  # the pixel of every node but the waypoints in the GVG, in the route graph
+    for n, meta in metadata.items():
+        if meta["kind"] == "waypoint":
+            continue
+        (was[n],), (now[n],) = whole_pixels(meta.get("moved_from", nodes[n]), frame), whole_pixels(nodes[n], frame)
+        if n < gvg.graph.number_of_nodes():
+            np.testing.assert_allclose(meta.get("moved_from", nodes[n]), gvg.graph.nodes[n]["xy"], rtol=0, atol=1e-9)
+        if clear[tuple(was[n])] or not clear.any():
+            assert "moved_from" not in meta, f"node {n} moved"
+            continue
+        assert "moved_from" in meta and clear[tuple(now[n])], f"node {n} off clear"
+        np.testing.assert_array_equal(now[n], nearest_clear(clear, was[n]))
+        assert meta["radius"] == pytest.approx(np.sqrt(gvg.sqdist_p[now[n][0] + 1, now[n][1] + 1]) * gvg.resolution)
+
+    def end(n):  # a path's end: its node, or "gap" at a gap's waypoint
+        return "gap" if metadata[n]["kind"] == "waypoint" else n
+
+    got, changed, joints = {}, set(), []
+    for start, stop, coords, _, cell, pieces in paths:
+        line = tuple(map(tuple, whole_pixels(coords, frame).tolist()))
+        got.setdefault(cell, set()).add((end(start), end(stop), line))
         for piece in pieces:
-            if not forced(clear, piece, frame):
+            if detour is not None or not forced(clear, piece, frame):
                 rc = distinct(whole_pixels(piece, frame)).tolist()
                 assert not any(step_out(clear, tuple(p), tuple(q)) for p, q in zip(rc, rc[1:])), \
                     f"cell {cell}: a step out of clear inside a link"
@@ -427,21 +505,38 @@ def check_cspace(data, gvg, clear, detour=None):
     if joints:
         ends = whole_pixels(np.reshape(joints, (-1, 2)), frame).astype(float)
         assert not segments_clear(clear, ends[0::2], ends[1::2]).any(), "a waypoint too many"
-    for u, v, d in gvg.graph.edges(data=True):
-        rc = whole_pixels(d["points"], frame).tolist()
+    edges = sorted(gvg.graph.edges(data=True), key=lambda e: e[2]["id"])
+    loops = [d["id"] for u, v, d in edges if u == v]
+    gaps = []
+    for u, v, d in edges:
+        rc = [tuple(p) for p in whole_pixels(d["points"], frame).tolist()]
         halves = [(u, v, rc)]
-        if u == v:  # cut where the route graph put the midpoint
-            (m,) = {e for s, e, _, _, c, _ in paths if c == d["id"] and s == u}
-            mid = rc.index(whole_pixels(nodes[m], frame)[0].tolist(), 1)
+        if u == v:  # cut at the midpoint, the loop's in the order of the loops' ids
+            m = gvg.graph.number_of_nodes() + loops.index(d["id"])
+            mid = rc.index(tuple(was[m]), 1)
             halves = [(u, m, rc[:mid + 1]), (m, u, rc[mid:])]
         wanted = set()
         for s, e, line in halves:
-            round_ = tuple(go_round(line, clear, detour))
-            wanted |= {(s, e, round_), (e, s, round_[::-1])}
-            if round_ != tuple(map(tuple, line)):
-                detoured.add(d["id"])
-        assert got[d["id"]] == wanted, f"cell {d['id']}"
-    return detoured
+            moved = [[tuple(now[n])] if (was[n] != now[n]).any() else [] for n in (s, e)]
+            pieces, cut = go_round(moved[0] + line + moved[1], clear, detour)
+            one = [len(distinct(piece)) == 1 for piece in pieces]  # no link: its end a gap's
+            if one == [True]:  # the ends moved onto one pixel, nothing between
+                cut = [(pieces[0][0], pieces[0][0])]
+            gaps += [(d["id"], s if k == 0 and one[0] else "gap", e if k == len(cut) - 1 and one[-1] else "gap",
+                      a, b) for k, (a, b) in enumerate(cut)]
+            for k, piece in enumerate(pieces):
+                if not one[k]:
+                    a, b = s if k == 0 else "gap", e if k == len(pieces) - 1 else "gap"
+                    wanted |= {(a, b, tuple(piece)), (b, a, tuple(piece[::-1]))}
+            if pieces != [line]:
+                changed.add(d["id"])
+        assert got.get(d["id"], set()) == wanted, f"cell {d['id']}"
+    assert [(g["cell"], end(g["startid"]), end(g["endid"]),
+             *map(tuple, whole_pixels([g["from"], g["to"]], frame).tolist())) for g in data["gaps"]] == gaps
+    pieces4, _ = ndi.label(clear)  # 4-connected, what a detour's steps join
+    for *_, a, b in gaps:  # nothing joins its ends, or they are one pixel (a link of length 0)
+        assert detour is not None and (not clear[a] or not clear[b] or pieces4[a] != pieces4[b] or a == b)
+    return changed
 
 
 def cspace(gvg, radius):
@@ -533,12 +628,18 @@ def write_and_check(map_gvg, folder):
 
 def check_cspaces(gvg, radii):
     """The route graphs on the C-spaces of robots of these radii (world
-    units), without detours and with :func:`bfs_detour`."""
+    units), without detours and with :func:`bfs_detour` (refused where no
+    piece of the C-space has two pixels: every stretch a gap)."""
     for radius in radii:
         clear = cspace(gvg, radius)
         check_cspace(route_graph(gvg, clear=clear), gvg, clear)
         detour = bfs_detour(clear)
-        check_cspace(route_graph(gvg, clear=clear, detour=detour), gvg, clear, detour)
+        pieces, _ = ndi.label(clear)
+        if np.bincount(pieces.ravel())[1:].max(initial=0) <= 1:  # no clear chord between two pixels: no link
+            with pytest.raises(NoGVGError, match="no stretch of the GVG can be driven in clear"):
+                route_graph(gvg, clear=clear, detour=detour)
+        else:
+            check_cspace(route_graph(gvg, clear=clear, detour=detour), gvg, clear, detour)
 
 
 @pytest.mark.parametrize("criterion", ["strict", "auto"])
@@ -620,11 +721,28 @@ def test_a_curve_round_a_disc_gets_the_fewest_waypoints():
     assert len(chain_of(data, gvg)) == fewest_by_brute_force(free, path) > 2
 
 
+def corridor():
+    """A corridor 31 pixels long, rows 2-10 free: free, and a copy to block pixels of as ``clear``."""
+    free = np.zeros((13, 31), bool)
+    free[2:11] = True
+    return free, free.copy()
+
+
+def point_features(data, gvg):
+    """The Point features by id: (pixel, metadata)."""
+    return {f["properties"]["id"]: (tuple(whole_pixels(f["geometry"]["coordinates"], gvg.frame)[0].tolist()),
+                                    f["properties"]["metadata"])
+            for f in data["features"] if f["geometry"]["type"] == "Point"}
+
+
+def centre(gvg, pixel):
+    """The world coordinates of a pixel's centre, as the route graph writes them."""
+    return [round(float(v), 9) for v in gvg.frame.centres([pixel[0]], [pixel[1]])[0]]
+
+
 @pytest.mark.parametrize("detoured", [False, True])
 def test_a_stretch_out_of_clear_goes_round_if_a_detour_can(detoured):
-    free = np.zeros((13, 31), bool)
-    free[2:11] = True  # a corridor, rows 2-10
-    clear = free.copy()
+    free, clear = corridor()
     clear[5:8, 12:16] = False  # a blob on its middle row
     path = [(6, c) for c in range(1, 30)]
     gvg = hand_gvg(free, [path])
@@ -633,33 +751,124 @@ def test_a_stretch_out_of_clear_goes_round_if_a_detour_can(detoured):
     chain = chain_of(data, gvg)
     if detoured:
         assert detour.calls == [((6, 11), (6, 16))]  # the stretch out, between its clear ends
-        line = go_round(path, clear, detour)
-        assert len(line) > len(path) and len(chain) == fewest_by_brute_force(clear, line)
+        (line,), gaps = go_round(path, clear, detour)
+        assert gaps == [] and len(line) > len(path) and len(chain) == fewest_by_brute_force(clear, line)
         assert not any(chord_leaves(clear, np.array(a, float), np.array(b, float)) for a, b in zip(chain, chain[1:]))
     else:  # every vertex of the stretch a node, joined step by step
         assert chain == [(6, 1), (6, 11), (6, 12), (6, 13), (6, 14), (6, 15), (6, 16), (6, 29)]
+    assert data["gaps"] == []
     check_cspace(data, gvg, clear, detour)
 
 
-def test_a_stretch_out_of_clear_stays_where_nothing_goes_round():
-    free = np.zeros((13, 31), bool)
-    free[2:11] = True
-    clear = free.copy()
+@pytest.mark.parametrize("detoured", [False, True])
+def test_a_stretch_that_nothing_joins_is_a_gap_with_a_detour_and_stays_without(detoured):
+    free, clear = corridor()
     clear[:, 12:16] = False  # across the corridor: clear does not join its two sides
     gvg = hand_gvg(free, [[(6, c) for c in range(1, 30)], [(8, c) for c in range(13, 30)]])
+    detour = bfs_detour(clear) if detoured else None
+    data = route_graph(gvg, clear=clear, detour=detour)
+    if detoured:
+        assert detour.calls == [((6, 11), (6, 16)), ((8, 11), (8, 16))]
+    check_cspace(data, gvg, clear, detour)
+    nodes = point_features(data, gvg)
+    # node 2, the end (8, 13) in the band, moves to the nearest clear pixel: 2 to the left, 3 to the right;
+    # its radius 3 pixels of 0.5, to row 11
+    assert nodes[2] == ((8, 11), {"kind": "end", "radius": 1.5, "moved_from": centre(gvg, (8, 13))})
+    pixels = {pixel for pixel, _ in nodes.values()}
+    if detoured:  # cut where the band is, no link across it; the moved end keeps none
+        assert data["gaps"] == [
+            {"cell": 1, "startid": 4, "endid": 5, "from": centre(gvg, (6, 11)), "to": centre(gvg, (6, 16))},
+            {"cell": 2, "startid": 2, "endid": 6, "from": centre(gvg, (8, 11)), "to": centre(gvg, (8, 16))}]
+        assert pixels == {(6, 1), (6, 11), (6, 16), (6, 29), (8, 11), (8, 16), (8, 29)}
+        links = [(nodes[f["properties"]["startid"]][0], nodes[f["properties"]["endid"]][0])
+                 for f in data["features"] if f["geometry"]["type"] != "Point"]
+        assert sorted(set(links)) == sorted({((6, 1), (6, 11)), ((6, 11), (6, 1)), ((6, 16), (6, 29)),
+                                             ((6, 29), (6, 16)), ((8, 16), (8, 29)), ((8, 29), (8, 16))})
+    else:  # every vertex of the stretches a node, joined step by step: nothing is known of a way round
+        assert data["gaps"] == []
+        assert pixels == {(6, 1), (6, 29), (8, 29), (8, 11), *((6, c) for c in range(11, 17)),
+                          *((8, c) for c in range(13, 17))}
+
+
+@pytest.mark.parametrize("detoured", [False, True])
+def test_a_node_off_clear_moves_to_the_nearest_clear_pixel_and_a_detour_joins_it(detoured):
+    free, clear = corridor()
+    clear[5:10, 0:5] = False  # a blob round the end (6, 1)
+    gvg = hand_gvg(free, [[(6, c) for c in range(1, 30)]])
+    detour = bfs_detour(clear) if detoured else None
+    data = route_graph(gvg, clear=clear, detour=detour)
+    if detoured:  # from the moved pixel to the first clear vertex, (6, 5)
+        assert detour.calls == [((4, 1), (6, 5))]
+    check_cspace(data, gvg, clear, detour)
+    nodes = point_features(data, gvg)
+    # (4, 1) is 2 up; (4, 0) and (4, 2) are sqrt(5) away, (6, 5) 4; 2 from the frame, 3 from row 1
+    assert nodes[0] == ((4, 1), {"kind": "end", "radius": 1.0, "moved_from": centre(gvg, (6, 1))})
+    assert nodes[1] == ((6, 29), {"kind": "end", "radius": 1.0})
+    (_, _, coords, *_), = [path for path in contract(data)[1] if path[0] == 0]
+    line = [tuple(p) for p in whole_pixels(coords, gvg.frame).tolist()]
+    if detoured:  # round the blob
+        assert line[:line.index((6, 5)) + 1] == [tuple(p) for p in bfs_detour(clear)((4, 1), (6, 5)).tolist()]
+        chain = chain_of(data, gvg)
+        assert not any(chord_leaves(clear, np.array(a, float), np.array(b, float)) for a, b in zip(chain, chain[1:]))
+    else:  # the step to (6, 1) and on out of clear, node by node
+        assert chain_of(data, gvg) == [(4, 1), (6, 1), (6, 2), (6, 3), (6, 4), (6, 5), (6, 29)]
+    assert line[-1] == (6, 29) and data["gaps"] == []
+
+
+@pytest.mark.parametrize("upper, nearest", [(True, (3, 15)), (False, (6, 12))])
+def test_a_tie_between_nearest_clear_pixels_goes_to_the_lowest_row_then_column(upper, nearest):
+    free, clear = corridor()
+    rows, cols = np.mgrid[:13, :31]
+    clear &= (rows - 6) ** 2 + (cols - 15) ** 2 >= 9  # (3, 15), (6, 12), (6, 18), (9, 15) are 3 from (6, 15)
+    clear[:6] &= upper  # without the upper half: (6, 12) and (6, 18)
+    gvg = hand_gvg(free, [[(6, c) for c in range(15, 30)]])
     detour = bfs_detour(clear)
     data = route_graph(gvg, clear=clear, detour=detour)
-    assert detour.calls == [((6, 11), (6, 16))]  # not asked for the second edge, whose end (8, 13) is not clear
     check_cspace(data, gvg, clear, detour)
-    nodes = {tuple(p) for p in whole_pixels([f["geometry"]["coordinates"] for f in data["features"]
-                                             if f["geometry"]["type"] == "Point"], gvg.frame).tolist()}
-    assert nodes == {(6, 1), (6, 29), (8, 29), *((6, c) for c in range(11, 17)), *((8, c) for c in range(13, 17))}
+    assert point_features(data, gvg)[0][0] == nearest
+
+
+def test_a_node_moves_to_the_nearest_clear_pixel_not_the_nearest_in_a_square_round_it():
+    free, clear = corridor()
+    rows, cols = np.mgrid[:13, :31]
+    clear &= (rows - 6) ** 2 + (cols - 15) ** 2 >= 32  # (2, 11), (2, 19), (10, 11), (10, 19): 4 rows, 4 columns off
+    clear[6, 20] = True  # 5 columns off (6, 15): nearer, out of the square of the others
+    gvg = hand_gvg(free, [[(6, c) for c in range(15, 30)]])
+    detour = bfs_detour(clear)
+    data = route_graph(gvg, clear=clear, detour=detour)
+    check_cspace(data, gvg, clear, detour)
+    assert point_features(data, gvg)[0][0] == (6, 20)
+    assert chain_of(data, gvg)[0] == (6, 20)  # its stretch out, (6, 20) to (6, 15) and back to (6, 20), is gone
+
+
+def test_an_edge_whose_ends_moved_onto_one_pixel_is_a_gap():
+    free, clear = corridor()
+    clear[4:11, 0:6] = False
+    # (6, 2) and (7, 2) move to (3, 2): 3 and 4 above; (7, 2) ties with (7, 6), 4 to the right
+    gvg = hand_gvg(free, [[(6, 2), (7, 2)], [(7, c) for c in range(2, 21)]])
+    detour = bfs_detour(clear)
+    data = route_graph(gvg, clear=clear, detour=detour)
+    check_cspace(data, gvg, clear, detour)
+    nodes = point_features(data, gvg)
+    assert nodes[0][0] == nodes[1][0] == (3, 2)
+    assert data["gaps"] == [{"cell": 1, "startid": 0, "endid": 1, "from": centre(gvg, (3, 2)),
+                             "to": centre(gvg, (3, 2))}]
+    assert {f["properties"]["metadata"]["cell"] for f in data["features"] if f["geometry"]["type"] != "Point"} == {2}
+
+
+def test_a_route_graph_without_links_is_refused():
+    free, clear = corridor()
+    gvg = hand_gvg(free, [[(6, c) for c in range(1, 30)]])
+    clear[:] = False  # every stretch a gap, with a detour
+    with pytest.raises(NoGVGError, match="no stretch of the GVG can be driven in clear"):
+        route_graph(gvg, clear=clear, detour=bfs_detour(clear))
+    data = route_graph(gvg, clear=clear)  # without one, nothing moves (there is nowhere to) and it stays
+    check_cspace(data, gvg, clear)
+    assert len(chain_of(data, gvg)) == 29 and data["gaps"] == []
 
 
 def test_a_detour_must_join_the_pixels_it_was_asked_for():
-    free = np.zeros((13, 31), bool)
-    free[2:11] = True
-    clear = free.copy()
+    free, clear = corridor()
     clear[5:8, 12:16] = False
     gvg = hand_gvg(free, [[(6, c) for c in range(1, 30)]])
     with pytest.raises(ValueError, match=r"detour\(\(6, 11\), \(6, 16\)\) must give a path from \(6, 11\) to "
@@ -749,3 +958,25 @@ def test_every_public_map(path, tmp_path):
         map_gvg = cover_map_gvg(path)
     write_and_check(map_gvg, tmp_path)
     check_cspaces(map_gvg.gvg, [defaults("cover")["robot_radius"], 4 * map_gvg.gvg.resolution])
+
+
+@pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
+@pytest.mark.parametrize("path", SPECKS_PUBLIC)
+def test_nodes_on_specks_move_and_every_chord_keeps_off_the_walls(path, tmp_path):
+    """The route graph as cover writes it (on the C-space, with its detours):
+    of its chords none through a blocked pixel of the map as read (specks
+    included), none nearer to one than robot_radius less a pixel (what
+    tests/drivecheck.py counts), by :func:`chord_leaves` on the map's own
+    distance transform."""
+    map_gvg = cover_map_gvg(PUBLIC / path)
+    data = write_and_check(map_gvg, tmp_path)
+    frame, free = map_gvg.gvg.frame, map_gvg.occupancy.free
+    clearance = ndi.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1] * frame.resolution  # the outside blocked
+    far = clearance >= defaults("cover")["robot_radius"] - frame.resolution - 1e-9
+    nodes = {f["properties"]["id"]: f["geometry"]["coordinates"] for f in data["features"]
+             if f["geometry"]["type"] == "Point"}
+    chords = [pixels_of([nodes[f["properties"]["startid"]], nodes[f["properties"]["endid"]]], frame)
+              for f in data["features"] if f["geometry"]["type"] != "Point"]
+    assert chords and not [c for c in chords if chord_leaves(free, *c)], "through walls"
+    assert not [c for c in chords if chord_leaves(far, *c)], "too close"
+    assert any("moved_from" in f["properties"]["metadata"] for f in data["features"])
