@@ -5,6 +5,7 @@
     python tools/bench.py --cover ../shared/maps-public/nav2/100by100_20.yaml   # cover against one EDT
     python tools/bench.py --sizes "" --repeat 1 --public    # cover on every public map, worst ratio first
     python tools/bench.py --sizes "" --kernel ../shared/maps-public/nav2/100by100_20.yaml   # one Dijkstra pass
+    python tools/bench.py --sizes "" --cover MAP --against OTHER/bin/python   # cover against another version
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -30,7 +31,10 @@ the peak memory of each gvg process (target <= 2.5 GB at 8192^2) and, with
 several sizes, the time per pixel against the smallest size's.
 ``--hugepages`` also times ``gvg`` and ``cover`` with
 ``NUMPY_MADVISE_HUGEPAGE=1`` (``gvg-huge``, ``cover-huge``): numpy's own
-default, which the command turns off.
+default, which the command turns off. ``--against PYTHON`` also times
+``cover`` as another Python runs it (``cover-against``: the venv of another
+checkout, such as the last release) and prints cover over it, so that a
+change's cost is measured in one interleaved run.
 
 ``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
 the map's free pixels from 1, 20 and 200 random sources: scipy's
@@ -164,8 +168,12 @@ def bench_gvg(path, repeat, naive, hugepages, tmp):
     return results
 
 
-def cover_process(path, extra, out):
-    return gvgraster("cover", path, "--out", out, "--no-figures", *extra)
+def cover_process(path, extra, out, python=None):
+    """``gvgraster cover``; as another ``python`` runs it, from a neutral
+    folder (so that this checkout's gvgraster/ does not shadow its own)."""
+    cover = ["-m", "gvgraster", "cover", str(Path(path).resolve()), "--out", str(out), "--no-figures", "--quiet",
+             *map(str, extra)]
+    return [sys.executable, *cover] if python is None else ["env", "-C", tempfile.gettempdir(), python, *cover]
 
 
 def bench_kernel(path, repeat):
@@ -213,6 +221,8 @@ def main(argv=None):
     parser.add_argument("--kernel", type=Path, metavar="MAP", help="time one Dijkstra pass on this map")
     parser.add_argument("--hugepages", action="store_true",
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
+    parser.add_argument("--against", metavar="PYTHON",
+                        help="also time cover with this Python's gvgraster (another checkout's venv)")
     args = parser.parse_args(argv)
     if args.kernel:
         bench_kernel(args.kernel, args.repeat)
@@ -241,11 +251,15 @@ def main(argv=None):
             commands = {**references(path), "cover": partial(cover_process, path, extra)}
             if args.hugepages:
                 commands["cover-huge"] = lambda out: huge_pages(1, cover_process(path, extra, out))
+            if args.against:
+                commands["cover-against"] = partial(cover_process, path, extra, python=args.against)
             results = medians(commands, args.repeat, tmp / f"cover{i}")
             show(results)
             ratios[path] = results["cover"][0] / reference(results), results["cover"][0]
             print(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
                   "(target <= 5 on 100by100_20, <= 10 on every public map)")
+            if args.against:
+                print(f"  ratio cover / cover-against = {results['cover'][0] / results['cover-against'][0]:5.2f}")
         if len(ratios) > 1:
             print(f"cover / edt over {len(ratios)} maps, worst first: median "
                   f"{np.median([r for r, _ in ratios.values()]):.2f}, "
