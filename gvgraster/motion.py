@@ -7,7 +7,7 @@ a top speed can drive (DESIGN item 10), and measures what it wrote.
 Legs
     One robot's drive in one step is a *leg*: a polyline of world points,
     every piece a straight segment on drivable pixels
-    (:mod:`gvgraster.cspace`). :func:`leg_between` makes the leg of a move
+    (:mod:`gvgraster.cspace`). :func:`legs_between` makes the legs of moves
     between two drivable points: the straight segment where it stays on
     drivable pixels, else a shortest path on their grid (8-connected, no
     corner cut), written as its corners.
@@ -42,7 +42,7 @@ from scipy.optimize import linear_sum_assignment
 from gvgraster.cspace import CSpace, segments_clear
 from gvgraster.frame import Frame
 
-__all__ = ["Motion", "Drive", "leg_between", "legs_between", "drive_steps", "corners", "assign_goals",
+__all__ = ["Motion", "Drive", "legs_between", "drive_steps", "corners", "assign_goals",
            "drive_to_goals", "through_walls", "summary", "measure", "paths_geojson"]
 
 
@@ -226,18 +226,12 @@ def _path_points(cspace: CSpace, nodes: np.ndarray) -> np.ndarray:
     return grid.frame.centres(*corners(np.column_stack(np.divmod(grid.pixels[nodes], grid.shape[1]))).T)
 
 
-def leg_between(cspace: CSpace, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The leg (P, 2) of a move between two drivable world points: the
-    straight segment if it stays on drivable pixels, else from ``a`` to its
-    pixel's centre, the corners of a shortest path on the drivable grid, and
-    on to ``b`` (the first and last pieces inside the ends' own pixels)."""
-    return legs_between(cspace, np.reshape(a, (1, 2)), np.reshape(b, (1, 2)))[0]
-
-
 def legs_between(cspace: CSpace, a: np.ndarray, b: np.ndarray) -> list:
-    """:func:`leg_between` of the moves ``a[i] -> b[i]`` ((M, 2) each), with
-    one test of all the straight segments; a shortest path is searched for
-    each of the others."""
+    """The legs (P, 2) of the moves ``a[i] -> b[i]`` between drivable world
+    points ((M, 2) each): the straight segment where it stays on drivable
+    pixels (one test of all of them), else from ``a[i]`` to its pixel's
+    centre, the corners of a shortest path on the drivable grid, and on to
+    ``b[i]`` (the first and last pieces inside the ends' own pixels)."""
     a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
     frame = cspace.grid.frame
     ra, ca = frame.to_pixel(a[:, 0], a[:, 1])

@@ -10,11 +10,11 @@ from skimage.graph import route_through_array
 __all__ = ["bridge", "free_path"]
 
 
-def free_path(passable, a, b, shape, *, bounds=None):
+def free_path(passable, a, b, shape):
     """Shortest 8-connected path of passable pixels from a to b.
 
     It is searched in a box around them that grows until the path is found,
-    at last the whole image, or ``bounds``.
+    at last the whole image.
 
     Parameters
     ----------
@@ -24,11 +24,6 @@ def free_path(passable, a, b, shape, *, bounds=None):
         (row, col) of the two ends.
     shape : (int, int)
         The image's shape.
-    bounds : (slice, slice), optional
-        A box that holds every passable pixel (the bounding box of a cell),
-        searched instead of the whole image: the same pixels, so the same
-        path, in a smaller array (on Willow Garage at 0.05 m the robots'
-        ways onto their edges took 0.79 s of searches of the whole image).
 
     Returns
     -------
@@ -41,7 +36,7 @@ def free_path(passable, a, b, shape, *, bounds=None):
         If no passable path joins them.
     """
     boxes = [_around(a, b, margin) for margin in (2, 8, 32)]
-    for rows, cols in boxes + [bounds or _around(a, b, max(shape))]:
+    for rows, cols in boxes + [_around(a, b, max(shape))]:
         cost = np.where(passable((rows, cols)), 1.0, np.inf)
         try:
             path, _ = route_through_array(cost, (a[0] - rows.start, a[1] - cols.start),
