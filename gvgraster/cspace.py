@@ -143,6 +143,11 @@ class CSpace:
         graph's way round where the GVG leaves it (None where none joins)."""
         return self.path(a, b, grid=self.mask_grid, ends=self.mask)
 
+    def room(self, labels: np.ndarray, n: int) -> np.ndarray:
+        """(n,) the drivable pixels of each label 1..n of ``labels`` (H, W)
+        (the cells: those with none can hold no robot)."""
+        return np.bincount(labels[self.drivable], minlength=n + 1)[1:n + 1]
+
     def clearance(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """The clearance (world units) of pixels (rows, cols) of the image, as
         the C-space reads it: the specks blocked."""

@@ -175,9 +175,7 @@ def _motion_json(run):
 def _without_room(run):
     """The GVG cells (edge ids) without a drivable pixel: each was merged
     into a neighbour (see :func:`gvgraster.cells.merge_cells`)."""
-    edge_cells = run.map_gvg.cells
-    room = np.bincount(edge_cells[run.scene.cspace.drivable], minlength=run.gvg.n_edges + 1)[1:]
-    return (np.flatnonzero(room == 0) + 1).tolist()
+    return (np.flatnonzero(run.scene.cspace.room(run.map_gvg.cells, run.gvg.n_edges) == 0) + 1).tolist()
 
 
 def _xy(point):

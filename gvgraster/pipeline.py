@@ -537,7 +537,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     rows, cols, _ = gvg.frame.pixel_of(xy0)
     robots, uncovered = _robot_components(scene, edge_cells[rows, cols])
     moments = scene.moments if settings["merge"] else None
-    standable = np.bincount(edge_cells[cspace.drivable], minlength=gvg.n_edges + 1)[1:] > 0
+    standable = cspace.room(edge_cells, gvg.n_edges) > 0
     group, parts = merge_components(adjacency, scene.edge_masses, scene.component_of, robots, moments=moments,
                                     merge=settings["merge"], standable=standable, radius=cspace.radius)
     n_cells = int(group.max())
