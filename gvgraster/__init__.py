@@ -25,11 +25,11 @@ __version__ = "0.1.0"
 
 #: Every public name and the module it comes from.
 _API = {
-    "read_map": "occupancy", "OccupancyMap": "occupancy", "Frame": "frame",
-    "extract_gvg": "gvg", "GVG": "gvg", "gvg_cells": "cells",
+    "read_map": "io.occupancy", "OccupancyMap": "io.occupancy", "Frame": "frame",
+    "extract_gvg": "gvg.extract", "GVG": "gvg.extract", "gvg_cells": "gvg.cells",
     "allocate": "balance", "Allocation": "balance",
-    "cover": "pipeline", "CoverRun": "pipeline", "write_results": "files",
-    "coverage_cost": "geodesic", "SETTINGS": "settings",
+    "cover": "pipeline", "CoverRun": "pipeline", "write_results": "results",
+    "coverage_cost": "coverage.geodesic", "SETTINGS": "settings",
 }
 
 __all__ = ["read_map", "OccupancyMap", "Frame", "extract_gvg", "GVG", "gvg_cells", "allocate", "Allocation",
@@ -37,13 +37,13 @@ __all__ = ["read_map", "OccupancyMap", "Frame", "extract_gvg", "GVG", "gvg_cells
 
 if TYPE_CHECKING:
     from gvgraster.balance import Allocation, allocate
-    from gvgraster.cells import gvg_cells
-    from gvgraster.files import write_results
+    from gvgraster.coverage.geodesic import coverage_cost
     from gvgraster.frame import Frame
-    from gvgraster.geodesic import coverage_cost
-    from gvgraster.gvg import GVG, extract_gvg
-    from gvgraster.occupancy import OccupancyMap, read_map
+    from gvgraster.gvg.cells import gvg_cells
+    from gvgraster.gvg.extract import GVG, extract_gvg
+    from gvgraster.io.occupancy import OccupancyMap, read_map
     from gvgraster.pipeline import CoverRun, cover
+    from gvgraster.results import write_results
     from gvgraster.settings import SETTINGS
 
 

@@ -53,7 +53,7 @@ from scipy.sparse.csgraph import shortest_path
 
 from numpy.typing import ArrayLike
 
-from .exceptions import BalanceError
+from gvgraster.exceptions import BalanceError
 
 #: A seed or a generator (:func:`numpy.random.default_rng`).
 RngLike = Union[None, int, np.random.Generator]

@@ -7,7 +7,6 @@ traceback.
 
 import argparse
 import os
-import re
 import sys
 import time
 import traceback
@@ -16,9 +15,12 @@ from pathlib import Path
 
 from gvgraster import __version__
 from gvgraster import settings as table
-from gvgraster.exceptions import GvgrasterError, GvgrasterWarning
+from gvgraster.exceptions import GvgrasterError, GvgrasterWarning, SettingError
 
 __all__ = ["main", "run"]
+
+#: The command's one-line description (its --help; not the docstring, which -OO drops).
+DESCRIPTION = "The ``gvgraster`` command: one subcommand per job."
 
 
 METHODS_DEFAULT = ("gvg-paper", "gvg-ideal", "gvg-voronoi", "gvg-polish", "lloyd", "geodesic-lloyd")
@@ -59,11 +61,9 @@ def _type(setting):
     def parse(text):
         try:
             return setting.parse(text)
-        except ValueError as exc:
-            message = str(exc)
-            for prefix in (f"{setting.name}: ", f"{setting.name} "):
-                message = message.removeprefix(prefix)
-            raise argparse.ArgumentTypeError(message) from None
+        except SettingError as exc:  # argparse names the flag itself
+            message = exc.worded(lambda param: "" if param.name == setting.name else table.flag_word(param, _FLAGS))
+            raise argparse.ArgumentTypeError(message.removeprefix(":").strip()) from None
     return parse
 
 
@@ -109,36 +109,26 @@ def _setting_flags(p, command, *, skip=()):
     p.add_argument("--force", action="store_true", help="replace an output folder that holds a result")
 
 
-def _as_flags(message):
-    """A library message with its parameter references (```name=value```)
-    written as flags: ``--name value``, ``--name`` for True, ``--no-name``
-    for False."""
-    flags = {s.name: s.flag for s in table.SETTINGS} | {"criterion": "--gvg", "config": "--config",
-                                                        "force": "--force"}
+#: The command's arguments that are no settings, as messages may name them.
+_FLAGS = {"config": "--config", "force": "--force"}
 
-    def flag(match):
-        name, value = match.group(1), match.group(2).strip("'")
-        if name not in flags:
-            return match.group(0)
-        if value in ("True", "False"):
-            return flags[name] if value == "True" else "--no-" + flags[name][2:]
-        return f"{flags[name]} {value}"
-    return re.sub(r"`(\w+)=([^`]*)`", flag, message)
+
+def _worded(message) -> str:
+    """A library error's or warning's message with its parameters written
+    as this command's flags (:func:`gvgraster.settings.flag_word`)."""
+    if isinstance(message, (GvgrasterError, GvgrasterWarning)):
+        return message.worded(lambda param: table.flag_word(param, _FLAGS))
+    return str(message)
 
 
 def _settings(args, command, *, skip=()):
     """Defaults < config file < flags (but ``skip``), every value checked."""
     given = {name: getattr(args, name, None) for name in table.names(command) if name not in skip}
-    try:
+    try:  # a flag's value (paths are checked here, not by argparse)
         flags = table.check_all(given, command=command)
-    except ValueError as exc:  # a flag's value (paths are checked here, not by argparse): named as the flag
-        name = str(exc).split(" ", 1)[0].rstrip(":")
-        raise UsageError(str(exc).replace(name, table.BY_NAME[name].flag, 1) if name in table.BY_NAME
-                         else str(exc)) from None
-    try:
         config = table.read_config(args.config, command=command) if args.config else {}
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    except SettingError as exc:
+        raise UsageError(_worded(exc)) from None
     return table.merge(command, config, flags)
 
 
@@ -152,7 +142,7 @@ def _common(p):
 
 
 def _parser():
-    parser = _Parser(prog="gvgraster", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="gvgraster", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"gvgraster {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     p = sub.add_parser("gvg", help="GVG and cells of a map")
@@ -222,11 +212,13 @@ def _out_path(out, map_path, suffix=""):
 def _run_job(args, command, *, suffix, run, write, summary, check=None):
     """A job: settings (defaults < config < flags), ``check(settings)`` and
     the output folder checked before any work, the map read,
-    ``run(occupancy, settings, progress)``, its files written by
+    ``run(occupancy, settings, progress, **arrays)`` (``arrays`` what the
+    start file and the density image hold, :func:`gvgraster.io.inputs.read_inputs`;
+    none for ``gvg``, which takes neither), its files written by
     ``write(folder, result, **output settings but out)`` into a folder that
     appears whole, and its summary line printed."""
-    from gvgraster._output import atomic_output_dir, check_output_dir
-    from gvgraster.pipeline import read_occupancy
+    from gvgraster.io.inputs import read_inputs, read_occupancy
+    from gvgraster.io.output import atomic_output_dir, check_output_dir
 
     settings = _settings(args, command)
     if check is not None:
@@ -237,9 +229,10 @@ def _run_job(args, command, *, suffix, run, write, summary, check=None):
     try:
         occupancy = read_occupancy(args.map, settings)
     except ValueError as exc:  # flags that do not go with this map
-        raise UsageError(str(exc)) from exc
+        raise UsageError(_worded(exc)) from exc
+    arrays = read_inputs(settings, occupancy.free.shape) if command != "gvg" else {}
     output = table.names(command, groups=("output",))
-    result = run(occupancy, {k: v for k, v in settings.items() if k not in output}, progress)
+    result = run(occupancy, {k: v for k, v in settings.items() if k not in output}, progress, **arrays)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write(tmp, result, **{k: settings[k] for k in output if k != "out"})
@@ -248,11 +241,11 @@ def _run_job(args, command, *, suffix, run, write, summary, check=None):
 
 
 def _cmd_gvg(args):
-    from gvgraster.files import gvg_summary, write_gvg_files
     from gvgraster.pipeline import build_map_gvg
+    from gvgraster.results import gvg_summary, write_gvg_files
 
     def run(occupancy, settings, progress):
-        return build_map_gvg(occupancy, criterion=settings["gvg"], min_obstacle_area=settings["min_obstacle_area"],
+        return build_map_gvg(occupancy, gvg=settings["gvg"], min_obstacle_area=settings["min_obstacle_area"],
                              spur_length=settings["spur_length"], robot_radius=settings["robot_radius"],
                              connected=False, progress=progress)
 
@@ -275,18 +268,19 @@ def _cmd_balance(args):
 
 
 def _cmd_cover(args):
-    from gvgraster.files import check_animate, cover_summary, write_cover_files
     from gvgraster.pipeline import run_cover
+    from gvgraster.results import check_animate, cover_summary, write_cover_files
 
     return _run_job(args, "cover", suffix="",
-                    run=lambda occ, settings, progress: run_cover(occ, settings, progress=progress),
+                    run=lambda occ, settings, progress, **arrays: run_cover(occ, settings, progress=progress,
+                                                                            **arrays),
                     write=write_cover_files, summary=cover_summary,
                     check=lambda settings: check_animate(settings["animate"]))
 
 
 def _cmd_compare(args):
     from gvgraster.compare import compare, parse_methods
-    from gvgraster.files import compare_summary, write_compare_files
+    from gvgraster.results import compare_summary, write_compare_files
 
     try:
         methods = parse_methods(args.methods)
@@ -294,7 +288,8 @@ def _cmd_compare(args):
         raise UsageError(f"--methods: {exc}") from None
     name = Path(args.map).name
     return _run_job(args, "compare", suffix="-compare",
-                    run=lambda occ, settings, progress: compare(occ, settings, methods, progress=progress),
+                    run=lambda occ, settings, progress, **arrays: compare(occ, settings, methods, progress=progress,
+                                                                          **arrays),
                     write=lambda folder, result, figures: write_compare_files(folder, result, name,
                                                                               figures=figures),
                     summary=compare_summary)
@@ -315,7 +310,7 @@ def _sweep_lists(args, settings):
                  "laws": listed("law", lambda t: parse_list(t, table.BY_NAME["law"].check, name="law"))}
         baselines = parse_list(args.baselines, name="baselines") if args.baselines else []
     except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(_worded(exc)) from None
     wrong = [b for b in baselines if b not in BASELINES]
     if wrong:
         raise UsageError(f"--baselines {args.baselines}: {wrong[0]!r} is no baseline; choose among "
@@ -324,7 +319,7 @@ def _sweep_lists(args, settings):
 
 
 def _cmd_sweep(args):
-    from gvgraster.files import write_sweep_summary
+    from gvgraster.results import write_sweep_summary
     from gvgraster.sweep import Bar, expand_maps, plan, run_sweep
 
     settings = _settings(args, "cover", skip=_SWEPT)
@@ -333,12 +328,12 @@ def _cmd_sweep(args):
         tasks = plan(expand_maps(args.maps), lists["robots"], lists["seeds"], lists["methods"], lists["laws"],
                      baselines)
     except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(_worded(exc)) from None
     out = _out_path(settings["out"], "sweep")
     common = {k: v for k, v in settings.items() if k not in table.names("cover", groups=("output",))}
     bar = Bar(verbose=args.verbose) if not args.quiet else None
     rows = run_sweep(tasks, common, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs,
-                     figures=args.figures, flags=True, progress=bar)
+                     figures=args.figures, progress=bar)
     print(f"{out}: " + write_sweep_summary(out, rows))
     return 1 if any(r["status"] != "ok" for r in rows) else 0
 
@@ -349,32 +344,16 @@ _SHOW_WARNING = warnings.showwarning
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     """Warnings the user can act on are one line, like the errors."""
     if issubclass(category, GvgrasterWarning):
-        print(f"gvgraster: warning: {_as_flags(str(message))}", file=sys.stderr)
+        print(f"gvgraster: warning: {_worded(message)}", file=sys.stderr)
     else:
         _SHOW_WARNING(message, category, filename, lineno, file, line)
 
 
-def _no_huge_pages():
-    """Ask numpy not to advise transparent huge pages for its large arrays,
-    unless the user's NUMPY_MADVISE_HUGEPAGE says otherwise (numpy reads it
-    when first imported, so a process that has imported it is left alone).
-
-    The arrays of a run are mostly written once and read a few times, so
-    huge pages spare little; but a fault on one zeroes 2 MB at once, and on
-    a virtual machine that hands freed memory back to its host (this
-    project's, at least) every such fault costs the host's too. Measured
-    here: ``cover`` on nav2's 100by100_20 took 5.04-6.52 s with huge pages
-    and 3.30-3.61 s without (medians of 5 interleaved in two runs; the
-    system time 4-6 s against 0.6-0.8 s, the user time the same);
-    ``tools/bench.py --hugepages`` times both.
-    """
-    if "numpy" not in sys.modules:
-        os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
-
-
 def main(argv=None) -> int:
-    """Run the command line; returns the exit code."""
-    _no_huge_pages()
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``); returns
+    the exit code. Leaves the process as it found it: no environment
+    variable set, the warnings' filters and display restored, and the
+    interpreter to end as usual."""
     parser = _parser()
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
@@ -386,7 +365,7 @@ def main(argv=None) -> int:
     except (UsageError, GvgrasterError) as exc:
         if debug:
             traceback.print_exc()
-        print(f"gvgraster: error: {_as_flags(str(exc))}", file=sys.stderr)
+        print(f"gvgraster: error: {_worded(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("gvgraster: interrupted", file=sys.stderr)
@@ -400,11 +379,21 @@ def main(argv=None) -> int:
 
 
 def run() -> None:
-    """The ``gvgraster`` command itself: :func:`main`, then the process ends
-    at once, with its files closed and its output flushed but without
-    Python's teardown of what the run made (0.2-0.25 s after a cover of
-    nav2's 100by100_20, 850 MB of arrays and a networkx graph; the issue of
-    speed names the teardown of large arrays as a cost)."""
+    """The ``gvgraster`` console script (and ``python -m gvgraster``): the
+    process is the command's own, so it is tuned for one run and ended
+    without Python's teardown (docs/performance.md has the measurements).
+
+    * Numpy is asked not to advise transparent huge pages for its large
+      arrays (``NUMPY_MADVISE_HUGEPAGE=0``, which numpy reads when first
+      imported), unless the user's environment sets it: the arrays of a
+      run are mostly written once and read a few times, and a fault on a
+      huge page zeroes 2 MB at once.
+    * After :func:`main`, the output is flushed and the process ends at once
+      (``os._exit``), without freeing what the run made. Atexit handlers do
+      not run; :func:`main` called from Python runs them as usual.
+    """
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
     code = main()
     try:
         sys.stdout.flush()

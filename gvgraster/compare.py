@@ -3,7 +3,7 @@
 The map's GVG, cells, density and the robots' initial positions are made
 once (:func:`gvgraster.pipeline.prepare`); each method then runs from those
 positions, and its final positions are scored with the geodesic coverage
-cost J over the covered pixels (:mod:`gvgraster.geodesic`).
+cost J over the covered pixels (:mod:`gvgraster.coverage.geodesic`).
 
 Methods
 -------
@@ -20,15 +20,15 @@ Methods
     the defaults of a cover run, ``method="ideal", law="voronoi", polish=True``: then
     geodesic Lloyd over all covered pixels, from the in-cell result.
 ``lloyd``, ``geodesic-lloyd``
-    The baselines of :mod:`gvgraster.baselines`.
+    The baselines of :mod:`gvgraster.coverage.lloyd`.
 
 Other settings (merging, cleaning, steps, the motion of the other GVG
 methods) are the run's, as for ``cover``.
 
-What every method drives is measured from its rows (:mod:`gvgraster.motion`):
+What every method drives is measured from its rows (:mod:`gvgraster.coverage.motion`):
 ``through_walls`` counts the moves whose straight segment crosses a pixel
 that is blocked in the map as read, and ``distance_total``, ``distance_max``
-and ``makespan`` are those of :func:`gvgraster.motion.summary`. The GVG
+and ``makespan`` are those of :func:`gvgraster.coverage.motion.summary`. The GVG
 methods drive as ``cover`` writes it; ``geodesic-lloyd`` drives each of its
 steps along shortest drivable paths; ``lloyd`` jumps in straight lines, as
 the textbook iteration does, and its moves through walls are counted.
@@ -42,10 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gvgraster.baselines import lloyd
-from gvgraster.geodesic import coverage_cost
-from gvgraster.motion import Drive, drive_steps, summary
-from gvgraster.occupancy import OccupancyMap
+from gvgraster.coverage.geodesic import coverage_cost
+from gvgraster.coverage.lloyd import lloyd
+from gvgraster.coverage.motion import Drive, drive_steps, summary
+from gvgraster.io.occupancy import OccupancyMap
 from gvgraster.pipeline import Scene, prepare, run_cover, run_settings
 
 __all__ = ["METHODS", "parse_methods", "compare", "Comparison", "MethodResult"]
@@ -99,18 +99,21 @@ class Comparison:
     methods: list  # of MethodResult
 
 
-def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
-            progress: Callable[[str], None] | None = None) -> Comparison:
+def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, xy0: np.ndarray | None = None,
+            phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None) -> Comparison:
     """Run ``methods`` (names of :data:`METHODS`) from the same initial positions.
 
     Parameters
     ----------
-    occupancy : gvgraster.occupancy.OccupancyMap
+    occupancy : gvgraster.io.occupancy.OccupancyMap
     settings : dict
         Settings of a cover run (:mod:`gvgraster.settings`); ``method``,
         ``law`` and ``polish`` are set by each GVG method (and ``motion`` by
         gvg-paper).
     methods : sequence of str
+    xy0, phi_image : ndarray, optional
+        What the start file and the density image hold
+        (:func:`gvgraster.pipeline.prepare`).
     progress : callable(str), optional
 
     Returns
@@ -119,7 +122,7 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *,
     """
     say = progress or (lambda message: None)
     settings = run_settings(settings)
-    scene = prepare(occupancy, settings, progress=say)
+    scene = prepare(occupancy, settings, xy0=xy0, phi_image=phi_image, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
     rows = []

@@ -1,30 +1,38 @@
 """Figures after the paper's Figs. 2-6. The only module that imports matplotlib.
 
-Every figure is drawn in world coordinates (x right, y up) on the
-non-interactive Agg backend and saved as PNG; the same inputs give the same
-bytes. :func:`animate_coverage` writes the run as a GIF (or an MP4). The
-robots' motion is drawn as written (a :class:`gvgraster.motion.Motion`):
+Every figure is a function of a run's result that returns a
+:class:`matplotlib.figure.Figure` (a notebook shows it inline); :func:`save`
+writes one as PNG, and the same inputs give the same bytes. Figures are made
+with their own Agg canvas, never through pyplot, so that drawing them leaves
+the process's backend and its open figures as they were.
+:func:`animate_coverage` writes the run as a GIF (or an MP4). The robots'
+motion is drawn as written (a :class:`gvgraster.coverage.motion.Motion`):
 their rows joined by straight moves, at their times.
 
 Shapes: T + 1 steps, K robots, F frames.
 """
 
-import matplotlib
+from __future__ import annotations
 
-matplotlib.use("Agg")
+from io import BytesIO
+from typing import TYPE_CHECKING
 
-from io import BytesIO  # noqa: E402
+import numpy as np
+from matplotlib import colormaps, rc_context
+from matplotlib.animation import FFMpegWriter, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from matplotlib.transforms import Affine2D
+from PIL import Image
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.animation import FFMpegWriter, PillowWriter  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-from matplotlib.transforms import Affine2D  # noqa: E402
-from PIL import Image  # noqa: E402
+if TYPE_CHECKING:
+    from gvgraster.compare import Comparison
+    from gvgraster.pipeline import CoverRun, MapGVG
 
 __all__ = ["cell_colours", "fig_gvg", "fig_balance", "fig_allocation", "fig_coverage", "fig_cost", "fig_compare",
-           "fig_sweep", "animate_coverage", "ANIMATION_LAYOUT"]
+           "fig_sweep", "save", "animate_coverage", "ANIMATION_LAYOUT"]
 
 _DPI = 110
 _METADATA = {"Software": None}
@@ -33,7 +41,7 @@ _METADATA = {"Software": None}
 def cell_colours(n_cells):
     """(n_cells + 1, 3) float RGB: index 0 (blocked) black, cells in light,
     distinct, repeatable colours."""
-    base = plt.get_cmap("tab20")(np.arange(20))[:, :3]
+    base = colormaps["tab20"](np.arange(20))[:, :3]
     order = np.r_[np.arange(0, 20, 2), np.arange(1, 20, 2)]
     colours = base[order][np.arange(max(n_cells, 1)) % 20]
     colours = 0.45 * colours + 0.55  # lighten, so the GVG and robots stand out
@@ -54,12 +62,18 @@ def _view(cells, frame, margin=0.05):
     return box, frame.crop(*box)
 
 
+def _subplots(figsize, nrows=1, ncols=1, **kwargs):
+    """A figure of its own on an Agg canvas, and its axes."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
 def _figure(shape):
     height, width = shape
     aspect = height / width
     w = 7.0
-    fig, ax = plt.subplots(figsize=(w, max(2.0, min(w * aspect, 12.0)) + 0.6))
-    return fig, ax
+    return _subplots((w, max(2.0, min(w * aspect, 12.0)) + 0.6))
 
 
 def draw_map(ax, cells, *, frame, free=None):
@@ -90,15 +104,24 @@ def draw_gvg(ax, gvg, *, circles=True):
                                     linewidth=0.6, linestyle="--", zorder=4))
 
 
-def _save(fig, path):
+def save(fig: Figure, path) -> None:
+    """Write ``fig`` as a PNG at ``path``, laid out tightly (the same figure
+    gives the same bytes)."""
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI, metadata=_METADATA)
-    plt.close(fig)
 
 
-def fig_gvg(path, gvg, cells, *, title=None):
+def fig_gvg(result: MapGVG | CoverRun) -> Figure:
     """The paper's Fig. 2: obstacles black, each cell its own colour (free
-    pixels in no cell light grey), the GVG red, nodes with their node circles."""
+    pixels in no cell light grey), the GVG red, nodes with their node
+    circles. For a :class:`gvgraster.pipeline.CoverRun`, the cells its
+    robots cover (merged); for a :class:`gvgraster.pipeline.MapGVG`, one
+    cell a GVG edge."""
+    gvg, cells = result.gvg, result.cells
+    title = None
+    if hasattr(result, "group"):  # a cover run
+        n_cells = int(result.group.max())
+        title = f"GVG: {gvg.n_edges} edges, {n_cells} cells" + (" (merged)" if n_cells < gvg.n_edges else "")
     box, frame = _view(cells, gvg.frame)
     cells = cells[box]
     fig, ax = _figure(cells.shape)
@@ -108,14 +131,14 @@ def fig_gvg(path, gvg, cells, *, title=None):
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_title(title or f"GVG: {gvg.n_edges} edges, {gvg.n_edges} cells")
-    _save(fig, path)
+    return fig
 
 
-def fig_balance(path, history, ideal):
+def fig_balance(run: CoverRun) -> Figure:
     """After the paper's Fig. 3: robots K_i of every cell per round of
     Algorithm 2 (and the ideal method's relays), ideal K*_i dotted."""
-    history = np.asarray(history)
-    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    history, ideal = np.asarray(run.allocation.history), run.allocation.ideal
+    fig, ax = _subplots((7.0, 4.2))
     colours = cell_colours(history.shape[1])[1:] * 0.8  # darker than the map's
     rounds = np.arange(history.shape[0])
     for k in range(history.shape[1]):
@@ -126,14 +149,14 @@ def fig_balance(path, history, ideal):
     if history.shape[1] <= 20:
         ax.legend(fontsize=7, ncol=2, loc="upper right")
     ax.set_title("Load balancing: robots per cell")
-    _save(fig, path)
+    return fig
 
 
-def fig_allocation(path, ideal, final):
+def fig_allocation(run: CoverRun) -> Figure:
     """After the paper's Fig. 4: actual and ideal numbers of robots per cell."""
-    ideal, final = np.asarray(ideal), np.asarray(final)
+    ideal, final = np.asarray(run.allocation.ideal), np.asarray(run.allocation.final)
     cells = np.arange(1, ideal.size + 1)
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    fig, ax = _subplots((7.0, 4.0))
     ax.bar(cells - 0.2, final, width=0.4, label="actual $K_i$", color="tab:blue")
     ax.bar(cells + 0.2, ideal, width=0.4, label="ideal $K_i^*$", color="tab:orange")
     ax.set_xlabel("cell")
@@ -142,7 +165,7 @@ def fig_allocation(path, ideal, final):
         ax.set_xticks(cells)
     ax.legend()
     ax.set_title("Actual and ideal robots per cell")
-    _save(fig, path)
+    return fig
 
 
 def _robots(ax, xy, **style):
@@ -155,16 +178,19 @@ def _paths(motion):
     return [motion.rows_of(k)[1] for k in range(motion.robots)]
 
 
-def fig_coverage(path, gvg, cells, *, phi, initial, balanced, motion, final, planned=False):
+def fig_coverage(run: CoverRun) -> Figure:
     """After the paper's Fig. 5: (a) the initial robots as green triangles,
-    (b) after load balancing (``planned``: in the plan, not driven), (c) the
-    paths the robots drive (``motion``, as written), (d) the final
-    configuration over contours of the density."""
-    box, frame = _view(cells, gvg.frame)
-    cells, phi = cells[box], phi[box]
+    (b) after load balancing (with motion "plan": in the plan, not driven),
+    (c) the paths the robots drive (as written), (d) the final configuration
+    over contours of the density."""
+    gvg, motion = run.gvg, run.motion
+    initial, balanced, final = motion.first, run.balance_positions[-1], run.final
+    planned = run.settings["motion"] == "plan"
+    box, frame = _view(run.cells, gvg.frame)
+    cells, phi = run.cells[box], run.phi[box]
     height, width = cells.shape
     aspect = height / width
-    fig, axes = plt.subplots(2, 2, figsize=(10.0, max(3.0, 10.0 * aspect) + 0.8))
+    fig, axes = _subplots((10.0, max(3.0, 10.0 * aspect) + 0.8), 2, 2)
     extent = frame.bounds
     panels = [("(a) initial configuration", initial),
               ("(b) after load balancing" + (" (planned)" if planned else ""), balanced),
@@ -184,28 +210,30 @@ def fig_coverage(path, gvg, cells, *, phi, initial, balanced, motion, final, pla
     xs, ys = frame.to_world(*np.meshgrid(np.arange(height), np.arange(width), indexing="ij"))
     masked = np.ma.masked_where(cells == 0, phi)
     ax.contour(xs, ys, masked, levels=8, cmap="viridis", linewidths=0.8, zorder=4)
-    _save(fig, path)
+    return fig
 
 
-def fig_cost(path, cost, *, scale=1.0):
+def fig_cost(run: CoverRun, *, scale: float = 1.0) -> Figure:
     """After the paper's Fig. 6: the cost H over the coverage steps (the
     paper plots 1e-3 H; ``scale`` says what is plotted)."""
-    cost = np.asarray(cost)
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    cost = np.asarray(run.coverage.cost)
+    fig, ax = _subplots((7.0, 4.0))
     ax.plot(np.arange(cost.size), cost * scale, color="tab:red")
     ax.set_xlabel("coverage step")
     ax.set_ylabel("H" if scale == 1.0 else f"{scale:g} H")
     ax.set_title("Coverage cost H")
     ax.grid(alpha=0.3)
-    _save(fig, path)
+    return fig
 
 
-def fig_compare(path, gvg, cells, *, start, start_cost, methods):
-    """The final configuration of every method on the cells (the start as
-    grey crosses), J per method as bars (dashed: J at the start), and the
-    distance the robots drive per method as bars, each with its makespan.
-    ``methods`` is a list of (name, (K, 2) final positions, J, total
-    distance, makespan)."""
+def fig_compare(result: Comparison) -> Figure:
+    """The final configuration of every method of a
+    :class:`gvgraster.compare.Comparison` on the cells (the start as grey
+    crosses), J per method as bars (dashed: J at the start), and the distance
+    the robots drive per method as bars, each with its makespan."""
+    gvg, cells, start = result.scene.map_gvg.gvg, result.scene.map_gvg.cells, result.scene.xy0
+    start_cost = result.methods[0].J_start
+    methods = [(m.name, m.final_positions, m.J_final, m.distance_total, m.makespan) for m in result.methods]
     box, frame = _view(cells, gvg.frame)
     cells = cells[box]
     n = len(methods) + 2
@@ -213,8 +241,7 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
     nrow = -(-n // ncol)
     aspect = cells.shape[0] / cells.shape[1]
     panel = 4.0
-    fig, axes = plt.subplots(nrow, ncol, figsize=(panel * ncol, max(2.5, panel * aspect) * nrow + 0.6),
-                             squeeze=False)
+    fig, axes = _subplots((panel * ncol, max(2.5, panel * aspect) * nrow + 0.6), nrow, ncol, squeeze=False)
     extent = frame.bounds
     best = min(m[2] for m in methods)
     for ax, (name, xy, j, distance, makespan) in zip(axes.ravel(), methods):
@@ -244,20 +271,21 @@ def fig_compare(path, gvg, cells, *, start, start_cost, methods):
         ax.set_title(title, fontsize=9)
     for ax in axes.ravel()[len(methods) + 2:]:
         ax.set_axis_off()
-    _save(fig, path)
+    return fig
 
 
-def fig_sweep(path, ratios):
+def fig_sweep(ratios: dict[str, list[float]]) -> Figure:
     """J_final over the best J of its map and robot count, as a box per
-    method and law (``ratios``: name -> values), over maps and seeds."""
+    method and law (``ratios``: name -> values, as
+    :func:`gvgraster.results.sweep_ratios` makes them), over maps and seeds."""
     names = list(ratios)
-    fig, ax = plt.subplots(figsize=(max(5.0, 1.1 * len(names) + 2.0), 4.5))
+    fig, ax = _subplots((max(5.0, 1.1 * len(names) + 2.0), 4.5))
     ax.boxplot([ratios[n] for n in names], showfliers=True)
     ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=25, ha="right", fontsize=8)
     ax.axhline(1.0, color="0.4", linestyle="--", linewidth=0.8)
     ax.set_ylabel("J_final / best J_final of the same map and robots")
     ax.set_title("Sweep: coverage cost J by method and law")
-    _save(fig, path)
+    return fig
 
 
 # --------------------------------------------------------------------------
@@ -300,7 +328,8 @@ def _background(cells, frame, gvg, free):
     x0, x1, y0, y1 = frame.bounds  # the view in the world (a map with a yaw is drawn turned)
     width, height = _frame_size(cells.shape if frame.yaw == 0 else (y1 - y0, x1 - x0))
     band, dpi = ANIMATION_LAYOUT["band"], ANIMATION_LAYOUT["dpi"]
-    fig = plt.figure(figsize=(width / dpi, (height + band) / dpi), dpi=dpi)  # dpi a power of two: exact sizes
+    fig = Figure(figsize=(width / dpi, (height + band) / dpi), dpi=dpi)  # dpi a power of two: exact sizes
+    FigureCanvasAgg(fig)
     ax = fig.add_axes((0.0, 0.0, 1.0, height / (height + band)))
 
     def limits():
@@ -378,8 +407,7 @@ def _trail(motion, robot, start, end):
     return np.concatenate([ends[:1], xy[inside], ends[1:]])
 
 
-def animate_coverage(path, gvg, cells: np.ndarray, *, motion, fps: int = 10, max_seconds: float = 15.0,
-                     trail: int = 8) -> int:
+def animate_coverage(path, run: CoverRun, *, fps: int = 10, max_seconds: float = 15.0, trail: int = 8) -> int:
     """The run as a movie: the map, its cells and the GVG, the robots as
     markers with short trails of the paths they drive, the phase and the
     time in the title.
@@ -389,11 +417,8 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, motion, fps: int = 10, max
     path : str or os.PathLike
         The file; ``.mp4`` is written by ffmpeg (the imageio-ffmpeg
         package), any other name as a GIF by matplotlib's PillowWriter.
-    gvg : gvgraster.gvg.GVG
-    cells : (H, W) int
-        The cells the robots cover.
-    motion : gvgraster.motion.Motion
-        What the robots drive.
+    run : gvgraster.pipeline.CoverRun
+        Its cells, its GVG and what its robots drive.
     fps : int
         Frames a second.
     max_seconds : float
@@ -413,8 +438,9 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, motion, fps: int = 10, max
     The frame's layout is :data:`ANIMATION_LAYOUT`. The map is drawn once;
     each frame redraws only the markers, trails and title.
     """
-    box, frame = _view(cells, gvg.frame)
-    fig, ax = _background(cells[box], frame, gvg, gvg.free[box])
+    gvg, motion = run.gvg, run.motion
+    box, frame = _view(run.cells, gvg.frame)
+    fig, ax = _background(run.cells[box], frame, gvg, gvg.free[box])
     trails = LineCollection([], colors=[np.divide(ANIMATION_LAYOUT["trail"], 255)], linewidths=1.2,
                             antialiaseds=False, zorder=5)
     ax.add_collection(trails)
@@ -425,12 +451,11 @@ def animate_coverage(path, gvg, cells: np.ndarray, *, motion, fps: int = 10, max
     times = _frame_times(motion.t, int(fps * max_seconds))
     positions = motion.at(times)
     writer, rc = _movie_writer(path, fps)
-    with matplotlib.rc_context(rc), writer.saving(fig, str(path), dpi=ANIMATION_LAYOUT["dpi"]):
+    with rc_context(rc), writer.saving(fig, str(path), dpi=ANIMATION_LAYOUT["dpi"]):
         for i, t in enumerate(times):
             since = times[max(0, i - trail)]
             trails.set_segments([_trail(motion, k, since, t) for k in range(motion.robots)] if i else [])
             robots.set_data(positions[i, :, 0], positions[i, :, 1])
             title.set_text(_title(motion, t))
             writer.grab_frame()
-    plt.close(fig)
     return len(times)

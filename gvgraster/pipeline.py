@@ -3,13 +3,13 @@
 ``read -> GVG and cells -> C-space, density and start -> merging ->
 allocation -> transfers -> coverage in the cells -> polish -> motion -> J``.
 Each stage is a function of arrays and plain parameters in the module that
-owns its idea (:mod:`gvgraster.gvg`, :mod:`gvgraster.cells`,
-:mod:`gvgraster.cspace`, :mod:`gvgraster.balance`, :mod:`gvgraster.transfers`,
-:mod:`gvgraster.simulate`, :mod:`gvgraster.motion`, ...); this module chains
-them, and :mod:`gvgraster.files` writes what they return.
+owns its idea (:mod:`gvgraster.gvg.extract`, :mod:`gvgraster.gvg.cells`,
+:mod:`gvgraster.coverage.cspace`, :mod:`gvgraster.balance`, :mod:`gvgraster.coverage.transfers`,
+:mod:`gvgraster.coverage.simulate`, :mod:`gvgraster.coverage.motion`, ...); this module chains
+them, and :mod:`gvgraster.results` writes what they return.
 
 Motion (the setting ``motion``). The stages compute configurations; what the
-robots drive is made by :mod:`gvgraster.motion`. ``"plan"`` (the default,
+robots drive is made by :mod:`gvgraster.coverage.motion`. ``"plan"`` (the default,
 ours): the stages plan the final configuration, and every robot then drives
 once, from its start to its goal along a shortest path of drivable pixels,
 goals matched to robots by the least total path length; the balancing's
@@ -43,23 +43,25 @@ import numpy as np
 
 from gvgraster import settings as _settings
 from gvgraster.balance import Allocation, allocate_parts, split_robots
-from gvgraster.baselines import LloydResult, coarse_graph, geodesic_lloyd
-from gvgraster.cells import cell_adjacency, cell_areas, cell_moments, gvg_cells, merge_components, merged_graph
-from gvgraster.control import CoverageResult, run_coverage
-from gvgraster.cspace import CSpace, configuration_space
-from gvgraster.density import cell_masses, density_from_image, evaluate_density
-from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError
+from gvgraster.coverage.control import CoverageResult, run_coverage
+from gvgraster.coverage.cspace import CSpace, configuration_space
+from gvgraster.coverage.geodesic import Grid, coverage_cost
+from gvgraster.coverage.lloyd import LloydResult, coarse_graph, geodesic_lloyd
+from gvgraster.coverage.motion import Drive, Motion, corners, drive_steps, drive_to_goals
+from gvgraster.coverage.simulate import cell_frames, cover_voronoi, in_cell_graph, transfer_rounds
+from gvgraster.coverage.transfers import Route, net_transfers, plan_transfers
+from gvgraster.density import cell_masses, evaluate_density
+from gvgraster.exceptions import BalanceError, GvgrasterWarning, MapError, Param
 from gvgraster.frame import Frame
-from gvgraster.geodesic import Grid, coverage_cost
-from gvgraster.gvg import GVG, extract_gvg
-from gvgraster.labels import free_component_labels, free_components
-from gvgraster.motion import Drive, Motion, corners, drive_steps, drive_to_goals
-from gvgraster.occupancy import OccupancyMap, read_map
-from gvgraster.simulate import cell_frames, cover_voronoi, in_cell_graph, transfer_rounds
-from gvgraster.transfers import Route, net_transfers, plan_transfers
+from gvgraster.gvg.cells import cell_adjacency, cell_areas, cell_moments, gvg_cells
+from gvgraster.gvg.extract import GVG, extract_gvg
+from gvgraster.gvg.labels import free_component_labels, free_components
+from gvgraster.io.inputs import read_inputs, read_occupancy
+from gvgraster.io.occupancy import OccupancyMap
+from gvgraster.merge import merge_components, merged_graph
 
 __all__ = ["MapGVG", "build_map_gvg", "remove_small_obstacles", "Scene", "prepare", "CoverRun", "run_cover",
-           "cover", "run_settings", "read_occupancy", "density_map", "initial_positions"]
+           "cover", "run_settings", "density_map", "initial_positions"]
 
 
 @dataclass
@@ -68,10 +70,10 @@ class MapGVG:
 
     Attributes
     ----------
-    occupancy : gvgraster.occupancy.OccupancyMap
+    occupancy : gvgraster.io.occupancy.OccupancyMap
     component_sizes : (n,) int64
         Pixel counts of the free components, largest first.
-    gvg : gvgraster.gvg.GVG
+    gvg : gvgraster.gvg.extract.GVG
         The GVG of the processed (largest) component.
     cells : (H, W) int32
     seconds : dict
@@ -101,7 +103,7 @@ class MapGVG:
     @cached_property
     def cspace(self) -> CSpace:
         """Where robots of :attr:`robot_radius` fit on the covered pixels
-        (``cells > 0``; :func:`gvgraster.cspace.configuration_space`): the
+        (``cells > 0``; :func:`gvgraster.coverage.cspace.configuration_space`): the
         removed obstacles are blocked for them, and with several components
         each has its drivable piece. Its ``covered`` grid is the domain of J."""
         gvg = self.gvg
@@ -137,16 +139,16 @@ def remove_small_obstacles(free: np.ndarray, min_area: float) -> tuple[np.ndarra
     return free | small[lab], np.c_[centroids[small][:, ::-1], area[small]]
 
 
-def build_map_gvg(occupancy: OccupancyMap, *, criterion: str = "strict", component: str = "largest",
+def build_map_gvg(occupancy: OccupancyMap, *, gvg: str = "strict", component: str = "largest",
                   min_obstacle_area: float = 0.0, spur_length: float = 0.0, robot_radius: float = 0.0,
                   connected: bool = True, progress: Callable[[str], None] | None = None) -> MapGVG:
     """Pick the largest free component, extract its GVG and its cells.
 
     Parameters
     ----------
-    occupancy : gvgraster.occupancy.OccupancyMap
-    criterion : {"strict", "auto"}
-        See :func:`gvgraster.gvg.extract_gvg`.
+    occupancy : gvgraster.io.occupancy.OccupancyMap
+    gvg : {"strict", "auto"}
+        The GVG criterion (:func:`gvgraster.gvg.extract.extract_gvg`'s ``criterion``).
     component : {"largest", "all"}
         Process the largest free component, or every component (those that
         get no GVG edge are left out).
@@ -156,7 +158,7 @@ def build_map_gvg(occupancy: OccupancyMap, *, criterion: str = "strict", compone
         Shortest leaf edge kept under ``"auto"`` (world units).
     robot_radius : float
         Under ``"auto"``, where a robot this wide cannot drive, the GVG does
-        not go (world units; see :func:`gvgraster.gvg.extract_gvg`).
+        not go (world units; see :func:`gvgraster.gvg.extract.extract_gvg`).
     connected : bool
         Keep only the largest connected piece of the GVG (coverage) or every
         piece (``gvgraster gvg``).
@@ -198,30 +200,23 @@ def build_map_gvg(occupancy: OccupancyMap, *, criterion: str = "strict", compone
                for a, b, n in zip(x, y, freed[:, 2])]
     labels = free_component_labels(free)[0] if component == "all" else None
     seconds["components"] = time.perf_counter() - t
-    say(f"GVG ({criterion}) of {int(free.sum())} free pixels")
+    say(f"GVG ({gvg}) of {int(free.sum())} free pixels")
     t = time.perf_counter()
-    gvg = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin, yaw=occupancy.yaw,
-                      criterion=criterion, spur_length=spur_length, robot_radius=robot_radius,
-                      components=labels, connected=connected)
+    graph = extract_gvg(free, resolution=occupancy.resolution, origin=occupancy.origin, yaw=occupancy.yaw,
+                        criterion=gvg, spur_length=spur_length, robot_radius=robot_radius,
+                        components=labels, connected=connected)
     seconds["gvg"] = time.perf_counter() - t
-    say(f"cells of {gvg.n_edges} edges")
+    say(f"cells of {graph.n_edges} edges")
     t = time.perf_counter()
-    cells = gvg_cells(gvg)
+    cells = gvg_cells(graph)
     if removed:
         cells[~occupancy.free] = 0  # the removed specks: no robot stands on them
     seconds["cells"] = time.perf_counter() - t
-    return MapGVG(occupancy, sizes, gvg, cells, seconds, removed, labels, specks, robot_radius)
-
-
-def read_occupancy(path: str | os.PathLike, settings: dict) -> OccupancyMap:
-    """The map at ``path``, read with the ``read`` settings (unknown,
-    max_pixels, resolution, origin) of ``settings``."""
-    frame = {k: settings[k] for k in ("resolution", "origin") if settings.get(k) is not None}
-    return read_map(path, unknown=settings["unknown"], max_pixels=settings["max_pixels"], **frame)
+    return MapGVG(occupancy, sizes, graph, cells, seconds, removed, labels, specks, robot_radius)
 
 
 def density_map(frame: Frame, covered: np.ndarray, *, density: str | None = None,
-                density_image: str | os.PathLike | None = None) -> np.ndarray:
+                image: np.ndarray | None = None) -> np.ndarray:
     """(H, W) phi on every covered pixel, 0 elsewhere.
 
     Parameters
@@ -230,12 +225,12 @@ def density_map(frame: Frame, covered: np.ndarray, *, density: str | None = None
     covered : (H, W) bool
     density : str, optional
         An expression in world x, y (:func:`gvgraster.density.evaluate_density`).
-    density_image : path, optional
-        A grey image of the map's size (:func:`gvgraster.density.density_from_image`).
+    image : (H, W) float, optional
+        A density image's values (:func:`gvgraster.io.density_image.density_from_image`).
         Without either, phi = 1.
     """
-    if density_image is not None:
-        return density_from_image(density_image, covered.shape) * covered
+    if image is not None:
+        return image * covered
     if density is None:  # uniform: nothing to evaluate
         return covered.astype(np.float64)
     phi = np.zeros(covered.shape)
@@ -256,6 +251,11 @@ def initial_positions(frame: Frame, cells: np.ndarray, robots: int, rng: np.rand
     return frame.centres(*np.divmod(free[pick], cells.shape[1]))
 
 
+def _start(name):
+    """The start file ``name`` as a message names it (the setting alone for positions given as an array)."""
+    return Param("start") if name is None else Param("start", name)
+
+
 def _check_start(frame, cells, xy, name):
     """``xy`` (K, 2), each on a processed free pixel, or a MapError."""
     rows, cols, inside = frame.pixel_of(xy)
@@ -263,8 +263,8 @@ def _check_start(frame, cells, xy, name):
     ok[inside] = cells[rows[inside], cols[inside]] > 0
     if not ok.all():
         k = int(np.flatnonzero(~ok)[0])
-        raise MapError(f"`start={name}`: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is not on a processed free "
-                       "pixel; move it into the free space")
+        raise MapError(_start(name), f": row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is not on a processed "
+                       "free pixel; move it into the free space")
     return xy
 
 
@@ -299,17 +299,17 @@ def _entries(grid, cspace, xy, name):
         dist = np.where(cspace.allowed > 0, dist, np.inf)
         target = int(np.argmin(dist))
         if not np.isfinite(dist[target]):
-            raise MapError(f"`start={name}`: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is in a part of the free "
-                           f"space where no robot of radius {cspace.radius:g} fits; move it")
+            raise MapError(_start(name), f": row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is in a part of the "
+                           f"free space where no robot of radius {cspace.radius:g} fits; move it")
         path = grid.routes(int(nodes[k]), [target], until=0)[2][0]
         points = grid.frame.centres(*corners(np.column_stack(np.divmod(grid.pixels[path], grid.shape[1]))).T)
         points[0] = xy[k]
         legs.append((int(k), points))
         entry[k] = points[-1]
         warnings.warn(GvgrasterWarning(
-            f"`start={name}`: row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is closer to a wall than the robot's radius "
-            f"{cspace.radius:g} (or cut off from the other robots by a passage narrower than it): its first move "
-            f"takes it {dist[target]:.6g} to ({entry[k, 0]:g}, {entry[k, 1]:g}) (listed in run.json)"),
+            _start(name), f": row {k + 1} ({xy[k, 0]:g}, {xy[k, 1]:g}) is closer to a wall than the robot's "
+            f"radius {cspace.radius:g} (or cut off from the other robots by a passage narrower than it): its first "
+            f"move takes it {dist[target]:.6g} to ({entry[k, 0]:g}, {entry[k, 1]:g}) (listed in run.json)"),
             stacklevel=3)
     return entry, legs
 
@@ -337,12 +337,12 @@ class Scene:
 
     @cached_property
     def adjacency(self):
-        """The cells' adjacency graph (:func:`gvgraster.cells.cell_adjacency`)."""
+        """The cells' adjacency graph (:func:`gvgraster.gvg.cells.cell_adjacency`)."""
         return cell_adjacency(self.map_gvg.gvg.graph)
 
     @cached_property
     def moments(self):
-        """(E, 3) the cells' area moments (:func:`gvgraster.cells.cell_moments`)."""
+        """(E, 3) the cells' area moments (:func:`gvgraster.gvg.cells.cell_moments`)."""
         return cell_moments(self.map_gvg.cells, self.map_gvg.gvg.n_edges)
 
     @cached_property
@@ -356,7 +356,7 @@ class Scene:
         """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2),
         robots on the drivable pixels, with a run's ``steps`` and ``coarse``
         settings: cover's polish, and compare's baseline."""
-        coarse = settings["coarse"] and (self.coarse_graph or True)
+        coarse = self.coarse_graph if settings["coarse"] else None
         return geodesic_lloyd(self.grid, self.phi_nodes, positions, steps=settings["steps"], coarse=coarse,
                               allowed=self.cspace.allowed, progress=progress, executor=executor)
 
@@ -374,7 +374,8 @@ def run_settings(settings: dict) -> dict:
     return {name: value for name, value in merged.items() if name not in output}
 
 
-def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str], None] | None = None) -> Scene:
+def prepare(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None = None,
+            phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None) -> Scene:
     """The map's GVG and cells, where the robots fit, the density, and the
     robots' initial positions: the part of a run that does not depend on the
     method.
@@ -382,14 +383,21 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str]
     The covered pixels (the domain of J) are every processed free pixel
     (``gvg_cells.png > 0``), also those of free components left without a
     robot, which count as unreached. Random starts are drawn from the
-    drivable pixels (:mod:`gvgraster.cspace`); a ``start`` file's robot off
+    drivable pixels (:mod:`gvgraster.coverage.cspace`); a ``start`` file's robot off
     them first drives onto them (with a warning).
 
     Parameters
     ----------
-    occupancy : gvgraster.occupancy.OccupancyMap
+    occupancy : gvgraster.io.occupancy.OccupancyMap
     settings : dict
         Settings of :mod:`gvgraster.settings` (missing ones take their defaults).
+    xy0 : (K, 2) float, optional
+        The robots' start positions (world x, y), needed when ``settings``
+        name a start file (:func:`gvgraster.io.inputs.read_inputs` reads
+        it); else drawn at random.
+    phi_image : (H, W) float, optional
+        The density on every pixel, needed when ``settings`` name a density
+        image (read likewise); it overrides ``density``.
     progress : callable(str), optional
 
     Returns
@@ -398,17 +406,20 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str]
     """
     say = progress or (lambda message: None)
     settings = run_settings(settings)
+    for name, value in (("start", xy0), ("density_image", phi_image)):
+        if settings[name] is not None and value is None:
+            raise ValueError(f"the {name} file is read by gvgraster.io.inputs.read_inputs, not here: pass what it "
+                             "returns")
     place_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[0])
-    map_gvg = build_map_gvg(occupancy, criterion=settings["gvg"], component=settings["component"],
+    map_gvg = build_map_gvg(occupancy, gvg=settings["gvg"], component=settings["component"],
                             min_obstacle_area=settings["min_obstacle_area"], spur_length=settings["spur_length"],
                             robot_radius=settings["robot_radius"], progress=say)
     seconds = dict(map_gvg.seconds)
     gvg, edge_cells = map_gvg.gvg, map_gvg.cells
     t = time.perf_counter()
     say("density and cell masses")
-    phi = density_map(gvg.frame, edge_cells > 0, density=settings["density"],
-                      density_image=settings["density_image"])
-    if settings["density"] is None and settings["density_image"] is None:  # uniform: the masses are the areas
+    phi = density_map(gvg.frame, edge_cells > 0, density=settings["density"], image=phi_image)
+    if settings["density"] is None and phi_image is None:  # uniform: the masses are the areas
         edge_masses = cell_areas(edge_cells, gvg.n_edges, pixel_area=gvg.resolution ** 2)
     else:
         edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
@@ -425,17 +436,15 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str]
     components = [c for c in sorted(set(component_of[1:].tolist())) if c in cspace.rooms]
     if not components:
         raise MapError(f"{occupancy.source}: no covered pixel has a clearance of at least the robot's radius "
-                       f"{settings['robot_radius']:g}: no robot fits anywhere; give a smaller radius than "
-                       f"`robot_radius={settings['robot_radius']:g}`")
+                       f"{settings['robot_radius']:g}: no robot fits anywhere; give a smaller radius than ",
+                       Param("robot_radius", f"{settings['robot_radius']:g}"))
     if cspace.left_out["components"]:
         warnings.warn(GvgrasterWarning(
             f"{len(cspace.left_out['components'])} free components are narrower everywhere than a robot of radius "
             f"{settings['robot_radius']:g}: no robot goes there (listed in run.json)"), stacklevel=2)
     seconds["cspace"] = time.perf_counter() - t
-    if settings["start"] is not None:
-        from gvgraster.files import read_start
-
-        xy0 = _check_start(gvg.frame, edge_cells, read_start(settings["start"]), settings["start"])
+    if xy0 is not None:
+        xy0 = _check_start(gvg.frame, edge_cells, np.asarray(xy0, float), settings["start"])
     else:
         counts = split_robots(settings["robots"], [edge_masses[component_of[1:] == c].sum() for c in components])
         xy0 = _place(map_gvg, cspace, component_of, components, counts, place_rng)
@@ -450,7 +459,7 @@ class CoverRun:
     The cost H of the cells' coverage is ``coverage.cost`` (per step), J
     the geodesic cost at the start, after balancing and at the end. The
     stages' configurations are :meth:`trajectory`; what the robots drive is
-    ``motion`` (:class:`gvgraster.motion.Motion`).
+    ``motion`` (:class:`gvgraster.coverage.motion.Motion`).
     """
 
     settings: dict
@@ -474,7 +483,7 @@ class CoverRun:
 
     @property
     def gvg(self):
-        """The :class:`gvgraster.gvg.GVG`."""
+        """The :class:`gvgraster.gvg.extract.GVG`."""
         return self.map_gvg.gvg
 
     @property
@@ -505,16 +514,19 @@ class CoverRun:
         return self.motion.last
 
 
-def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[str], None] | None = None,
+def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None = None,
+              phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
               scene: Scene | None = None) -> CoverRun:
     """Run ``cover`` on a map: the paper's method, or our variants of it.
 
     Parameters
     ----------
-    occupancy : gvgraster.occupancy.OccupancyMap
+    occupancy : gvgraster.io.occupancy.OccupancyMap
     settings : dict
         Settings of :mod:`gvgraster.settings`; missing ones take their
         defaults, an unknown name is a TypeError.
+    xy0, phi_image : ndarray, optional
+        What the start file and the density image hold (see :func:`prepare`).
     progress : callable(str), optional
     scene : Scene, optional
         What :func:`prepare` made of the same map and settings (so that
@@ -527,7 +539,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
     say = progress or (lambda message: None)
     settings = run_settings(settings)
     if scene is None:
-        scene = prepare(occupancy, settings, progress=say)
+        scene = prepare(occupancy, settings, xy0=xy0, phi_image=phi_image, progress=say)
     seconds = dict(scene.seconds)
     balance_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[1])
     gvg, edge_cells, xy0, cspace = scene.map_gvg.gvg, scene.map_gvg.cells, scene.entry, scene.cspace
@@ -586,7 +598,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, progress: Callable[[st
             say("coverage: geodesic Lloyd inside each cell")
             # before a polish, which starts on a coarse graph of its own, the
             # in-cell pixel steps would be lost (baselines' module notes)
-            coarse = False if in_cells is None else in_cells.result() or True  # as Scene.geodesic_lloyd's
+            coarse = None if in_cells is None else in_cells.result()
             coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
                                             coarse=coarse, refine=not settings["polish"], allowed=cspace.allowed,
                                             progress=report, executor=pool)
@@ -680,7 +692,7 @@ def cover(map: str | os.PathLike | OccupancyMap, /, *, progress: Callable[[str],
 
     Parameters
     ----------
-    map : str, os.PathLike or gvgraster.occupancy.OccupancyMap
+    map : str, os.PathLike or gvgraster.io.occupancy.OccupancyMap
         A map file (read with the settings unknown, max_pixels, resolution
         and origin), or a map already read.
     progress : callable(str), optional
@@ -707,7 +719,7 @@ def cover(map: str | os.PathLike | OccupancyMap, /, *, progress: Callable[[str],
         occupancy = map
     else:
         occupancy = read_occupancy(map, values)
-    return run_cover(occupancy, values, progress=progress)
+    return run_cover(occupancy, values, progress=progress, **read_inputs(values, occupancy.free.shape))
 
 
 def _signature_from_table(function):
@@ -727,7 +739,8 @@ def _signature_from_table(function):
         lines.append(f"{s.name} : {kind}, default {s.default!r}")
         lines += textwrap.wrap(s.help[0].upper() + s.help[1:] + (f" ({s.unit})." if s.unit else "."), 72,
                                initial_indent="    ", subsequent_indent="    ")
-    function.__doc__ += "\n    Settings\n    --------\n" + textwrap.indent("\n".join(lines), "    ") + "\n"
+    if function.__doc__ is not None:  # None under python -OO
+        function.__doc__ += "\n    Settings\n    --------\n" + textwrap.indent("\n".join(lines), "    ") + "\n"
     return function
 
 

@@ -21,8 +21,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gvgraster.exceptions import Param, SettingError
+
 __all__ = ["Setting", "SETTINGS", "COMMANDS", "EXCLUSIVE", "BY_NAME", "defaults", "names", "check", "check_all",
-           "merge", "read_config", "markdown"]
+           "merge", "read_config", "flag_word", "markdown"]
 
 #: The commands that take settings.
 COMMANDS = ("gvg", "cover", "compare")
@@ -94,25 +96,25 @@ class Setting:
         kind = self.kind
         if kind == "bool":
             if not isinstance(value, bool):
-                raise ValueError(f"{self.name} must be true or false, got {value!r}")
+                raise SettingError(Param(self.name), f" must be true or false, got {value!r}")
             return value
         if kind in ("int", "float"):
             return self._number(value)
         if kind == "pair":
             if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
-                raise ValueError(f"{self.name} must be two finite numbers [x, y], got {value!r}")
+                raise SettingError(Param(self.name), f" must be two finite numbers [x, y], got {value!r}")
             if any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value):
-                raise ValueError(f"{self.name} must be two finite numbers [x, y], got {value!r}")
+                raise SettingError(Param(self.name), f" must be two finite numbers [x, y], got {value!r}")
             return tuple(float(v) for v in value)
         if isinstance(value, Path) and kind == "path":
             value = str(value)
         if not isinstance(value, str):
-            raise ValueError(f"{self.name} must be a string, got {value!r}")
+            raise SettingError(Param(self.name), f" must be a string, got {value!r}")
         if kind == "choice" and value not in self.choices:
-            raise ValueError(f"{self.name} must be one of {', '.join(map(repr, self.choices))}, got {value!r}")
+            raise SettingError(Param(self.name), f" must be one of {', '.join(map(repr, self.choices))}, got {value!r}")
         if kind == "path":
             if not value.strip():
-                raise ValueError(f"{self.name} is empty; name a file or folder")
+                raise SettingError(Param(self.name), " is empty; name a file or folder")
             if base is not None:
                 value = str(base / value)
         return value
@@ -122,10 +124,10 @@ class Setting:
         test, rule = _RULES.get((self.kind, self.rule), (None, "a whole number" if kind is int else "a finite number"))
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (
                 kind is int and not float(value).is_integer()):
-            raise ValueError(f"{self.name}: {_expected(kind)}, got {value!r}")
+            raise SettingError(Param(self.name), f": {_expected(kind)}, got {value!r}")
         value = kind(value)
         if not math.isfinite(value) or (test is not None and not test(value)):
-            raise ValueError(f"{self.name} must be {rule}, got {value!r}")
+            raise SettingError(Param(self.name), f" must be {rule}, got {value!r}")
         return value
 
     def parse(self, text: str):
@@ -137,10 +139,10 @@ class Setting:
         try:
             value = kind(text)
         except ValueError:
-            raise ValueError(f"{self.name}: {_expected(kind)}, got {text!r}") from None
+            raise SettingError(Param(self.name), f": {_expected(kind)}, got {text!r}") from None
         if self.kind == "pair":
             if not math.isfinite(value):
-                raise ValueError(f"{self.name} must be finite, got {text!r}")
+                raise SettingError(Param(self.name), f" must be finite, got {text!r}")
             return value
         return self._number(value)
 
@@ -199,8 +201,8 @@ SETTINGS = (
     Setting("polish", "bool", True, "after the cells' coverage, geodesic Lloyd over all covered pixels, robots "
             "free to change cells (the paper's method has none)", commands=_COVER),
     Setting("coarse", "bool", True, "on maps of more than 2^18 covered pixels, start every geodesic Lloyd (law "
-            "voronoi, the polish) on a coarse graph of pixel blocks: cover 3x faster on nav2's 100by100_20, "
-            "final J up to 2.2 % higher; without, every step is on the pixels", commands=_COVER),
+            "voronoi, the polish) on a coarse graph of pixel blocks: faster, its final J a little higher or "
+            "lower; without, every step is on the pixels", commands=_COVER),
     Setting("steps", "int", 400, "most coverage steps", rule="positive", commands=_COVER),
     Setting("gain", "float", 0.1, "controller gain k_g (the paper's 0.1)", rule="positive", commands=_COVER),
     Setting("dt", "float", 1.0, "time step of the controller, and the longest time between two rows of a moving "
@@ -257,7 +259,7 @@ def check_all(values: dict, *, command: str = "cover", base: Path | None = None)
     for group in EXCLUSIVE:
         given = [n for n in group if out.get(n) is not None]
         if len(given) > 1:
-            raise ValueError(f"give {' or '.join(given)}, not both")
+            raise SettingError("give ", Param(given[0]), " or ", Param(given[1]), ", not both")
     return out
 
 
@@ -287,16 +289,33 @@ def read_config(path, *, command: str = "cover") -> dict:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise ValueError(f"cannot read `config={path}`: {exc.strerror}") from None
+        raise SettingError("cannot read ", Param("config", path), f": {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"`config={path}` is not valid TOML: {exc}") from None
+        raise SettingError(Param("config", path), f" is not valid TOML: {exc}") from None
     # a cover config also serves compare, which sets method, law and polish per method
     table = "cover" if command == "compare" else command
     try:
         return check_all({key.replace("-", "_"): value for key, value in data.items()}, command=table,
                          base=path.parent)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"`config={path}`: {exc}") from None
+        raise SettingError(Param("config", path), f": {exc}") from None
+
+
+def flag_word(param: Param, flags: dict[str, str] | None = None) -> str:
+    """A parameter of a message as the command line names it: the flag of
+    the setting it stands for, with its value (``--robots 9``; ``--merge``
+    for True, ``--no-merge`` for False), from :data:`SETTINGS` or ``flags``
+    (name -> flag, for a command's arguments that are no settings); as the
+    library names it where neither has it."""
+    name = param.setting or param.name
+    flag = BY_NAME[name].flag if name in BY_NAME else (flags or {}).get(name)
+    if flag is None:
+        return str(param)
+    if param.value is ... or param.value is True:
+        return flag
+    if param.value is False:
+        return "--no-" + flag[2:]
+    return f"{flag} {param.value}"
 
 
 def markdown() -> str:

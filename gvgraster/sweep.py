@@ -38,39 +38,46 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from gvgraster.exceptions import GvgrasterError, OutputError
+from gvgraster.exceptions import GvgrasterError, OutputError, Param, SettingError
+from gvgraster.settings import flag_word
 
 __all__ = ["COLUMNS", "Task", "expand_maps", "parse_list", "parse_seeds", "plan", "run_one", "run_sweep"]
 
 #: The columns of sweep.csv and sweep.parquet, in order.
-COLUMNS = ("map", "robots", "seed", "method", "law", "status", "error", "J_start", "J_final", "H_start",
-           "H_final", "S_final", "S_ideal", "cells", "steps", "seconds")
-_KEY = ("map", "robots", "seed", "method", "law")
-_NUMBERS = {"robots": int, "seed": int, "cells": int, "steps": int}
+#: ``method`` and ``law`` are a cover run's balancing and in-cell law ("" in
+#: a baseline's row), ``baseline`` a baseline's name ("" in a cover run's);
+#: ``gvg_edges`` counts the map's GVG edges, ``cells`` the cells a cover
+#: run's robots cover (after merging; none in a baseline's row).
+COLUMNS = ("map", "robots", "seed", "method", "law", "baseline", "status", "error", "J_start", "J_final", "H_start",
+           "H_final", "S_final", "S_ideal", "gvg_edges", "cells", "steps", "seconds")
+_KEY = ("map", "robots", "seed", "method", "law", "baseline")
+_NUMBERS = {"robots": int, "seed": int, "gvg_edges": int, "cells": int, "steps": int}
+_TEXT = ("map", "method", "law", "baseline", "status", "error")
 _MAP_SUFFIXES = {".png", ".pgm", ".ppm", ".pbm", ".jpg", ".jpeg", ".bmp", ".yaml", ".yml", ".map"}
 BASELINES = ("lloyd", "geodesic-lloyd")
 
 
 @dataclass(frozen=True)
 class Task:
-    """One run of a sweep: a map, a robot count, a seed, a method (a
-    balancing method, or a baseline's name) and a law ("" for a baseline)."""
+    """One run of a sweep: a map, a robot count, a seed, and a cover run's
+    balancing method and law, or a baseline (method and law "")."""
 
     map: str
     robots: int
     seed: int
     method: str
     law: str
+    baseline: str = ""
 
     @property
     def key(self) -> tuple:
-        return (self.map, self.robots, self.seed, self.method, self.law)
+        return (self.map, self.robots, self.seed, self.method, self.law, self.baseline)
 
     @property
     def name(self) -> str:
         """The folder of its run under ``runs/``."""
-        law = f"-{self.law}" if self.law else ""
-        return f"{Path(self.map).stem}-r{self.robots}-s{self.seed}-{self.method}{law}"
+        what = self.baseline or f"{self.method}-{self.law}"
+        return f"{Path(self.map).stem}-r{self.robots}-s{self.seed}-{what}"
 
 
 # --------------------------------------------------------------------------
@@ -81,11 +88,11 @@ def parse_list(text: str, kind: Callable = str, *, name: str = "list") -> list:
     """A comma-separated list (``"10,20"``), each item converted by ``kind``."""
     items = [item.strip() for item in str(text).split(",") if item.strip()]
     if not items:
-        raise ValueError(f"`{name}={text}` names nothing; give a comma-separated list")
+        raise SettingError(Param(name, text), " names nothing; give a comma-separated list")
     try:
         return list(dict.fromkeys(kind(item) for item in items))
     except ValueError as exc:
-        raise ValueError(f"`{name}={text}`: {exc}") from None
+        raise SettingError(Param(name, text), f": {exc}") from None
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -101,9 +108,9 @@ def parse_seeds(text: str) -> list[int]:
             else:
                 seeds.append(int(item))
         except ValueError as exc:
-            raise ValueError(f"`seed={text}`: {exc}") from None
+            raise SettingError(Param("seed", text), f": {exc}") from None
     if min(seeds) < 0:
-        raise ValueError(f"`seed={text}`: seeds must be >= 0")
+        raise SettingError(Param("seed", text), ": seeds must be >= 0")
     return list(dict.fromkeys(seeds))
 
 
@@ -145,7 +152,7 @@ def plan(maps: Sequence[str], robots: Sequence[int], seeds: Sequence[int], metho
     """Every task of the sweep, in the order of the table."""
     tasks = [Task(m, r, s, method, law) for m in maps for r in robots for s in seeds
              for method in methods for law in laws]
-    tasks += [Task(m, r, s, b, "") for m in maps for r in robots for s in seeds for b in baselines]
+    tasks += [Task(m, r, s, "", "", b) for m in maps for r in robots for s in seeds for b in baselines]
     names: dict[str, str] = {}
     for task in tasks:
         other = names.setdefault(task.name, task.map)
@@ -159,10 +166,10 @@ def plan(maps: Sequence[str], robots: Sequence[int], seeds: Sequence[int], metho
 # One run
 
 
-def run_one(task: Task, settings: dict, run_dir: str | None = None, figures: bool = False,
-            flags: bool = False) -> dict:
+def run_one(task: Task, settings: dict, run_dir: str | None = None, figures: bool = False) -> dict:
     """Run one task and return its row; an error becomes an error row with
-    its one-line message (naming command-line flags if ``flags``). With
+    its one-line message (naming the command's flags, as the rest of the
+    sweep's table is the command's). With
     ``run_dir``, the run's files are written there (replacing what a lost
     earlier attempt left)."""
     t = time.perf_counter()
@@ -170,22 +177,18 @@ def run_one(task: Task, settings: dict, run_dir: str | None = None, figures: boo
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a run's warnings are its own; the row has the result
-            row.update(_baseline(task, settings) if task.method in BASELINES else
+            row.update(_baseline(task, settings) if task.baseline else
                        _cover(task, settings, run_dir, figures))
     except (GvgrasterError, ValueError, OSError) as exc:
-        row.update(status="error", error=_one_line(exc, flags=flags))
+        row.update(status="error", error=_one_line(exc))
     except Exception as exc:  # noqa: BLE001 - one bad run must not end the sweep
-        row.update(status="error", error=_one_line(exc, internal=True, flags=flags))
+        row.update(status="error", error=_one_line(exc, internal=True))
     row["seconds"] = round(time.perf_counter() - t, 4)
     return row
 
 
-def _one_line(exc, internal=False, flags=False):
-    text = str(exc)
-    if flags:
-        from gvgraster.cli import _as_flags
-
-        text = _as_flags(text)
+def _one_line(exc, internal=False):
+    text = exc.worded(flag_word) if isinstance(exc, GvgrasterError) else str(exc)
     text = " ".join(text.split())
     return f"internal error: {type(exc).__name__}: {text}" if internal else text
 
@@ -195,30 +198,33 @@ def _settings_of(task, settings):
 
 
 def _cover(task, settings, run_dir, figures):
-    from gvgraster.files import write_cover_files
-    from gvgraster.pipeline import read_occupancy, run_cover
+    from gvgraster.io.inputs import read_inputs, read_occupancy
+    from gvgraster.pipeline import run_cover
+    from gvgraster.results import write_cover_files
 
     values = {**_settings_of(task, settings), "method": task.method, "law": task.law}
-    run = run_cover(read_occupancy(task.map, values), values)
+    occupancy = read_occupancy(task.map, values)
+    run = run_cover(occupancy, values, **read_inputs(values, occupancy.free.shape))
     if run_dir is not None:
-        from gvgraster._output import atomic_output_dir
+        from gvgraster.io.output import atomic_output_dir
 
         with atomic_output_dir(run_dir, force=True, inputs=[task.map]) as tmp:
             write_cover_files(tmp, run, figures=figures)
     a, cost = run.allocation, run.coverage.cost
     return {"J_start": run.J["start"], "J_final": run.J["final"], "H_start": float(cost[0]),
             "H_final": float(cost[-1]), "S_final": float(a.S_final), "S_ideal": float(a.S_ideal),
-            "cells": int(run.group.max()), "steps": run.steps}
+            "gvg_edges": run.gvg.n_edges, "cells": int(run.group.max()), "steps": run.steps}
 
 
 def _baseline(task, settings):
     from gvgraster.compare import compare
-    from gvgraster.pipeline import read_occupancy
+    from gvgraster.io.inputs import read_inputs, read_occupancy
 
     values = _settings_of(task, settings)
-    result = compare(read_occupancy(task.map, values), values, [task.method])
+    occupancy = read_occupancy(task.map, values)
+    result = compare(occupancy, values, [task.baseline], **read_inputs(values, occupancy.free.shape))
     m = result.methods[0]
-    return {"J_start": m.J_start, "J_final": m.J_final, "cells": int(result.scene.map_gvg.gvg.n_edges),
+    return {"J_start": m.J_start, "J_final": m.J_final, "gvg_edges": int(result.scene.map_gvg.gvg.n_edges),
             "steps": m.steps}
 
 
@@ -275,7 +281,7 @@ class _Table:
             df[name] = df[name].astype("Int64")
         for name in ("J_start", "J_final", "H_start", "H_final", "S_final", "S_ideal", "seconds"):
             df[name] = df[name].astype("float64")
-        for name in ("map", "method", "law", "status", "error"):
+        for name in _TEXT:
             df[name] = df[name].astype("string")
         return df
 
@@ -297,11 +303,11 @@ def _typed(row):
     out = {}
     for k in COLUMNS:
         value = row.get(k)
-        if value == "" and k not in ("error", "law"):
+        if value == "" and k not in ("method", "law", "baseline", "error"):
             value = None
         elif isinstance(value, str) and k in _NUMBERS:
             value = int(value)
-        elif isinstance(value, str) and k not in ("map", "method", "law", "status", "error"):
+        elif isinstance(value, str) and k not in _TEXT:
             value = float(value)
         out[k] = value
     return out
@@ -318,7 +324,7 @@ def _read_rows(path):
 
 
 def run_sweep(tasks: Sequence[Task], settings: dict, out: str | os.PathLike, *, scheduler: str = "local",
-              workers: int | None = None, keep_runs: bool = False, figures: bool = False, flags: bool = False,
+              workers: int | None = None, keep_runs: bool = False, figures: bool = False,
               progress: Callable[[int, int, int, dict | None], None] | None = None) -> list[dict]:
     """Run ``tasks`` (those not already in ``out``'s table) and return
     every row of the table, sorted.
@@ -338,8 +344,6 @@ def run_sweep(tasks: Sequence[Task], settings: dict, out: str | os.PathLike, *, 
         Write every run's files to ``out/runs/<task.name>/``.
     figures : bool
         With ``keep_runs``, also the runs' figures.
-    flags : bool
-        Error rows name command-line flags rather than parameters.
     progress : callable(done, total, failed, row), optional
         Called once before the first run (row None) and after every row.
     """
@@ -350,7 +354,7 @@ def run_sweep(tasks: Sequence[Task], settings: dict, out: str | os.PathLike, *, 
     report = progress or (lambda done, total, failed, row: None)
     failed = sum(r["status"] != "ok" for r in result.rows if tuple(r[k] for k in _KEY) in keys)
     report(done, total, failed, None)
-    rows = _engine(scheduler, workers)(todo, settings, folder / "runs" if keep_runs else None, figures, flags)
+    rows = _engine(scheduler, workers)(todo, settings, folder / "runs" if keep_runs else None, figures)
     try:
         for row in rows:
             result.add(row)
@@ -370,9 +374,10 @@ def _open(folder, tasks, settings):
     marker = folder / "sweep.json"
     if marker.exists():
         if json.loads(marker.read_text(encoding="utf-8")) != record:
-            raise OutputError(f"{folder} holds a sweep with other settings; choose another `out=FOLDER`")
+            raise OutputError(f"{folder} holds a sweep with other settings; choose another ", Param("out", "FOLDER"))
     elif folder.exists() and any(folder.iterdir()):
-        raise OutputError(f"{folder} already holds files that are not a sweep's; choose another `out=FOLDER`")
+        raise OutputError(f"{folder} already holds files that are not a sweep's; choose another ",
+                          Param("out", "FOLDER"))
     else:
         folder.mkdir(parents=True, exist_ok=True)
         marker.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
@@ -386,16 +391,16 @@ def _engine(scheduler, workers):
     return lambda *args: _on_dask(*args, scheduler=scheduler, workers=workers)
 
 
-def _in_process(todo, settings, runs, figures, flags):
+def _in_process(todo, settings, runs, figures):
     for task in todo:
-        yield run_one(task, settings, _run_dir(runs, task), figures, flags)
+        yield run_one(task, settings, _run_dir(runs, task), figures)
 
 
 def _run_dir(runs, task):
     return None if runs is None else str(runs / task.name)
 
 
-def _on_dask(todo, settings, runs, figures, flags, *, scheduler, workers):
+def _on_dask(todo, settings, runs, figures, *, scheduler, workers):
     if not todo:
         return
     from distributed import Client, LocalCluster, as_completed
@@ -406,14 +411,14 @@ def _on_dask(todo, settings, runs, figures, flags, *, scheduler, workers):
                                dashboard_address=None)
     client = Client(cluster if cluster is not None else scheduler, timeout="30s")
     try:
-        futures = {client.submit(run_one, task, settings, _run_dir(runs, task), figures, flags,
+        futures = {client.submit(run_one, task, settings, _run_dir(runs, task), figures,
                                  key=f"gvgraster-{i}-{task.name}", pure=False): task for i, task in enumerate(todo)}
         for future in as_completed(futures):
             task = futures[future]
             try:
                 yield future.result()
             except Exception as exc:  # noqa: BLE001 - the task's worker died (KilledWorker), or the like
-                yield dict(zip(_KEY, task.key), status="error", error=_one_line(exc, internal=True, flags=flags))
+                yield dict(zip(_KEY, task.key), status="error", error=_one_line(exc, internal=True))
     finally:
         client.close()
         if cluster is not None:
@@ -437,8 +442,9 @@ class Bar:
             self.first = done
         if row is not None and self.verbose:
             what = f"J {row['J_final']:.6g}" if row["status"] == "ok" else row["error"]
-            self._line(f"{row['map']} r{row['robots']} s{row['seed']} {row['method']} {row['law']}: "
-                       f"{row['status']}, {what}")
+            from gvgraster.results import run_label
+
+            self._line(f"{row['map']} r{row['robots']} s{row['seed']} {run_label(row)}: {row['status']}, {what}")
         if self.tty:
             ran = done - (self.first or 0)
             eta = elapsed / ran * (total - done) if ran else float("nan")

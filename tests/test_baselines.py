@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from gvgraster.baselines import coarse_factor, geodesic_lloyd, lloyd
+from gvgraster.coverage.geodesic import Grid, coverage_cost
+from gvgraster.coverage.lloyd import coarse_factor, geodesic_lloyd, lloyd
+from gvgraster.coverage.motion import through_walls
 from gvgraster.frame import Frame
-from gvgraster.motion import through_walls
-from gvgraster.geodesic import Grid, coverage_cost
 from references import PUBLIC, geodesic_cost, plain_geodesic_lloyd, random_hole_map, read_free
 
 
@@ -118,7 +118,7 @@ def test_geodesic_lloyd_descends_and_matches_an_independent_one(name, covered):
 @pytest.mark.skipif(not PUBLIC.is_dir(), reason=f"{PUBLIC} is absent")
 @pytest.mark.parametrize("path", ["movingai/maze-32-32-4.map", "movingai/room-64-64-8.map"])
 def test_geodesic_lloyd_matches_an_independent_one_on_public_maps(path):
-    from gvgraster.occupancy import read_map
+    from gvgraster.io.occupancy import read_map
 
     free = read_map(PUBLIC / path).free
     grid = Grid.from_mask(free)
@@ -134,7 +134,7 @@ def test_geodesic_lloyd_matches_an_independent_one_on_public_maps(path):
 def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
     from scipy.spatial import cKDTree
 
-    from gvgraster.baselines import _blocks, _euclidean_owner
+    from gvgraster.coverage.lloyd import _blocks, _euclidean_owner
 
     rng = np.random.default_rng(5)
     covered = rng.random((83, 121)) > 0.3
@@ -150,7 +150,7 @@ def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
 
 
 def test_nearest_member_of_each_region_by_brute_force():
-    from gvgraster.baselines import _nearest_member
+    from gvgraster.coverage.lloyd import _nearest_member
 
     rng = np.random.default_rng(8)
     covered = rng.random((40, 60)) > 0.2
@@ -170,7 +170,7 @@ def test_nearest_member_of_each_region_by_brute_force():
 
 
 def test_coarse_factor_by_hand():
-    from gvgraster.baselines import COARSE_ABOVE, COARSE_NODES
+    from gvgraster.coverage.lloyd import COARSE_ABOVE, COARSE_NODES
 
     assert coarse_factor(COARSE_ABOVE, 20) == 1  # small grids run on their pixels only
     assert coarse_factor(36 * COARSE_NODES, 20) == 6  # about COARSE_NODES blocks of 6 x 6 pixels
@@ -181,7 +181,7 @@ def test_coarse_factor_by_hand():
 def test_coarse_pieces_never_join_across_a_wall_and_keep_every_step_between_them():
     from scipy.sparse.csgraph import connected_components
 
-    from gvgraster.baselines import _coarsen, _Graph
+    from gvgraster.coverage.lloyd import _coarsen, _Graph
 
     rng = np.random.default_rng(3)
     covered = rng.random((37, 53)) > 0.25
@@ -219,11 +219,19 @@ def test_coarse_pieces_never_join_across_a_wall_and_keep_every_step_between_them
 
 
 def _coarse_everywhere(monkeypatch):
-    """Make geodesic_lloyd start coarse on the small grids of these tests."""
-    import gvgraster.baselines as baselines
+    """Make coarse graphs on the small grids of these tests."""
+    import gvgraster.coverage.lloyd as baselines
 
     monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
     monkeypatch.setattr(baselines, "COARSE_NODES", 16)
+
+
+def coarse_lloyd(grid, phi, start, **options):
+    """geodesic_lloyd started on a coarse graph of its own."""
+    from gvgraster.coverage.lloyd import coarse_graph
+
+    return geodesic_lloyd(grid, phi, start, coarse=coarse_graph(grid, phi, len(start), allowed=options.get("allowed")),
+                          **options)
 
 
 @pytest.mark.parametrize("name,covered", list(hole_maps())[:3], ids=[m[0] for m in hole_maps()][:3])
@@ -237,7 +245,7 @@ def test_coarse_start_ends_with_true_J_below_the_start(name, covered, monkeypatc
     phi = np.random.default_rng(0).random(covered.shape)
     start = random_starts(covered, 3, 0)
     assert coarse_factor(grid.n, 3) > 1
-    res = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start)
+    res = coarse_lloyd(grid, phi.ravel()[grid.pixels], start)
     # every cost after the coarse steps is J, from the independent Dijkstra
     for t in [0] + list(range(res.coarse + 1, res.steps + 1)):
         assert res.cost[t] == pytest.approx(geodesic_cost(covered, phi, res.positions[t])[0], rel=1e-9)
@@ -256,8 +264,8 @@ def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch)
     phi = np.random.default_rng(1).random(covered.shape)
     start = random_starts(covered, 3, 2)
     assert coarse_factor(grid.n, 3) > 1
-    res = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start, refine=False)
-    refined = geodesic_lloyd(grid, phi.ravel()[grid.pixels], start)
+    res = coarse_lloyd(grid, phi.ravel()[grid.pixels], start, refine=False)
+    refined = coarse_lloyd(grid, phi.ravel()[grid.pixels], start)
     assert res.coarse > 0 and res.steps == res.coarse + 1  # no step on the pixels after the coarse ones
     np.testing.assert_array_equal(res.positions, refined.positions[:res.steps + 1])  # the same coarse steps
     for t in (0, res.steps):  # J on the pixels, from the independent Dijkstra
@@ -275,13 +283,13 @@ def _wall_map(seed):
 
 def test_a_coarse_graph_built_once_starts_runs_as_their_own_would(monkeypatch):
     _coarse_everywhere(monkeypatch)
-    from gvgraster.baselines import coarse_graph
+    from gvgraster.coverage.lloyd import coarse_graph
 
     covered, grid, phi = _wall_map(3)
     shared = coarse_graph(grid, phi, 3)
     for seed in (0, 1):
         start = random_starts(covered, 3, seed)
-        own, reused = geodesic_lloyd(grid, phi, start), geodesic_lloyd(grid, phi, start, coarse=shared)
+        own, reused = coarse_lloyd(grid, phi, start), geodesic_lloyd(grid, phi, start, coarse=shared)
         assert own.coarse > 0
         np.testing.assert_array_equal(reused.positions, own.positions)
         np.testing.assert_array_equal(reused.cost, own.cost)
@@ -308,10 +316,10 @@ def test_a_given_executor_makes_the_start_pass_and_is_left_open(monkeypatch):
             return super().submit(fn, *args, **kwargs)
 
     with Counting(max_workers=1) as pool:
-        given = geodesic_lloyd(grid, phi, start, executor=pool)
+        given = coarse_lloyd(grid, phi, start, executor=pool)
         assert len(submitted) == 1 and np.array_equal(submitted[0][0], grid.nodes_of(start))
         assert pool.submit(int, 7).result() == 7  # not shut down
-    own = geodesic_lloyd(grid, phi, start)
+    own = coarse_lloyd(grid, phi, start)
     assert given.coarse > 0
     np.testing.assert_array_equal(given.positions, own.positions)
     np.testing.assert_array_equal(given.cost, own.cost)
@@ -323,7 +331,7 @@ def test_coarse_start_keeps_every_robot_in_its_label(monkeypatch):
     labels = 1 + (np.arange(90)[None, :] >= 31) + (np.arange(90)[None, :] >= 62) * np.ones((60, 1), int)
     grid = Grid.from_mask(covered, labels=labels)
     start = [[1.5, 1.5], [2.5, 1.5], [40.5, 58.5], [88.5, 0.5], [87.5, 30.5]]
-    res = geodesic_lloyd(grid, np.ones(grid.n), start)
+    res = coarse_lloyd(grid, np.ones(grid.n), start)
     assert res.coarse > 0
     rows, cols, _ = grid.frame.pixel_of(res.positions.reshape(-1, 2))
     own = labels[rows, cols].reshape(res.positions.shape[:2])
@@ -334,7 +342,7 @@ def test_a_coarse_start_that_ends_higher_stays_at_the_start(monkeypatch):
     _coarse_everywhere(monkeypatch)
     grid = Grid.from_mask(np.ones((64, 64), bool))
     # the best pixel for one robot on a uniform square is a middle one; blocks of 4 stand elsewhere
-    res = geodesic_lloyd(grid, np.ones(grid.n), [[31.5, 31.5]])
+    res = coarse_lloyd(grid, np.ones(grid.n), [[31.5, 31.5]])
     assert res.steps == 0 and res.converged
     np.testing.assert_array_equal(res.positions, [[[31.5, 31.5]]])
     assert res.cost[0] == pytest.approx(geodesic_cost(np.ones((64, 64), bool), np.ones((64, 64)), [[31.5, 31.5]])[0])

@@ -2,8 +2,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from gvgraster.cells import cell_adjacency, cell_areas, gvg_cells
-from gvgraster.gvg import extract_gvg
+from gvgraster.gvg.cells import cell_adjacency, cell_areas, gvg_cells
+from gvgraster.gvg.extract import extract_gvg
 from references import random_hole_map, read_free, retraction_labels
 
 BUNDLED = ["paper_four_holes", "corridor", "t_junction", "single_hole", "rooms_doors"]

@@ -228,8 +228,8 @@ def test_balance_refuses_a_negative_seed(tmp_path, capsys):
 
 
 def test_the_second_of_two_overlapping_writers_fails_and_leaves_nothing(tmp_path):
-    from gvgraster._output import atomic_output_dir
     from gvgraster.exceptions import OutputError
+    from gvgraster.io.output import atomic_output_dir
 
     out = tmp_path / "o"
     first, second = atomic_output_dir(out), atomic_output_dir(out)  # both pass the check

@@ -1,4 +1,4 @@
-"""Tests of gvgraster.control: regions, the controller, the cost H and runs.
+"""Tests of gvgraster.coverage.control: regions, the controller, the cost H and runs.
 
 The references are hand computations (centroids, quarter points), a 1D
 centroidal fixed point computed here by brute force, H summed pixel by pixel
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gvgraster.control import (
+from gvgraster.coverage.control import (
     LAWS,
     CoverageResult,
     cell_cost,
@@ -20,7 +20,7 @@ from gvgraster.control import (
     region_bounds,
     run_coverage,
 )
-from gvgraster.frenet import build_cell_frame
+from gvgraster.coverage.frenet import build_cell_frame
 
 
 # ---------------------------------------------------------------------------

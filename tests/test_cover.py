@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gvgraster.cli import main
-from gvgraster.occupancy import world_to_pixel
+from gvgraster.io.occupancy import world_to_pixel
 from references import MAPS, first_and_last, read_free, read_trajectory
 from test_golden import GOLDEN, first_field_difference
 
@@ -270,7 +270,7 @@ def test_no_robot_drives_over_a_removed_speck(tmp_path):
     import cv2
     from scipy import ndimage as ndi
 
-    from gvgraster.gvg import extract_gvg
+    from gvgraster.gvg.extract import extract_gvg
 
     free = read_free("t_junction")
     clearance = ndi.distance_transform_edt(free)
@@ -296,9 +296,9 @@ def test_no_robot_drives_over_a_removed_speck(tmp_path):
 
 
 def test_in_cell_graph_built_ahead_runs_law_voronoi_as_its_own_would(monkeypatch):
-    import gvgraster.baselines as baselines
-    from gvgraster.geodesic import Grid
-    from gvgraster.simulate import cover_voronoi, in_cell_graph
+    from gvgraster.coverage.geodesic import Grid
+    import gvgraster.coverage.lloyd as baselines
+    from gvgraster.coverage.simulate import cover_voronoi, in_cell_graph
 
     monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
     monkeypatch.setattr(baselines, "COARSE_NODES", 16)
@@ -311,7 +311,8 @@ def test_in_cell_graph_built_ahead_runs_law_voronoi_as_its_own_would(monkeypatch
     cell_of = np.array([1, 1, 2, 2])
     ahead = in_cell_graph(grid, cells, phi, len(xy))
     assert ahead is not None and ahead.pixels.grid.labels is not None
-    own, _ = cover_voronoi(grid, cells, phi, xy, cell_of, steps=50, refine=False)
+    own, _ = cover_voronoi(grid, cells, phi, xy, cell_of, steps=50, coarse=in_cell_graph(grid, cells, phi, len(xy)),
+                           refine=False)
     given, _ = cover_voronoi(grid, cells, phi, xy, cell_of, steps=50, coarse=ahead, refine=False)
     np.testing.assert_array_equal(given.positions, own.positions)
     np.testing.assert_array_equal(given.cost, own.cost)
@@ -323,9 +324,9 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
     """With the coarse threshold lowered to this small map, ``coarse`` decides
     whether law voronoi and the polish start coarse, and compare's baseline too."""
     import gvgraster
-    import gvgraster.baselines as baselines
     from gvgraster.compare import compare
-    from gvgraster.occupancy import read_map
+    import gvgraster.coverage.lloyd as baselines
+    from gvgraster.io.occupancy import read_map
 
     monkeypatch.setattr(baselines, "COARSE_ABOVE", 0)
     monkeypatch.setattr(baselines, "COARSE_NODES", 16)
@@ -334,12 +335,12 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
 
     def spy(*args, **kwargs):
         result = real(*args, **kwargs)
-        seen.append((kwargs["coarse"] is not False, result.coarse))
+        seen.append((kwargs["coarse"] is not None, result.coarse))
         shared.append(isinstance(kwargs["coarse"], baselines.CoarseGraph))
         refines.append(kwargs.get("refine", True))
         return result
 
-    for module in ("gvgraster.simulate", "gvgraster.pipeline"):  # compare's go through Scene.geodesic_lloyd
+    for module in ("gvgraster.coverage.simulate", "gvgraster.pipeline"):  # compare's go through Scene.geodesic_lloyd
         monkeypatch.setattr(f"{module}.geodesic_lloyd", spy)
     for coarse in (True, False):
         seen.clear()
@@ -357,3 +358,22 @@ def test_coarse_setting_reaches_every_geodesic_lloyd(monkeypatch):
     unpolished = gvgraster.cover(str(MAPS / "rooms_doors.png"), robots=6, polish=False)
     assert refines[-1]  # no polish: the cells' coverage goes on over the pixels
     assert unpolished.steps == unpolished.trajectory().shape[0] - 1
+
+
+def test_prepare_takes_the_start_as_an_array_and_reads_no_file(tmp_path):
+    from gvgraster.io.inputs import read_inputs, read_occupancy
+    from gvgraster.pipeline import prepare, run_settings
+
+    start = tmp_path / "start.csv"
+    start.write_text("x,y\n20.5,60.5\n100.5,60.5\n")
+    settings = run_settings({"start": str(start)})
+    occupancy = read_occupancy(MAPS / "t_junction.png", settings)
+    with pytest.raises(ValueError, match="start file is read by gvgraster.io.inputs.read_inputs"):
+        prepare(occupancy, settings)
+    arrays = read_inputs(settings, occupancy.free.shape)
+    np.testing.assert_array_equal(arrays["xy0"], [[20.5, 60.5], [100.5, 60.5]])
+    assert arrays["phi_image"] is None
+    from_file = prepare(occupancy, settings, **arrays)
+    given = prepare(occupancy, run_settings({}), xy0=np.array([[20.5, 60.5], [100.5, 60.5]]))
+    np.testing.assert_array_equal(from_file.xy0, given.xy0)
+    np.testing.assert_array_equal(given.xy0, [[20.5, 60.5], [100.5, 60.5]])

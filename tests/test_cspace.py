@@ -1,4 +1,4 @@
-"""The configuration space of robots with a body (gvgraster.cspace), against
+"""The configuration space of robots with a body (gvgraster.coverage.cspace), against
 scipy's EDT, brute-force geometry and hand-made cases; and what cover does
 where a robot does not fit."""
 
@@ -10,10 +10,11 @@ import pytest
 from scipy import ndimage as ndi
 
 import drivecheck
+from gvgraster._raster import segments_clear
 from gvgraster.cli import main
-from gvgraster.cspace import configuration_space, min_sqdist, segments_clear
-from gvgraster.geodesic import Grid
-from gvgraster.gvg import extract_gvg
+from gvgraster.coverage.cspace import configuration_space, min_sqdist
+from gvgraster.coverage.geodesic import Grid
+from gvgraster.gvg.extract import extract_gvg
 from references import MAPS, random_hole_map, read_free, read_trajectory
 
 

@@ -8,6 +8,7 @@ from PIL import Image
 
 from gvgraster import density as den
 from gvgraster.exceptions import DensityError
+from gvgraster.io.density_image import density_from_image
 from references import MAPS
 
 X, Y = np.meshgrid(np.linspace(-7.5, 9.0, 13), np.linspace(-3.0, 4.0, 7))
@@ -191,7 +192,7 @@ def test_evaluate_broadcasts_constants_and_accepts_compiled():
 def test_image_8_bit(tmp_path):
     values = np.array([[0, 51, 255], [128, 1, 254]], dtype=np.uint8)
     Image.fromarray(values).save(tmp_path / "d.png")
-    phi = den.density_from_image(tmp_path / "d.png", (2, 3))
+    phi = density_from_image(tmp_path / "d.png", (2, 3))
     assert phi.dtype == np.float64
     np.testing.assert_allclose(phi, values / 255.0, rtol=1e-15)
     assert phi[0, 2] == 1.0 and phi[0, 0] == 0.0
@@ -201,34 +202,34 @@ def test_image_8_bit(tmp_path):
 def test_image_16_bit(tmp_path, suffix):
     values = np.array([[0, 1000, 65535], [32768, 7, 1]], dtype=np.uint16)
     Image.fromarray(values).save(tmp_path / f"d.{suffix}")
-    phi = den.density_from_image(str(tmp_path / f"d.{suffix}"), (2, 3))
+    phi = density_from_image(str(tmp_path / f"d.{suffix}"), (2, 3))
     np.testing.assert_allclose(phi, values / 65535.0, rtol=1e-15)
 
 
 def test_image_bilevel(tmp_path):
     values = np.array([[True, False], [False, True]])
     Image.fromarray(values).save(tmp_path / "d.png")
-    np.testing.assert_array_equal(den.density_from_image(tmp_path / "d.png", (2, 2)), values * 1.0)
+    np.testing.assert_array_equal(density_from_image(tmp_path / "d.png", (2, 2)), values * 1.0)
 
 
 def test_image_wrong_size_names_both_sizes(tmp_path):
     Image.fromarray(np.zeros((3, 4), dtype=np.uint8)).save(tmp_path / "d.png")
     with pytest.raises(DensityError, match=r"is 4 x 3 pixels \(W x H\) but the map is 5 x 3"):
-        den.density_from_image(tmp_path / "d.png", (3, 5))
+        density_from_image(tmp_path / "d.png", (3, 5))
 
 
 def test_image_unreadable(tmp_path):
     (tmp_path / "d.png").write_text("not an image")
     with pytest.raises(DensityError, match="cannot read density image"):
-        den.density_from_image(tmp_path / "d.png", (3, 5))
+        density_from_image(tmp_path / "d.png", (3, 5))
     with pytest.raises(DensityError, match="cannot read density image"):
-        den.density_from_image(tmp_path / "missing.png", (3, 5))
+        density_from_image(tmp_path / "missing.png", (3, 5))
 
 
 def test_image_colour_refused(tmp_path):
     Image.fromarray(np.zeros((2, 2, 3), dtype=np.uint8)).save(tmp_path / "d.png")
     with pytest.raises(DensityError, match="must be a grey image .* 'RGB'"):
-        den.density_from_image(tmp_path / "d.png", (2, 2))
+        density_from_image(tmp_path / "d.png", (2, 2))
 
 
 # --------------------------------------------------------------------------
@@ -279,7 +280,7 @@ def test_cell_masses_bad_arguments(cells, phi, area, n, match):
 @pytest.mark.parametrize("density", [None, "1 + x"])
 def test_a_run_gets_the_cells_masses_as_the_sum_of_phi(density):
     # the uniform density's masses are the cells' areas, without a pass over phi: the same floats
-    from gvgraster.occupancy import read_map
+    from gvgraster.io.occupancy import read_map
     from gvgraster.pipeline import prepare
 
     scene = prepare(read_map(MAPS / "rooms_doors.png", resolution=0.25), {"density": density, "robots": 4})

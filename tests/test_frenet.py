@@ -1,4 +1,4 @@
-"""Tests of gvgraster.frenet: the fitted edge curve and the cells' Frenet frames.
+"""Tests of gvgraster.coverage.frenet: the fitted edge curve and the cells' Frenet frames.
 
 References are analytic (circles, lines, polar coordinates around an arc) or
 brute-force sums written here.
@@ -7,7 +7,7 @@ brute-force sums written here.
 import numpy as np
 import pytest
 
-from gvgraster.frenet import CellFrame, Curve, build_cell_frame, fit_curve
+from gvgraster.coverage.frenet import CellFrame, Curve, build_cell_frame, fit_curve
 
 
 # ---------------------------------------------------------------------------

@@ -14,10 +14,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gvgraster.cells import gvg_cells
 from gvgraster.exceptions import GvgrasterError
-from gvgraster.gvg import extract_gvg, free_components
-from gvgraster.occupancy import OccupancyMap, world_to_pixel
+from gvgraster.gvg.cells import gvg_cells
+from gvgraster.gvg.extract import extract_gvg, free_components
+from gvgraster.io.occupancy import OccupancyMap, world_to_pixel
 from gvgraster.pipeline import build_map_gvg
 from gvgraster.pipeline import run_cover
 

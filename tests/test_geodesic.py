@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gvgraster.geodesic import Grid, coverage_cost
+from gvgraster.coverage.geodesic import Grid, coverage_cost
 from references import PUBLIC, geodesic_cost, pixel_of, random_hole_map, read_free
 
 
@@ -98,7 +98,7 @@ def test_J_of_compare_matches_the_definition_on_public_maps(path, tmp_path):
     import cv2
 
     from gvgraster.cli import main
-    from gvgraster.occupancy import read_map
+    from gvgraster.io.occupancy import read_map
 
     out = tmp_path / "c"
     assert main(["compare", str(PUBLIC / path), "--out", str(out), "--quiet", "--no-figures", "--robots", "5",
@@ -150,24 +150,36 @@ def test_passes_on_one_grid_reuse_their_records_and_give_a_first_pass_s_answer()
         want_dist, want_owner = first_pass(lambda: Grid.from_mask(covered), nodes)
         np.testing.assert_array_equal(dist, want_dist)
         np.testing.assert_array_equal(owner, want_owner)
-    assert split._records is grid._records and 1 <= len(grid._records[0]) <= 2
+    assert split.workspace is grid.workspace and split.padded is grid.padded
 
 
-def test_scratch_passes_write_into_one_pair_of_arrays_per_thread():
-    from concurrent.futures import ThreadPoolExecutor
+def test_a_workspace_lends_each_thing_to_one_borrower_at_a_time_and_reuses_it():
+    from gvgraster.coverage._geodesic import RECORD_BYTES
+    from gvgraster.coverage.geodesic import Workspace
 
-    from gvgraster.geodesic import scratch_pass
+    ws = Workspace()
+    with ws.records(10) as (first, clean):
+        assert not clean and first.size == 10 * RECORD_BYTES
+        with ws.records(10) as (second, clean_too):  # lent at the same time: other memory
+            assert second is not first and not clean_too
+    with ws.records(10) as (again, clean):
+        assert clean and (again is first or again is second)
+    with ws.arrays(7) as (dist, owner), ws.arrays(7) as (dist2, owner2):
+        assert dist.shape == (7,) and owner.dtype == np.int64 and dist2 is not dist and owner2 is not owner
+    with ws.arrays(7) as out, ws.arrays(8) as other:
+        assert (out[0] is dist or out[0] is dist2) and other[0].shape == (8,)
+    with pytest.raises(RuntimeError), ws.records(5):  # the records of a pass that raised are not given back
+        raise RuntimeError
+    with ws.records(5) as (_, clean):
+        assert not clean
 
+
+def test_coverage_cost_is_the_same_when_its_arrays_are_reused():
     rng = np.random.default_rng(10)
     covered = rng.random((50, 60)) > 0.2
     grid = Grid.from_mask(covered)
-    first = [a.copy() for a in scratch_pass(grid, [0, 5])]
-    again = scratch_pass(grid, [7])
-    for got, want in zip(again, grid.nearest([7])):
-        np.testing.assert_array_equal(got, want)
-    assert scratch_pass(grid, [0, 5])[0] is again[0]  # the same arrays, overwritten
-    for got, want in zip(first, grid.nearest([0, 5])):
-        np.testing.assert_array_equal(got, want)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        other = pool.submit(scratch_pass, grid, [3]).result()
-    assert other[0] is not again[0] and other[1] is not again[1]
+    xy = grid.centres()[rng.choice(grid.n, 4, replace=False)]
+    first = coverage_cost(grid, np.ones(grid.n), xy)
+    assert coverage_cost(grid, np.ones(grid.n), xy) == first == coverage_cost(Grid.from_mask(covered), np.ones(grid.n),
+                                                                              xy)
+    assert first[0] == pytest.approx(geodesic_cost(covered, np.ones(covered.shape), xy)[0], rel=1e-12)

@@ -11,8 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
-from gvgraster.gvg import gvg_to_dict
-from gvgraster.occupancy import read_map
+from gvgraster.gvg.extract import gvg_to_dict
+from gvgraster.io.occupancy import read_map
 from gvgraster.pipeline import build_map_gvg
 from references import MAPS
 

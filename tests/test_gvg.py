@@ -2,16 +2,16 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from gvgraster.exceptions import NoGVGError
 from gvgraster._raster import RING
-from gvgraster.gvg import (
+from gvgraster.exceptions import NoGVGError
+from gvgraster.gvg.extract import (
     extract_gvg,
     free_components,
     gvg_to_dict,
     obstacle_labels,
     thin,
 )
-from gvgraster.skeleton import _removable_lut
+from gvgraster.gvg.skeleton import _removable_lut
 from references import random_hole_map, read_free, symmetric_distances, voronoi_gvg
 
 HOLE_MAPS = {"paper_four_holes": 4, "corridor": 2, "t_junction": 3}
@@ -214,7 +214,7 @@ def test_no_hole_means_no_gvg():
 
 
 def test_no_hole_error_names_the_parameter_not_a_flag():
-    with pytest.raises(NoGVGError, match="or use `criterion='auto'`$"):
+    with pytest.raises(NoGVGError, match="or use criterion=auto$"):
         extract_gvg(np.ones((30, 40), bool))
 
 
@@ -242,7 +242,7 @@ def test_extract_gvg_checks_arguments_before_any_work(kwargs, error, match, monk
     def no_work(*args):
         raise AssertionError("the distance transform ran before the arguments were checked")
 
-    monkeypatch.setattr("gvgraster.gvg._nearest", no_work)
+    monkeypatch.setattr("gvgraster.gvg.extract._nearest", no_work)
     with pytest.raises(error, match=match):
         extract_gvg(np.ones((30, 40), bool), **kwargs)
 

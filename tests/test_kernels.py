@@ -1,4 +1,4 @@
-"""The compiled kernels (gvgraster/_kernels.pyx), against references written
+"""The compiled kernels (the _*.pyx beside their wrappers), against references written
 here: heapq Dijkstra from every source alone, and components by scipy."""
 
 import heapq
@@ -8,12 +8,13 @@ import pytest
 from scipy.sparse import csr_matrix, random as sparse_random
 from scipy.sparse.csgraph import connected_components
 
-from gvgraster import _kernels
-from gvgraster.band import _boundary_arcs, ridge_band
+from gvgraster.coverage import _geodesic, _lloyd
+from gvgraster.coverage.geodesic import Grid, nearest_sources
 from gvgraster.exceptions import MapError
-from gvgraster.geodesic import Grid, nearest_sources
-from gvgraster.gvg import _nearest
-from gvgraster.labels import padded_obstacles
+from gvgraster.gvg import _cells
+from gvgraster.gvg.band import _boundary_arcs, ridge_band
+from gvgraster.gvg.extract import _nearest
+from gvgraster.gvg.labels import padded_obstacles
 from references import geodesic_distances, random_hole_map, steps_of
 
 
@@ -71,7 +72,7 @@ def test_looser_bounds_give_the_same_answer():
     want = reference_nearest(graph, sources)
     low, high = graph.data.min(), graph.data.max()
     for bounds in [(low, high), (low / 5, high), (low, 20 * high), (low / 100, 100 * high)]:
-        got = _kernels.nearest(graph.indptr, graph.indices, graph.data, sources, *bounds)
+        got = _geodesic.nearest(graph.indptr, graph.indices, graph.data, sources, *bounds)
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
 
@@ -128,7 +129,7 @@ def test_block_pieces_are_the_components_inside_blocks(seed, split):
     grid = Grid.from_mask(covered, labels=rng.integers(0, 2, covered.shape) if split else None)
     rows, cols = np.divmod(grid.pixels, covered.shape[1])
     block = (rows // 4) * 11 + cols // 4  # 11 blocks of 4 x 4 pixels a row, the last one cut
-    piece, pairs = _kernels.block_pieces(grid.padded, grid.mask, grid.pixels, 4)
+    piece, pairs = _lloyd.block_pieces(grid.padded, grid.mask, grid.pixels, 4)
     steps = grid.graph.tocoo()  # its steps are checked in test_grid_steps_are_the_tests_own_steps
     inside = block[steps.row] == block[steps.col]
     within = csr_matrix((steps.data[inside], (steps.row[inside], steps.col[inside])), shape=steps.shape)
@@ -236,14 +237,14 @@ def test_region_sums_are_bincounts_to_the_last_bit():
     points = rng.normal(size=(5000, 2)) * 1e4
     mine = owner >= 0
     for w in [weight, None]:  # None: unit weights
-        got = _kernels.region_sums(owner, w, points, 7)
+        got = _lloyd.region_sums(owner, w, points, 7)
         ones = np.ones(5000) if w is None else w
         for row, values in zip(got, [ones, ones * points[:, 0], ones * points[:, 1]]):
             np.testing.assert_array_equal(row, np.bincount(owner[mine], weights=values[mine], minlength=7))
         assert (got[:, 6] == 0).all()  # a region without nodes
     strided = np.asfortranarray(points)  # the points' columns, not rows, contiguous
-    np.testing.assert_array_equal(_kernels.region_sums(owner, weight, strided, 7),
-                                  _kernels.region_sums(owner, weight, points, 7))
+    np.testing.assert_array_equal(_lloyd.region_sums(owner, weight, strided, 7),
+                                  _lloyd.region_sums(owner, weight, points, 7))
 
 
 def test_nearest_members_is_the_lowest_of_the_nearest():
@@ -251,7 +252,7 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
     piece = rng.integers(-1, 5, 400)  # -1: in no group
     centres = rng.integers(0, 4, (400, 2)).astype(float)  # on a lattice: many equal distances
     centroid = rng.integers(0, 4, (6, 2)).astype(float) + 0.5
-    got = _kernels.nearest_members(piece, centres, centroid)
+    got = _lloyd.nearest_members(piece, centres, centroid)
     for p in range(6):
         nodes = np.flatnonzero(piece == p)
         if nodes.size == 0:
@@ -260,7 +261,7 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
         d2 = ((centres[nodes] - centroid[p]) ** 2).sum(axis=1)
         assert got[p] == nodes[np.flatnonzero(d2 == d2.min())[0]]
     allowed = (rng.random(400) > 0.5).astype(np.uint8)  # only these nodes may be chosen
-    got = _kernels.nearest_members(piece, centres, centroid, allowed)
+    got = _lloyd.nearest_members(piece, centres, centroid, allowed)
     for p in range(6):
         nodes = np.flatnonzero((piece == p) & (allowed > 0))
         if nodes.size == 0:
@@ -279,7 +280,7 @@ def test_an_image_too_large_for_32_bit_places_is_refused():
 
 def ridge_band_by_arrays(free_p, obstacles_p, feature_flat, sqdist, ratio):
     """The ridge band as whole-image array work over the two 4-neighbour
-    pairs, in float32 (the formula of gvgraster.band.ridge_band)."""
+    pairs, in float32 (the formula of gvgraster.gvg.band.ridge_band)."""
     contour, arc, lengths = _boundary_arcs(obstacles_p)
     cid, pos = contour[feature_flat], arc[feature_flat]
     clearance = np.sqrt(sqdist, dtype=np.float32)
@@ -317,9 +318,9 @@ def test_label_moments_by_hand_and_against_bincount():
                        [2, 0, 1],
                        [2, 7, 3]], np.int32)
     # label 1 at (0, 1), (0, 2), (1, 2); label 2 at (1, 0), (2, 0); label 3 at (2, 2); 7 > k is left out
-    np.testing.assert_array_equal(_kernels.label_moments(labels, 3), [[3, 1, 5], [2, 3, 0], [1, 2, 2]])
+    np.testing.assert_array_equal(_cells.label_moments(labels, 3), [[3, 1, 5], [2, 3, 0], [1, 2, 2]])
     labels = np.random.default_rng(5).integers(0, 40, (123, 77)).astype(np.int32)
     rows, cols = np.indices(labels.shape)
     expected = np.stack([np.bincount(labels.ravel(), weights=w, minlength=40)[1:]
                          for w in (None, rows.ravel(), cols.ravel())], axis=1)
-    np.testing.assert_array_equal(_kernels.label_moments(labels, 39), expected)
+    np.testing.assert_array_equal(_cells.label_moments(labels, 39), expected)

@@ -1,4 +1,4 @@
-"""What the robots drive (gvgraster.motion): rows by hand, the goals'
+"""What the robots drive (gvgraster.coverage.motion): rows by hand, the goals'
 assignment against brute force, legs against the definitions."""
 
 import itertools
@@ -6,10 +6,10 @@ import itertools
 import numpy as np
 import pytest
 
-from gvgraster.cspace import configuration_space
+from gvgraster.coverage.cspace import configuration_space
+from gvgraster.coverage.geodesic import Grid
+from gvgraster.coverage.motion import Drive, assign_goals, corners, legs_between, measure, paths_geojson
 from gvgraster.frame import Frame
-from gvgraster.geodesic import Grid
-from gvgraster.motion import Drive, assign_goals, corners, legs_between, measure, paths_geojson
 from references import geodesic_distances, random_hole_map
 
 

@@ -1,4 +1,4 @@
-"""Tests of gvgraster.occupancy: map files in, free mask and frame out.
+"""Tests of gvgraster.io.occupancy: map files in, free mask and frame out.
 
 The rules are checked three ways: hand-made tiny images with values on both
 sides of every threshold, a reference implementation of map_server's rules
@@ -27,7 +27,7 @@ from hypothesis.extra import numpy as hnp
 from PIL import Image
 
 from gvgraster.exceptions import GvgrasterError, GvgrasterWarning, MapError
-from gvgraster.occupancy import (
+from gvgraster.io.occupancy import (
     OccupancyMap,
     pixel_to_world,
     read_map,
@@ -676,14 +676,14 @@ def test_path_through_a_file(tmp_path):
 
 def test_unsupported_pixel_data_guards():
     # defensive branches that no supported file format reaches today
-    from gvgraster import occupancy
+    from gvgraster.io import image
 
     wide = Image.fromarray(np.array([[70000]], dtype=np.int32))
     with pytest.raises(MapError, match="32-bit integer pixels are not supported"):
-        occupancy._pillow_pixels(Path("wide.tif"), wide, b"")
+        image._pillow_pixels(Path("wide.tif"), wide, b"")
     odd_key = Image.new("RGB", (1, 1))
     odd_key.info["transparency"] = 7  # an RGB image with a grey key: ignored
-    pixels = occupancy._pillow_pixels(Path("odd.png"), odd_key, b"")
+    pixels = image._pillow_pixels(Path("odd.png"), odd_key, b"")
     assert pixels.alpha is None and pixels.maxval == 255
 
 

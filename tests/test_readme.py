@@ -41,3 +41,31 @@ def test_the_package_names_its_api():
     for name in _API:
         value = getattr(gvgraster, name)
         assert name == "SETTINGS" or value.__name__ == name
+
+
+def _layout():
+    """The paths of the README's layout block, folders ending in '/'."""
+    start = "<!-- layout: the package's files, one a line; tests/test_readme.py checks it against the tree -->\n"
+    assert start in README
+    block = README.split(start, 1)[1].split("```text\n", 1)[1].split("```", 1)[0]
+    paths, folders = [], []
+    for line in block.splitlines():
+        depth = (len(line) - len(line.lstrip(" "))) // 2
+        name = line.split()[0]
+        folders[depth:] = [name] if name.endswith("/") else []
+        paths.append("".join(folders[:depth]) + name)
+    return paths
+
+
+def test_the_layout_block_is_the_package_s_tree():
+    import subprocess
+
+    listed = _layout()
+    tracked = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "gvgraster"], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout.split()
+    files = sorted(p for p in tracked if (ROOT / p).is_file())
+    assert sorted(p for p in listed if p.startswith("gvgraster/") and not p.endswith("/")) == files
+    folders = {str(Path(p).parent) + "/" for p in files}
+    assert {p for p in listed if p.startswith("gvgraster/") and p.endswith("/")} == folders
+    for top in (p for p in listed if "/" not in p.rstrip("/")):
+        assert (ROOT / top).exists(), top

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from gvgraster.cells import cell_adjacency, gvg_cells, merge_cells
-from gvgraster.gvg import extract_gvg
-from gvgraster.occupancy import OccupancyMap
+from gvgraster.gvg.cells import cell_adjacency, gvg_cells
+from gvgraster.gvg.extract import extract_gvg
+from gvgraster.io.occupancy import OccupancyMap
+from gvgraster.merge import merge_cells
 from gvgraster.pipeline import build_map_gvg, remove_small_obstacles
 from references import PUBLIC, random_hole_map, read_free
 
@@ -154,7 +155,7 @@ def test_removed_obstacles_and_spurs_are_listed_in_world_units():
     free[9:11, 19:21] = False  # 4 px at 0.5 m/px: 1 m^2, removed below 1.5
     free[20:30, 30:40] = False  # 25 m^2, kept
     occupancy = OccupancyMap(free=free, resolution=0.5, origin=(1.0, 2.0), source="<array>")
-    result = build_map_gvg(occupancy, criterion="auto", min_obstacle_area=1.5, spur_length=1.0)
+    result = build_map_gvg(occupancy, gvg="auto", min_obstacle_area=1.5, spur_length=1.0)
     # centroid (row 9.5, col 19.5); y counts up from the lower edge, 40 rows
     assert result.removed_obstacles == [{"x": 1.0 + 20 * 0.5, "y": 2.0 + (40 - 10) * 0.5, "area": 1.0}]
     assert result.gvg.n_obstacles == 2
@@ -175,7 +176,7 @@ def test_merge_cells_joins_light_cells_until_each_holds_a_robot():
 
 
 def test_merge_cells_prefers_the_compact_union():
-    from gvgraster.cells import cell_moments
+    from gvgraster.gvg.cells import cell_moments
 
     labels = np.zeros((30, 60), np.int32)
     labels[0:10, 0:10] = 1   # the light cell

@@ -24,13 +24,14 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from gvgraster.cspace import segments_clear
+from gvgraster._raster import segments_clear
 from gvgraster.exceptions import GvgrasterWarning, NoGVGError
-from gvgraster.files import write_gvg_files
 from gvgraster.frame import Frame
-from gvgraster.gvg import GVG
-from gvgraster.pipeline import build_map_gvg, read_occupancy
-from gvgraster.route_graph import _chords_clear, route_graph
+from gvgraster.gvg.extract import GVG
+from gvgraster.gvg.route_graph import _chords_clear, route_graph
+from gvgraster.io.inputs import read_occupancy
+from gvgraster.pipeline import build_map_gvg
+from gvgraster.results import write_gvg_files
 from gvgraster.settings import defaults
 from references import MAPS, PUBLIC, public_maps
 
@@ -464,7 +465,7 @@ def check_cspace(data, gvg, clear, detour=None):
     without one, every step left out of clear is a link of its own and
     every other link's chord stays in clear. And no waypoint could go (the
     chord that would replace its two links is not clear by the definition,
-    :func:`gvgraster.cspace.segments_clear`). Returns the cells whose
+    :func:`gvgraster._raster.segments_clear`). Returns the cells whose
     polylines are not the GVG's.
     """
     frame = gvg.frame
@@ -612,7 +613,7 @@ def check_graphml(path, gvg):
 
 def write_and_check(map_gvg, folder):
     """The files of a map's GVG: the route graph, on the map's C-space with
-    its detours (as :func:`gvgraster.files.write_gvg_files` writes it), and
+    its detours (as :func:`gvgraster.results.write_gvg_files` writes it), and
     the default one (the free pixels, no detours) hold gvg.json's GVG;
     gvg.graphml is the GVG."""
     write_gvg_files(folder, map_gvg, figures=False)
@@ -646,7 +647,7 @@ def check_cspaces(gvg, radii):
 @pytest.mark.parametrize("name", sorted(p.stem for p in MAPS.glob("*.png")))
 def test_bundled_maps(name, criterion, tmp_path):
     occupancy = read_occupancy(MAPS / f"{name}.png", defaults("gvg"))
-    map_gvg = build_map_gvg(occupancy, criterion=criterion, connected=False)
+    map_gvg = build_map_gvg(occupancy, gvg=criterion, connected=False)
     write_and_check(map_gvg, tmp_path)
     check_cspaces(map_gvg.gvg, [3 * occupancy.resolution, 6 * occupancy.resolution])
 
@@ -931,7 +932,7 @@ def test_chords_are_walked_as_segments_clear_tests_them(radius):
 def cover_map_gvg(path):
     """A public map's GVG as ``cover`` builds it (criterion "auto", its cleaning)."""
     settings = defaults("cover")
-    return build_map_gvg(read_occupancy(path, settings), criterion=settings["gvg"],
+    return build_map_gvg(read_occupancy(path, settings), gvg=settings["gvg"],
                          component=settings["component"], min_obstacle_area=settings["min_obstacle_area"],
                          spur_length=settings["spur_length"], robot_radius=settings["robot_radius"])
 

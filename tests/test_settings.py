@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-import gvgraster
 from gvgraster import settings as table
+import gvgraster
 from gvgraster.cli import main
 from references import MAPS
 

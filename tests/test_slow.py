@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from gvgraster.cells import gvg_cells
 from gvgraster.cli import main
-from gvgraster.gvg import extract_gvg, free_components
+from gvgraster.gvg.cells import gvg_cells
+from gvgraster.gvg.extract import extract_gvg, free_components
 from references import PUBLIC, first_and_last, geodesic_cost, public_maps, read_trajectory
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))

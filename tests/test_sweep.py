@@ -60,6 +60,7 @@ def test_every_row_is_that_of_a_cover_run(reference, tmp_path):
         assert (run["J"]["start"], run["J"]["final"]) == (row.J_start, row.J_final)
         assert (run["coverage"]["H_initial"], run["coverage"]["H_final"]) == (row.H_start, row.H_final)
         assert (run["balance"]["S_final"], run["cells"]) == (pytest.approx(row.S_final, abs=1e-9), row.cells)
+        assert run["cells_before_merge"] == row.gvg_edges
 
 
 def _free_port():
@@ -186,9 +187,11 @@ def test_runs_figures_summary_and_baselines(tmp_path):
     assert main(["sweep", MAPS3[2], "--robots", "6", "--seed", "0", "--steps", "20", "--baselines",
                  "lloyd,geodesic-lloyd", "--keep-runs", "--out", str(out), "--quiet", "--scheduler", "none"]) == 0
     got = table(out)
-    assert sorted(got["method"]) == ["geodesic-lloyd", "ideal", "lloyd"]
-    base = got[got["method"] == "lloyd"].iloc[0]
-    assert base["law"] == "" and pd.isna(base["H_final"]) and base["J_final"] > 0
+    assert sorted(got["method"]) == ["", "", "ideal"] and sorted(got["baseline"]) == ["", "geodesic-lloyd", "lloyd"]
+    base = got[got["baseline"] == "lloyd"].iloc[0]
+    assert base["law"] == "" and pd.isna(base["H_final"]) and pd.isna(base["cells"]) and base["J_final"] > 0
+    cover = got[got["method"] == "ideal"].iloc[0]
+    assert cover["baseline"] == "" and base["gvg_edges"] == cover["gvg_edges"] >= cover["cells"] > 0
     # the baselines start where the GVG run starts (the same seed)
     assert got["J_start"].nunique() == 1
     runs = sorted(p.name for p in (out / "runs").iterdir())
@@ -224,10 +227,10 @@ def test_the_bar_shows_done_failures_elapsed_and_eta():
     stream = Terminal()
     bar = sweep.Bar(verbose=True, stream=stream)
     bar(2, 6, 0, None)  # two rows were there already
-    bar(3, 6, 1, {"map": "m.png", "robots": 4, "seed": 0, "method": "paper", "law": "voronoi",
+    bar(3, 6, 1, {"map": "m.png", "robots": 4, "seed": 0, "method": "paper", "law": "voronoi", "baseline": "",
                   "status": "error", "error": "bad map"})
     text = stream.getvalue()
-    assert "m.png r4 s0 paper voronoi: error, bad map\n" in text
+    assert "m.png r4 s0 paper / voronoi: error, bad map\n" in text
     assert "3/6, 1 failed" in text and "elapsed" in text and "ETA" in text and "?" not in text.split("ETA")[-1]
     quiet = io.StringIO()  # not a terminal: no bar, and without verbose nothing at all
     sweep.Bar(stream=quiet)(1, 6, 0, {"map": "m", "robots": 1, "seed": 0, "method": "paper", "law": "",

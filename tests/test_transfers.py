@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from gvgraster.cells import cell_adjacency, gvg_cells
-from gvgraster.cspace import configuration_space
-from gvgraster.geodesic import Grid
-from gvgraster.gvg import extract_gvg
-from gvgraster.transfers import _shared, route_to_neighbour
+from gvgraster.coverage.cspace import configuration_space
+from gvgraster.coverage.geodesic import Grid
+from gvgraster.coverage.transfers import _shared, route_to_neighbour
+from gvgraster.gvg.cells import cell_adjacency, gvg_cells
+from gvgraster.gvg.extract import extract_gvg
 from references import read_free
 
 

@@ -15,9 +15,9 @@ imports, reading and writing included:
   ``scipy.ndimage.distance_transform_edt(free, return_indices=True)``, the
   primitive that no GVG can avoid; ``edt-nohuge`` the same with
   ``NUMPY_MADVISE_HUGEPAGE=0``, as the ``gvgraster`` command runs numpy (see
-  ``gvgraster.cli._no_huge_pages``). Every ratio is to the faster of the
-  two, so that the setting the command makes for itself cannot make the
-  reference look slow;
+  the ``gvgraster`` console script, gvgraster/cli.py's ``run``). Every ratio
+  is to the faster of the two, so that the setting the command makes for
+  itself cannot make the reference look slow;
 * ``gvg``: ``gvgraster gvg MAP --no-figures``;
 * ``naive``: the naive chain, that EDT + skimage skeletonize of the free
   space + skimage watershed of -clearance seeded by the skeleton;
@@ -182,8 +182,8 @@ def bench_kernel(path, repeat):
     from scipy.sparse.csgraph import dijkstra
 
     sys.path.insert(0, str(ROOT))  # this checkout's gvgraster, as the processes run it
-    from gvgraster.geodesic import Grid, nearest_sources
-    from gvgraster.occupancy import read_map
+    from gvgraster.coverage.geodesic import Grid, nearest_sources
+    from gvgraster.io.occupancy import read_map
 
     occ = read_map(path)
     grid = Grid.from_mask(occ.free, resolution=occ.resolution)

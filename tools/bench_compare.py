@@ -7,7 +7,7 @@ Prints:
 * the wall time of whole `gvgraster compare MAP --no-figures` processes with the
   issue's five methods (target: under 60 s at 1000 x 1000) and with every method,
   and the seconds of each method from compare.json;
-* one evaluation of J (`gvgraster.geodesic.coverage_cost`: grid built once, then
+* one evaluation of J (`gvgraster.coverage.geodesic.coverage_cost`: grid built once, then
   one multi-source Dijkstra pass) in seconds per million covered pixels, the
   median of 5 (target: at most 1 s).
 """
@@ -47,8 +47,8 @@ def main(argv=None):
     parser.add_argument("--robots", type=int, default=20)
     args = parser.parse_args(argv)
 
-    from gvgraster.geodesic import coverage_cost
-    from gvgraster.occupancy import read_map
+    from gvgraster.coverage.geodesic import coverage_cost
+    from gvgraster.io.occupancy import read_map
     from gvgraster.pipeline import prepare
 
     with tempfile.TemporaryDirectory(prefix="bench-compare-") as tmp:

@@ -4,9 +4,9 @@ On a synthetic cell (a gently winding band 4096 pixels long, as wide as the
 pixel count asks: 1e5 to 1e7 pixels, a 4096-wide map's worth) with 10, 100 and
 1000 robots, time in the same run
 
-- ``prefix``: one full controller step (:func:`gvgraster.control.coverage_step`,
+- ``prefix``: one full controller step (:func:`gvgraster.coverage.control.coverage_step`,
   with its spline evaluations and nearest-point queries) plus the cost
-  (:func:`gvgraster.control.cell_cost`), both from the cell's prefix sums;
+  (:func:`gvgraster.coverage.control.cell_cost`), both from the cell's prefix sums;
 - ``naive``: only the region sums that step and cost need (mass, mass centre,
   second moment of every robot's region), by a boolean mask over all the
   cell's pixels per robot. This is a lower bound on a naive step, so the
@@ -26,8 +26,8 @@ import time
 
 import numpy as np
 
-from gvgraster.control import cell_cost, coverage_step, region_bounds
-from gvgraster.frenet import build_cell_frame
+from gvgraster.coverage.control import cell_cost, coverage_step, region_bounds
+from gvgraster.coverage.frenet import build_cell_frame
 
 LENGTH = 4096
 

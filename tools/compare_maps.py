@@ -200,7 +200,7 @@ def write_doc(doc, rows, methods, robots, jobs, date, previous):
         f"`{BASE}` from the same start (lower is better; below 1 beats it). J is the geodesic coverage cost "
         "r^2 sum phi d^2 over the covered pixels (README). `gvg-polish` is `cover`'s default. On maps of "
         "more than 2^18 covered pixels every geodesic Lloyd (the polish, law voronoi and `geodesic-lloyd`) "
-        "starts on a coarse graph (`gvgraster.baselines`), which ends up to 2.2 % higher than pixel steps "
+        "starts on a coarse graph (`gvgraster.coverage.lloyd`), which ends up to 2.2 % higher than pixel steps "
         "alone would (nav2's 100by100_20). "
         f"Run on {date}, {jobs} map(s) at a time; seconds are whole `compare` processes (every method "
         "and the figure).",

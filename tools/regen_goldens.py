@@ -24,9 +24,9 @@ GOLDEN = ROOT / "tests" / "golden"
 
 def main():
     sys.path.insert(0, str(ROOT))
-    from gvgraster._output import write_json, write_png
-    from gvgraster.gvg import gvg_to_dict
-    from gvgraster.occupancy import read_map
+    from gvgraster.gvg.serialise import gvg_to_dict
+    from gvgraster.io.occupancy import read_map
+    from gvgraster.io.output import write_json, write_png
     from gvgraster.pipeline import build_map_gvg
 
     for path in sorted((ROOT / "maps").glob("*.png")):

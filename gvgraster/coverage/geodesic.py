@@ -12,12 +12,14 @@ The geodesic coverage cost of robot positions P (DESIGN item 9) is
 over the covered pixels q that some robot can reach, with d(q) the length of
 the shortest path from q to the nearest robot. One evaluation is one
 multi-source Dijkstra pass, O(N) for N covered pixels: the compiled kernel
-of :mod:`gvgraster._kernels`, whose bucket queue makes use of the two step
-lengths.
+of :mod:`gvgraster.coverage._geodesic`, whose bucket queue makes use of the
+two step lengths. A pass's memory (the kernel's state, 16 bytes a pixel, and
+the arrays it writes) is lent by a :class:`Workspace`, so that repeated passes
+do not fault in new memory each time.
 
 A grid may also be *split* by a label image: steps then join only pixels of
 the same label, so every label is a graph of its own (the cells, for the
-``law="voronoi"`` of :func:`gvgraster.simulate.cover_voronoi`).
+``law="voronoi"`` of :func:`gvgraster.coverage.simulate.cover_voronoi`).
 
 Shapes: (H, W) the image; N covered pixels; K robots.
 """
@@ -26,7 +28,7 @@ from __future__ import annotations
 
 import threading
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -37,19 +39,62 @@ from gvgraster.exceptions import MapError
 from gvgraster.frame import Frame
 
 try:
-    from gvgraster import _kernels
+    from gvgraster.coverage import _geodesic
 except ImportError as error:  # a checkout that pip did not build in place
     raise ImportError("gvgraster's compiled kernels are not built beside this source: in a checkout, install "
                       "it with `pip install -e .`") from error
 
-__all__ = ["Grid", "coverage_cost", "nearest_sources", "reached_cost", "scratch_pass"]
+__all__ = ["Grid", "Workspace", "coverage_cost", "nearest_sources", "reached_cost"]
+
+
+class Workspace:
+    """The memory that Dijkstra passes lend and give back: the kernel's
+    state records of a padded image (left clean by every pass that returns)
+    and the (dist, owner) arrays of a pass whose results are used up at once.
+
+    A grid and its splits share one (:attr:`Grid.workspace`). Lending is
+    thread-safe: passes at the same time get different memory, and a
+    workspace holds at most as many of each as were lent at once. What is
+    lent is the borrower's until the ``with`` block ends.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._free: dict = {}  # (kind, size) -> what was given back
+
+    @contextmanager
+    def _lend(self, key, make):
+        with self._lock:
+            free = self._free.setdefault(key, [])
+            item = free.pop() if free else None
+        fresh = item is None
+        if fresh:
+            item = make()
+        yield item, fresh
+        with self._lock:  # not after an exception: records may not be clean then
+            free.append(item)
+
+    @contextmanager
+    def records(self, size: int):
+        """``(records, clean)``: the kernel's records of a padded image of
+        ``size`` places, and whether they are clean (a new set is not)."""
+        with self._lend(("records", size), lambda: np.empty(size * _geodesic.RECORD_BYTES, np.uint8)) as lent:
+            records, fresh = lent
+            yield records, not fresh
+
+    @contextmanager
+    def arrays(self, n: int):
+        """``(dist, owner)``: (N,) float and int64 arrays for a pass over
+        ``n`` nodes to write into."""
+        with self._lend(("arrays", n), lambda: (np.empty(n), np.empty(n, np.int64))) as (out, _):
+            yield out
 
 
 @dataclass(frozen=True, eq=False)
 class Grid:
     """The covered pixels of an image as a weighted graph.
 
-    The steps are not stored: the compiled kernels (:mod:`gvgraster._kernels`)
+    The steps are not stored: the compiled kernels (:mod:`gvgraster.coverage._geodesic`)
     find them in the padded image of nodes, so a grid of N pixels holds
     O(N) integers, not an edge list of 8 N.
 
@@ -73,6 +118,11 @@ class Grid:
     sides : bool
         With labels, a diagonal step also needs both pixels beside it of its
         nodes' label (else covered, of any label).
+    workspace : Workspace
+        What its passes borrow memory from (shared with its splits).
+    shared : dict
+        What a grid and its splits compute once, when first asked for: the
+        padded image and the pixel centres.
     """
 
     shape: tuple
@@ -83,6 +133,8 @@ class Grid:
     yaw: float = 0.0
     labels: np.ndarray | None = None
     sides: bool = False
+    workspace: Workspace = field(default_factory=Workspace, repr=False)
+    shared: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def from_mask(cls, covered: np.ndarray, *, resolution: float = 1.0, origin: tuple[float, float] = (0.0, 0.0),
@@ -101,31 +153,30 @@ class Grid:
         (H, W) int (and of equal labels before, on a grid already split);
         with ``sides``, a diagonal step only where both pixels beside it
         have its label too (so that a label's grid cuts no corner of
-        another's: the drivable pixels of :mod:`gvgraster.cspace`)."""
+        another's: the drivable pixels of :mod:`gvgraster.coverage.cspace`)."""
         own = np.asarray(labels).ravel()[self.pixels].astype(np.int64)
         if self.labels is not None:
             own = np.unique(np.stack([self.labels, own]), axis=1, return_inverse=True)[1].ravel()
-        split = replace(self, labels=own, sides=sides or self.sides)
-        # what does not depend on the labels is made once, for both grids
-        split.__dict__.update(padded=self.padded, _shared=self._shared, _records=self._records)
-        return split
+        return replace(self, labels=own, sides=sides or self.sides)  # the workspace and the shared, shared
 
-    @cached_property
+    @property
     def padded(self) -> np.ndarray:
         """(H + 2, W + 2) int32: the node of every pixel of the image padded
         by one pixel, -1 where not covered (the kernels' view of the grid)."""
-        height, width = self.shape
-        if (height + 2) * (width + 2) > np.iinfo(np.intc).max:
-            raise MapError(f"an image of {height} x {width} pixels is too large for the geodesic passes, whose "
-                           "kernels index it with 32-bit integers; crop or downsample the map")
-        return np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
+        if "padded" not in self.shared:
+            height, width = self.shape
+            if (height + 2) * (width + 2) > np.iinfo(np.intc).max:
+                raise MapError(f"an image of {height} x {width} pixels is too large for the geodesic passes, "
+                               "whose kernels index it with 32-bit integers; crop or downsample the map")
+            self.shared["padded"] = np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
+        return self.shared["padded"]
 
     @cached_property
     def mask(self) -> np.ndarray:
         """(H + 2, W + 2) uint8: the step mask of the kernels (which of its
-        8 steps every node may take, as :func:`gvgraster._kernels.step_mask`
+        8 steps every node may take, as :func:`gvgraster._geodesic.step_mask`
         defines it); a split grid has its own."""
-        return _kernels.step_mask(self.padded, self.pixels, self.labels, self.sides)
+        return _geodesic.step_mask(self.padded, self.pixels, self.labels, self.sides)
 
     @cached_property
     def graph(self) -> csr_matrix:
@@ -134,7 +185,7 @@ class Grid:
         scipy's graph routines; the grid's own passes do without it."""
         if self.n == 0:
             return csr_matrix((0, 0))
-        steps = _kernels.grid_steps(self.padded, self.mask, self.pixels, self.resolution)
+        steps = _geodesic.grid_steps(self.padded, self.mask, self.pixels, self.resolution)
         return csr_matrix(steps, shape=(self.n, self.n))
 
     @property
@@ -150,16 +201,11 @@ class Grid:
     def centres(self):
         """(N, 2) world (x, y) of every node's pixel centre (read-only,
         computed once for a grid and all its splits)."""
-        if "centres" not in self._shared:
+        if "centres" not in self.shared:
             centres = self.frame.centres(*np.divmod(self.pixels, self.shape[1]))
             centres.flags.writeable = False
-            self._shared["centres"] = centres
-        return self._shared["centres"]
-
-    @cached_property
-    def _shared(self):
-        """What a grid and its splits make once, when first asked for."""
-        return {}
+            self.shared["centres"] = centres
+        return self.shared["centres"]
 
     def nodes_of(self, xy):
         """(K,) node of the pixel whose square contains each world point
@@ -186,9 +232,9 @@ class Grid:
         if self.n == 0:
             return np.empty(0), np.empty(0, np.int64)
         dist, owner = (None, None) if out is None else out
-        with self._borrowed() as (records, clean):
-            return _kernels.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records,
-                                         clean, dist, owner)
+        with self.workspace.records(self.padded.size) as (records, clean):
+            return _geodesic.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records,
+                                          clean, dist, owner)
 
     def routes(self, source: int, targets: ArrayLike, *, until: int = -1) -> tuple[np.ndarray, float, list]:
         """Shortest paths from the node ``source`` to the nodes ``targets``
@@ -214,47 +260,9 @@ class Grid:
         """
         targets = _checked(targets, self.n)
         source = int(_checked([source], self.n)[0])
-        with self._borrowed() as (records, clean):
-            return _kernels.grid_route(self.padded, self.mask, self.pixels, self.resolution, source, targets, until,
-                                       records, clean)
-
-    @contextmanager
-    def _borrowed(self):
-        """A set of the kernel's records for one pass, and whether it is
-        clean: a spare one, or a new one; back among the spares after a pass
-        that returns (which leaves it clean), dropped after one that raises."""
-        spare, lock = self._records
-        with lock:
-            records = spare.pop() if spare else None
-        clean = records is not None
-        if records is None:
-            records = np.empty(self.padded.size * _kernels.RECORD_BYTES, np.uint8)
-        yield records, clean
-        with lock:
-            spare.append(records)
-
-    @cached_property
-    def _records(self):
-        """The kernel's state records of passes done, kept for the next
-        (one set per pass that ran at the same time as another, so two in a
-        cover; shared with the grid's splits), and their lock: faulting 16
-        bytes a pixel in again for every pass took up to 0.3 s a pass on
-        100by100_20 on this machine."""
-        return [], threading.Lock()
-
-
-_scratch = threading.local()
-
-
-def scratch_pass(grid: Grid, sources: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`Grid.nearest` into this thread's own (dist, owner) arrays,
-    which its next such pass overwrites: for the passes whose results are
-    used up before the next (J, and every step of geodesic Lloyd), so that
-    new arrays are not faulted in for each (48 MB a pass on 100by100_20)."""
-    buffers = getattr(_scratch, "buffers", None)
-    if buffers is None or buffers[0].size != grid.n:
-        buffers = _scratch.buffers = (np.empty(grid.n), np.empty(grid.n, np.int64))
-    return grid.nearest(sources, out=buffers)
+        with self.workspace.records(self.padded.size) as (records, clean):
+            return _geodesic.grid_route(self.padded, self.mask, self.pixels, self.resolution, source, targets, until,
+                                        records, clean)
 
 
 def _checked(sources, n):
@@ -276,8 +284,8 @@ def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, 
     shortest, longest = (graph.data.min(), graph.data.max()) if graph.nnz else (1.0, 1.0)
     if not shortest > 0:
         raise ValueError("the graph's weights must be positive")
-    return _kernels.nearest(graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False),
-                            graph.data.astype(float, copy=False), sources, float(shortest), float(longest))
+    return _geodesic.nearest(graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False),
+                             graph.data.astype(float, copy=False), sources, float(shortest), float(longest))
 
 
 def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray, *, overwrite: bool = False) -> tuple[float, int]:
@@ -325,4 +333,5 @@ def coverage_cost(grid: Grid, phi: np.ndarray, xy: ArrayLike) -> tuple[float, in
         k = int(np.flatnonzero(nodes < 0)[0])
         raise ValueError(f"robot {k} at {tuple(np.asarray(xy, float).reshape(-1, 2)[k])} is not on a "
                          "covered pixel")
-    return reached_cost(grid, phi, scratch_pass(grid, nodes)[0], overwrite=True)
+    with grid.workspace.arrays(grid.n) as out:
+        return reached_cost(grid, phi, grid.nearest(nodes, out=out)[0], overwrite=True)

@@ -1,8 +1,8 @@
 """Editing the traced graph: pruning, the real-map criteria and four-way nodes.
 
-The steps work on the nodes and :class:`~gvgraster.skeleton.Edge` records
-of :func:`gvgraster.skeleton.trace`, in the order that
-:func:`gvgraster.graph.build_graph` applies them:
+The steps work on the nodes and :class:`~gvgraster.gvg.skeleton.Edge` records
+of :func:`gvgraster.gvg.skeleton.trace`, in the order that
+:func:`gvgraster.gvg.graph.build_graph` applies them:
 
 * :func:`drop_narrow`: edges too narrow for the robot somewhere (cracks);
 * :func:`prune_and_merge`: leaf edges that are thinning spurs (or, on real
@@ -20,7 +20,7 @@ Shapes: (H, W) the padded image; P pixels of one edge.
 import networkx as nx
 import numpy as np
 
-from gvgraster.skeleton import Edge
+from gvgraster.gvg.skeleton import Edge
 
 __all__ = ["SPUR_PIXELS", "TINY_LOOP_PIXELS", "drop_narrow", "largest_component", "pixel_length",
            "prune_and_merge", "split_fours"]

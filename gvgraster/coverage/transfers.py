@@ -4,7 +4,7 @@ Algorithm 2 (and the ideal method) only say that cell i passes a robot to its
 neighbour h. Here a real robot makes that move: the robot of cell i nearest
 the node that i's edge shares with h's edge drives onto its own edge (through
 its cell where it can), along it to the shared node, and into h's edge,
-stopping inside h's cell. A robot has a body (:mod:`gvgraster.cspace`): the
+stopping inside h's cell. A robot has a body (:mod:`gvgraster.coverage.cspace`): the
 route keeps to drivable pixels, going round the stretches of the GVG where
 the robot does not fit (a narrow spot, a speck that cleaning removed) by
 shortest drivable paths, and every step between its pixels is one of the
@@ -127,8 +127,8 @@ def route_to_neighbour(gvg, cspace, cells, src, dst, xy, *, group=None, in_cells
 
     Parameters
     ----------
-    gvg : gvgraster.gvg.GVG
-    cspace : gvgraster.cspace.CSpace
+    gvg : gvgraster.gvg.extract.GVG
+    cspace : gvgraster.coverage.cspace.CSpace
         Where the robot fits; ``xy`` is on a drivable pixel, and so is some
         pixel of ``dst``.
     cells : (H, W) int32
@@ -138,7 +138,7 @@ def route_to_neighbour(gvg, cspace, cells, src, dst, xy, *, group=None, in_cells
     xy : (2,) float
         The robot's world position, in cell ``src``.
     group : (E + 1,) int, optional
-        The merged cell of every GVG edge id (:func:`gvgraster.cells.merge_cells`).
+        The merged cell of every GVG edge id (:func:`gvgraster.merge.merge_cells`).
     in_cells : callable, optional
         Gives ``cspace.split(cells)``, made when first needed.
 
@@ -230,8 +230,8 @@ def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, grou
 
     Parameters
     ----------
-    gvg : gvgraster.gvg.GVG
-    cspace : gvgraster.cspace.CSpace
+    gvg : gvgraster.gvg.extract.GVG
+    cspace : gvgraster.coverage.cspace.CSpace
         Where the robots fit; they stand on drivable pixels.
     cells : (H, W) int32
     positions : (K, 2) float

@@ -25,13 +25,13 @@ import cv2
 import networkx as nx
 import numpy as np
 
-from gvgraster.cspace import segments_clear
+from gvgraster._raster import segments_clear
 from gvgraster.exceptions import NoGVGError
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from gvgraster.gvg import GVG
+    from gvgraster.gvg.extract import GVG
 
 __all__ = ["edge_clearance", "route_graph", "graphml_graph"]
 
@@ -119,7 +119,7 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     nodes, so every edge (every half of a loop) is cut at vertices of its
     polyline, nodes of kind ``"waypoint"``, into links whose chords stay
     in ``clear``: the chord of a link is clear when
-    :func:`gvgraster.cspace.segments_clear` says so. Where the polyline's
+    :func:`gvgraster._raster.segments_clear` says so. Where the polyline's
     own steps leave ``clear``, the stretch between two vertices in
     ``clear`` is replaced by ``detour``'s path between them, if it gives
     one. Elsewhere the chain has the fewest nodes whose links' chords are
@@ -150,7 +150,7 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
 
     Parameters
     ----------
-    gvg : gvgraster.gvg.GVG
+    gvg : gvgraster.gvg.extract.GVG
     frame_id : str
         The TF frame of the coordinates, written as every node's ``frame``
         (Nav2 transforms nodes of other frames into its ``route_frame``).
@@ -172,7 +172,7 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     ------
     NoGVGError
         If the GVG has no edge, or no link is left between the gaps: Nav2
-        needs at least one node and one edge. (:func:`gvgraster.gvg.extract_gvg`
+        needs at least one node and one edge. (:func:`gvgraster.gvg.extract.extract_gvg`
         never returns a GVG without edges.)
     ValueError
         If ``clear`` is not of the map's shape, or a detour does not run
@@ -200,8 +200,7 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     to ``segments_clear``. A node moves by a search in a window round it,
     twice as wide each time until it holds the disc out to the nearest
     pixel of ``clear`` found: O(d^2) for a node d pixels off ``clear``. The
-    rest is O(V + total points). On nav2's 100by100_20 (2000 x 2000 pixels,
-    297 edges) it all takes about 0.1 s.
+    rest is O(V + total points).
     """
     graph = gvg.graph
     if graph.number_of_edges() == 0:
@@ -506,7 +505,7 @@ def graphml_graph(gvg: GVG) -> nx.MultiGraph:
 
     Parameters
     ----------
-    gvg : gvgraster.gvg.GVG
+    gvg : gvgraster.gvg.extract.GVG
 
     Returns
     -------

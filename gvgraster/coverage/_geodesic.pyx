@@ -1,8 +1,10 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False, cdivision=True
-"""The compiled kernels of gvgraster: passes over graphs of millions of
-nodes that numpy and scipy could only make through edge-sized temporaries.
+"""The compiled passes of :mod:`gvgraster.coverage.geodesic`: Dijkstra over
+graphs of millions of nodes, which scipy could only make through edge-sized
+temporaries.
 
-A *pixel grid* (:class:`gvgraster.geodesic.Grid`) is passed as it is stored,
+
+A *pixel grid* (:class:`gvgraster.coverage.geodesic.Grid`) is passed as it is stored,
 with no edge list: ``node`` (H + 2, W + 2) int32, the node of every pixel of
 the image padded by one pixel (-1 where not covered); its *step mask*
 ``mask`` (H + 2, W + 2) uint8 (:func:`step_mask`); ``pixels`` (N,) the flat
@@ -13,31 +15,16 @@ r sqrt(2) only when both pixels beside it are covered too, and on a grid
 split by ``labels`` (N,) only between nodes of equal label. The step mask
 holds at every node's place one bit per step, set where the step is
 allowed, so that a pass reads one byte for a node's steps instead of its
-neighbours' labels and the pixels beside its diagonals (a pass over the
-split grid of 100by100_20 took 1.6x as long as over the whole grid when it
-compared labels).
+neighbours' labels and the pixels beside its diagonals.
 
 :func:`nearest` (a CSR graph) and :func:`nearest_grid` (a pixel grid)
-    Multi-source Dijkstra (:func:`gvgraster.geodesic.nearest_sources`).
+    Multi-source Dijkstra (:func:`gvgraster.coverage.geodesic.nearest_sources`).
+:func:`grid_route`
+    A single-source pass that stops at the goals asked for, and the paths
+    to them.
 :func:`step_mask` and :func:`grid_steps`
     The step mask of a pixel grid, and the CSR arrays of its steps.
-:func:`block_pieces`
-    The connected pieces of blocks of a pixel grid's nodes, and the pairs of
-    pieces that a step joins (the coarse graph of
-    :func:`gvgraster.baselines._coarsen`).
-:func:`nearest_members` and :func:`region_sums`
-    Per group of nodes (a Lloyd region, a coarse piece): the node nearest a
-    point, and the sums of mass and of its moments about the origin.
-:func:`label_moments`
-    The pixel count and the sums of rows and columns of every label of an
-    image, in one pass and no temporaries.
-:func:`ridge_band`
-    The GVG band of :func:`gvgraster.band.ridge_band`, in one pass over the
-    4-neighbour pairs of an image instead of a dozen image-sized temporaries.
-:func:`frenet_project`
-    The Newton steps of the Frenet projection
-    (:meth:`gvgraster.frenet.Curve.project`), point by point on the spline's
-    polynomial pieces, instead of whole-array B-spline evaluations.
+
 
 Every geodesic quantity (J, the regions of geodesic Lloyd) is one Dijkstra
 pass. Its queue is a ring of buckets of width ``delta``, just below the
@@ -57,21 +44,16 @@ in. The owner is defined without ties: of the sources nearest a node, the one
 of lowest index.
 """
 
-from libc.float cimport DBL_MIN
-from libc.math cimport INFINITY, fabsf, fmaxf, fminf, fmod, hypot, sqrt, sqrtf
+from libc.math cimport INFINITY
 from libc.stdlib cimport calloc, free, malloc, realloc
 
 import numpy as np
 
+from gvgraster.coverage._pixelgrid cimport DC, DR, PixelGrid, _next_place, _pixel_grid, _place, _steps
+
 # The bucket width is the shortest step times this, so that rounding never
 # puts a node into the bucket of the node it was reached from.
 cdef double SHRINK = 1.0 - 1e-6
-
-# The 8 steps (row, col) of a pixel grid, orthogonal first.
-cdef int DR[8]
-cdef int DC[8]
-DR[:] = [0, 1, 0, -1, 1, 1, -1, -1]
-DC[:] = [1, 0, -1, 0, 1, -1, 1, -1]
 
 
 cdef extern from *:
@@ -84,66 +66,6 @@ cdef extern from *:
     """
     void _prefetch "GVG_PREFETCH"(const void* p) nogil
 
-
-cdef struct PixelGrid:
-    const int* node
-    const unsigned char* mask  # at a node's place, bit k set where its step k is allowed
-    Py_ssize_t stride  # W + 2
-    Py_ssize_t width  # W
-    Py_ssize_t node_rows  # H + 2
-    const long long* pixels
-    Py_ssize_t[8] offset  # step k's offset in the padded image
-    double[2] length  # orthogonal, diagonal
-
-
-cdef PixelGrid _pixel_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
-                           double resolution):
-    cdef PixelGrid g
-    cdef int k
-    g.node = &node[0, 0]
-    g.mask = &mask[0, 0] if mask is not None else NULL
-    g.stride = node.shape[1]
-    g.width = node.shape[1] - 2
-    g.node_rows = node.shape[0]
-    g.pixels = &pixels[0]
-    for k in range(8):
-        g.offset[k] = DR[k] * g.stride + DC[k]
-    g.length[0] = resolution
-    g.length[1] = resolution * sqrt(2.0)
-    return g
-
-
-cdef inline Py_ssize_t _place(const PixelGrid* g, Py_ssize_t u) noexcept nogil:
-    """The flat index of node ``u`` in the padded image."""
-    cdef long long p = g.pixels[u]
-    return (p // g.width + 1) * g.stride + p % g.width + 1
-
-
-cdef inline Py_ssize_t _next_place(const PixelGrid* g, Py_ssize_t u, Py_ssize_t* row) noexcept nogil:
-    """:func:`_place` of node ``u`` for a loop over the nodes in order, with
-    no division: ``row`` (0 before the first node) is moved on to the node's
-    image row."""
-    cdef long long p = g.pixels[u]
-    while p >= (row[0] + 1) * g.width:
-        row[0] += 1
-    return p + 2 * row[0] + g.stride + 1  # (row + 1) (W + 2) + (p - row W) + 1
-
-
-cdef inline int _steps(const PixelGrid* g, Py_ssize_t here, int* to, int* at, double* length) noexcept nogil:
-    """The steps from the node at ``here`` in the padded image (as the grid's
-    step mask allows them): their nodes, their places there and their
-    lengths, and how many."""
-    cdef int k, count = 0
-    cdef unsigned int bits = g.mask[here]
-    cdef Py_ssize_t there
-    for k in range(8):
-        if bits >> k & 1:
-            there = here + g.offset[k]
-            to[count] = g.node[there]
-            at[count] = <int>there
-            length[count] = g.length[k >= 4]
-            count += 1
-    return count
 
 
 def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels, bint sides=False):
@@ -410,8 +332,7 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     padded image, as a previous pass on a grid of the same image left them
     if ``clean``, else any bytes. A pass that returns leaves them clean; one
     that raises, not. Reused from pass to pass, they are not faulted in
-    again (64 MB on 100by100_20, in a third of a second on a cold page of
-    this machine). The results go into ``dist`` (N,) float64 and ``owner``
+    again (:class:`gvgraster.coverage.geodesic.Workspace`). The results go into ``dist`` (N,) float64 and ``owner``
     (N,) int64 if given."""
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
     cdef Py_ssize_t n = pixels.shape[0]
@@ -615,329 +536,3 @@ def grid_steps(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
                 indices[indptr[u] + j] = to[j]
                 weights[indptr[u] + j] = length[j]
     return weights_, indices_, indptr_
-
-
-cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
-    while parent[u] != u:
-        parent[u] = parent[parent[u]]  # path halving
-        u = parent[u]
-    return u
-
-
-cdef int[4] FORWARD
-FORWARD[:] = [0, 1, 4, 5]  # the steps to higher nodes: right, down, down-right, down-left
-
-
-cdef inline int _forward(const PixelGrid* g, Py_ssize_t here, int j) noexcept nogil:
-    """The node that the j-th step to a higher node (``FORWARD``) from the
-    place ``here`` reaches, or -1 where the step mask forbids it."""
-    cdef int k = FORWARD[j]
-    return g.node[here + g.offset[k]] if g.mask[here] >> k & 1 else -1
-
-
-def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
-                 Py_ssize_t side):
-    """The connected pieces of every block of a pixel grid's nodes (N > 0).
-
-    The blocks are the ``side`` x ``side`` squares of the image. Two nodes
-    are in one piece when a path of steps inside their block joins them.
-    Pieces are numbered in the order of their lowest nodes.
-
-    Returns
-    -------
-    piece : (N,) int64
-        Every node's piece.
-    pairs : (P, 2) int64
-        The pairs (a, b), a < b, of pieces that a step joins (each pair at
-        least once, some more than once).
-    """
-    cdef PixelGrid g = _pixel_grid(node, mask, pixels, 1.0)
-    cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0, row = 0, here
-    cdef Py_ssize_t height = g.node_rows - 2, across = (g.width + side - 1) // side  # blocks in a row
-    cdef int j, v
-    piece_ = np.arange(n, dtype=np.int64)
-    cdef long long[::1] piece = piece_
-    block_ = np.empty(n, np.intc)
-    cdef int[::1] block = block_
-    # the block of every image row and column, so that no node needs a division
-    row_block_ = np.arange(height, dtype=np.intc) // side * across
-    col_block_ = np.arange(g.width, dtype=np.intc) // side
-    cdef int[::1] row_block = row_block_
-    cdef int[::1] col_block = col_block_
-    cdef long long last_a, last_b
-    with nogil:
-        for u in range(n):
-            here = _next_place(&g, u, &row)
-            block[u] = row_block[row] + col_block[g.pixels[u] - row * g.width]
-        row = 0
-        for u in range(n):  # union-find; a root is the lowest node of its tree
-            here = _next_place(&g, u, &row)
-            for j in range(4):
-                v = _forward(&g, here, j)
-                if v < 0:
-                    continue
-                if block[v] == block[u]:
-                    a, b = _root(&piece[0], u), _root(&piece[0], v)
-                    if a < b:
-                        piece[b] = a
-                    elif b < a:
-                        piece[a] = b
-                else:
-                    count += 1
-        for u in range(n):  # a root comes before the rest of its piece
-            if piece[u] == u:
-                piece[u] = m
-                m += 1
-            else:
-                piece[u] = piece[piece[u]]  # its parent, a lower node, holds its piece by now
-    pairs_ = np.empty((count, 2), np.int64)
-    cdef long long[:, ::1] pairs = pairs_
-    count = row = 0
-    last_a = last_b = -1
-    with nogil:
-        for u in range(n):
-            here = _next_place(&g, u, &row)
-            for j in range(4):
-                v = _forward(&g, here, j)
-                if v < 0:
-                    continue
-                if block[v] != block[u]:
-                    a, b = min(piece[u], piece[v]), max(piece[u], piece[v])
-                    if a != last_a or b != last_b:  # the same pair again, as along a block's side
-                        pairs[count, 0] = last_a = a
-                        pairs[count, 1] = last_b = b
-                        count += 1
-    return piece_, pairs_[:count]
-
-
-def nearest_members(const long long[::1] group, const double[:, ::1] points, const double[:, ::1] targets,
-                    const unsigned char[::1] allowed=None):
-    """For every group, its node nearest the group's target point (the
-    lowest of equals): ``group`` (N,) the group of every node (-1 for none),
-    ``points`` (N, 2) the nodes' points, ``targets`` (M, 2) the groups'; with
-    ``allowed`` (N,), only the nodes where it is not 0 count. A group
-    without such nodes gets -1."""
-    cdef Py_ssize_t n = group.shape[0], m = targets.shape[0], u, g
-    best_ = np.full(m, -1, np.int64)
-    least_ = np.full(m, np.inf)
-    cdef long long[::1] best = best_
-    cdef double[::1] least = least_
-    cdef double dx, dy, d2
-    cdef const unsigned char* ok = &allowed[0] if allowed is not None and n else NULL
-    with nogil:
-        for u in range(n):  # in node order, so that an equal distance keeps the lower node
-            g = group[u]
-            if g < 0 or (ok != NULL and not ok[u]):
-                continue
-            dx = points[u, 0] - targets[g, 0]
-            dy = points[u, 1] - targets[g, 1]
-            d2 = dx * dx + dy * dy
-            if d2 < least[g]:
-                least[g] = d2
-                best[g] = u
-    return best_
-
-
-def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, :] points, Py_ssize_t k):
-    """Over the nodes of each of ``k`` regions (``owner`` (N,), -1 for
-    none), the sums of ``weight`` (N,) (None: 1 each) and of ``weight``
-    times each coordinate of ``points`` (N, 2) (any strides), in node order,
-    as ``np.bincount`` sums the products: (3, k), the masses and moments
-    from which the regions' mass centres follow, with no (2, N) array of
-    products."""
-    sums_ = np.zeros((3, k))
-    cdef double[:, ::1] sums = sums_
-    cdef Py_ssize_t u, o
-    cdef double w
-    cdef bint unit = weight is None
-    with nogil:
-        for u in range(owner.shape[0]):
-            o = owner[u]
-            if o >= 0:
-                w = 1.0 if unit else weight[u]
-                sums[0, o] += w
-                sums[1, o] += w * points[u, 0]
-                sums[2, o] += w * points[u, 1]
-    return sums_
-
-
-def ridge_band(const unsigned char[:, ::1] free, const int[:, ::1] feature, const int[:, ::1] sqdist,
-               const int[::1] contour, const float[::1] arc, const float[::1] lengths, float ratio):
-    """:func:`gvgraster.band.ridge_band` from its arrays: ``free`` (H, W) 0
-    or 1, ``feature`` (H, W) the flat nearest blocked pixel, ``sqdist`` (H, W)
-    the squared distance to it, and of every flat pixel its ``contour`` (-1
-    for none) and ``arc``, and of every contour its length. In float32, as
-    numpy computes it there: (H, W) uint8, 1 on the band."""
-    cdef Py_ssize_t height = free.shape[0], width = free.shape[1], i, j, k
-    band_ = np.zeros((height, width), np.uint8)
-    cdef unsigned char[:, ::1] band = band_
-    cdef Py_ssize_t[2] di
-    cdef Py_ssize_t[2] dj
-    di[:] = [0, 1]
-    dj[:] = [1, 0]
-    cdef int ca, cb, fa, fb
-    cdef float gap, clear
-    cdef bint wide
-    with nogil:
-        for i in range(height):
-            for j in range(width):
-                fa = feature[i, j]
-                ca = contour[fa]
-                for k in range(2):  # the pairs (i, j) with its right and its lower neighbour
-                    if i + di[k] >= height or j + dj[k] >= width:
-                        continue
-                    fb = feature[i + di[k], j + dj[k]]
-                    cb = contour[fb]
-                    wide = ca != cb
-                    if not wide:
-                        gap = fabsf(arc[fa] - arc[fb])
-                        gap = fminf(gap, lengths[ca if ca > 0 else 0] - gap)
-                        clear = sqrtf(<float>(sqdist[i, j] if free[i, j] else sqdist[i + di[k], j + dj[k]]))
-                        wide = gap > ratio * fmaxf(clear, 1.0)
-                    if wide:
-                        band[i, j] |= free[i, j]
-                        band[i + di[k], j + dj[k]] |= free[i + di[k], j + dj[k]]
-    return band_
-
-
-def label_moments(const int[:, ::1] labels, Py_ssize_t k):
-    """(k, 3) the pixel count and the sums of the rows and of the columns of
-    each label 1..k of ``labels`` (H, W) (row 0 for label 1; 0 and labels
-    above k left out), summed in raster order as ``np.bincount`` sums them."""
-    out_ = np.zeros((k + 1, 3))
-    cdef double[:, ::1] out = out_
-    cdef Py_ssize_t i, j
-    cdef int c
-    with nogil:
-        for i in range(labels.shape[0]):
-            for j in range(labels.shape[1]):
-                c = labels[i, j]
-                if 0 < c <= k:
-                    out[c, 0] += 1.0
-                    out[c, 1] += i
-                    out[c, 2] += j
-    return out_[1:]
-
-
-cdef inline Py_ssize_t _seek(const double* xs, Py_ssize_t m, double x, Py_ssize_t at) noexcept nogil:
-    """The interval j of increasing ``xs`` (m > 1) with xs[j] <= x < xs[j + 1],
-    clamped to 0..m - 2: walked to from ``at`` (the answer for a point near
-    x), by halving when it is far."""
-    cdef Py_ssize_t lo, hi, mid, steps = 0
-    at = min(max(at, 0), m - 2)
-    while steps < 16:
-        if at > 0 and xs[at] > x:
-            at -= 1
-        elif at < m - 2 and xs[at + 1] <= x:
-            at += 1
-        else:
-            return at
-        steps += 1
-    lo, hi = 0, m - 1  # xs[lo] <= x < xs[hi], or the ends
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xs[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
-cdef inline double _mod(double x, double period) noexcept nogil:
-    """``x % period`` as numpy takes it for period > 0 (the sign of the period)."""
-    cdef double m = fmod(x, period)
-    return m + period if m < 0.0 else m
-
-
-cdef inline double _wrap(double s, double length, bint closed) noexcept nogil:
-    """:meth:`gvgraster.frenet.Curve.wrap` of one arc length."""
-    cdef double w
-    if closed:
-        w = _mod(s, length)
-        return 0.0 if w >= length else w
-    return min(max(s, 0.0), length)
-
-
-cdef struct Spline:
-    const double* breaks  # (L + 1,) the knot intervals' ends
-    const double* coef  # (L, 4, 2) each interval's power basis: (u - breaks[j])^3, ^2, ^1, ^0
-    Py_ssize_t pieces  # L
-    bint curved  # degree >= 2
-    const double* s_samples  # the arc-length table
-    const double* u_samples
-    Py_ssize_t samples
-
-
-cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize_t* piece, double* point,
-                           double* tangent, double* kappa) noexcept nogil:
-    """gamma(s), tau(s) and kappa(s) as :meth:`gvgraster.frenet.Curve.evaluate`
-    gives them: s (in [0, L]) to the spline's u through the table (``np.interp``;
-    on a loop too, u then lies in the spline's base period), then Horner on
-    the piece of u. ``hint`` and ``piece`` hold the last table
-    interval and piece of the point, where the search for the next starts."""
-    cdef Py_ssize_t j = _seek(c.s_samples, c.samples, s, hint[0])
-    cdef double u, du, speed
-    cdef const double* a
-    cdef double v[2]
-    cdef double d1[2]
-    cdef double d2[2]
-    cdef int axis
-    hint[0] = j
-    if s <= c.s_samples[0]:
-        u = c.u_samples[0]
-    elif s >= c.s_samples[c.samples - 1]:
-        u = c.u_samples[c.samples - 1]
-    elif s == c.s_samples[j]:
-        u = c.u_samples[j]
-    else:
-        u = (c.u_samples[j + 1] - c.u_samples[j]) / (c.s_samples[j + 1] - c.s_samples[j]) * (s - c.s_samples[j]) \
-            + c.u_samples[j]
-    j = _seek(c.breaks, c.pieces + 1, u, piece[0])
-    piece[0] = j
-    du = u - c.breaks[j]
-    a = &c.coef[8 * j]
-    for axis in range(2):
-        v[axis] = ((a[axis] * du + a[2 + axis]) * du + a[4 + axis]) * du + a[6 + axis]
-        d1[axis] = (3.0 * a[axis] * du + 2.0 * a[2 + axis]) * du + a[4 + axis]
-        d2[axis] = 6.0 * a[axis] * du + 2.0 * a[2 + axis]
-    speed = max(hypot(d1[0], d1[1]), DBL_MIN)
-    point[0], point[1] = v[0], v[1]
-    tangent[0], tangent[1] = d1[0] / speed, d1[1] / speed
-    kappa[0] = (d1[1] * d2[0] - d1[0] * d2[1]) / (speed * speed * speed) if c.curved else 0.0
-
-
-def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint closed, bint curved, double length,
-                   const double[::1] s_samples, const double[::1] u_samples, const double[:, ::1] q,
-                   const double[::1] start, const long long[::1] hint, const double[::1] off,
-                   const double[::1] lo, const double[::1] hi, int steps):
-    """The Newton steps of :meth:`gvgraster.frenet.Curve.project`, point by
-    point: from arc length ``start + off`` (Q,) (``start`` that of the table
-    sample ``hint``), ``steps`` steps on ``(q - gamma(s)) . tau(s) = 0``
-    with the offset kept in ``[lo, hi]``, then (s, r) there. The curve is
-    the spline of its power basis (``breaks``, ``coef`` (L, 4, 2); degree
-    >= 2 when ``curved``) read through the arc-length table."""
-    cdef Spline c
-    c.breaks, c.coef, c.pieces, c.curved = &breaks[0], &coef[0, 0, 0], coef.shape[0], curved
-    c.s_samples, c.u_samples, c.samples = &s_samples[0], &u_samples[0], s_samples.shape[0]
-    cdef Py_ssize_t nq = q.shape[0], i, at, piece = 0
-    cdef int step
-    s_ = np.empty(nq)
-    r_ = np.empty(nq)
-    cdef double[::1] s_out = s_
-    cdef double[::1] r_out = r_
-    cdef double point[2]
-    cdef double tangent[2]
-    cdef double kappa, dx, dy, r, x
-    with nogil:
-        for i in range(nq):
-            x = off[i]
-            at = hint[i]
-            for step in range(steps):
-                _frame_at(&c, _wrap(start[i] + x, length, closed), &at, &piece, point, tangent, &kappa)
-                dx, dy = q[i, 0] - point[0], q[i, 1] - point[1]
-                r = dx * tangent[1] - dy * tangent[0]  # v = (tau_y, -tau_x)
-                x = min(max(x + (dx * tangent[0] + dy * tangent[1]) / max(1.0 - r * kappa, 0.1), lo[i]), hi[i])
-            s_out[i] = _wrap(start[i] + x, length, closed)
-            _frame_at(&c, s_out[i], &at, &piece, point, tangent, &kappa)
-            r_out[i] = (q[i, 0] - point[0]) * tangent[1] - (q[i, 1] - point[1]) * tangent[0]
-    return s_, r_

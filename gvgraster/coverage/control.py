@@ -1,7 +1,7 @@
 """Coverage control along GVG edges: the controller of Theorem 3 and the cost H.
 
 Each cell's robots move in the Frenet frame of the cell's edge
-(:mod:`gvgraster.frenet`): robot ``j`` has state ``(s_j, delta_j)`` and stands
+(:mod:`gvgraster.coverage.frenet`): robot ``j`` has state ``(s_j, delta_j)`` and stands
 at ``p_j = gamma(s_j) + delta_j v(s_j)``.
 
 Regions
@@ -110,7 +110,7 @@ and bump densities; ``tests/test_control.py``):
 
 Complexity
 ----------
-After :func:`gvgraster.frenet.build_cell_frame`, a step and a cost evaluation
+After :func:`gvgraster.coverage.frenet.build_cell_frame`, a step and a cost evaluation
 each cost O(K log N) (binary searches into the sorted pixels) plus O(K) spline
 evaluations and nearest-sample queries; no step passes over the pixels.
 
@@ -127,7 +127,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gvgraster._validate import positive_number
-from gvgraster.frenet import CellFrame
+from gvgraster.coverage.frenet import CellFrame
 
 __all__ = [
     "SLAB_HALF_WIDTH",
@@ -525,7 +525,7 @@ def coverage_step(frame, s, delta, *, gain=0.1, dt=1.0, inside=None, law="centro
     full Lloyd step, since ``k_g M dt = 0.1 * 200 > 1``):
 
     >>> import numpy as np
-    >>> from gvgraster.frenet import build_cell_frame
+    >>> from gvgraster.coverage.frenet import build_cell_frame
     >>> yy, xx = np.mgrid[0:5, 0:40]
     >>> pts = np.c_[xx.ravel() + 0.5, yy.ravel() + 0.5]
     >>> edge = np.c_[np.arange(40) + 0.5, np.full(40, 2.5)]

@@ -2,14 +2,14 @@
 
 :func:`transfer_rounds` gives the configurations of the transfers, a step
 per round of their routes. Coverage in the cells follows the run's ``law``: ``"voronoi"`` (:func:`cover_voronoi`) runs
-the geodesic Lloyd of :mod:`gvgraster.baselines` on the grid cut along the
+the geodesic Lloyd of :mod:`gvgraster.coverage.lloyd` on the grid cut along the
 cell boundaries, so robots never leave their cell (its ``CoverageResult``
 has no Frenet state: ``s``, ``delta`` and ``cell_cost`` are None, and its
 ``cost`` is the cells' own geodesic cost); ``"centroid"`` and
-``"rewritten"`` run the Frenet controller of :mod:`gvgraster.control` on the
+``"rewritten"`` run the Frenet controller of :mod:`gvgraster.coverage.control` on the
 frames of :func:`cell_frames`.
 
-Robots have a body (:mod:`gvgraster.cspace`): both laws keep them on the
+Robots have a body (:mod:`gvgraster.coverage.cspace`): both laws keep them on the
 drivable pixels of their cells (``allowed``, ``drivable``).
 
 Shapes: K robots; G cells; T steps; N covered pixels.
@@ -22,13 +22,13 @@ from concurrent.futures import Executor
 
 import numpy as np
 
-from gvgraster.baselines import CoarseGraph, coarse_graph, geodesic_lloyd
-from gvgraster.cells import group_curve
-from gvgraster.control import CoverageResult
-from gvgraster.frenet import CellFrame, build_cell_frame
-from gvgraster.geodesic import Grid
-from gvgraster.gvg import GVG
-from gvgraster.transfers import Route
+from gvgraster.coverage.control import CoverageResult
+from gvgraster.coverage.frenet import CellFrame, build_cell_frame
+from gvgraster.coverage.geodesic import Grid
+from gvgraster.coverage.lloyd import CoarseGraph, coarse_graph, geodesic_lloyd
+from gvgraster.coverage.transfers import Route
+from gvgraster.gvg.extract import GVG
+from gvgraster.merge import group_curve
 
 __all__ = ["transfer_rounds", "cover_voronoi", "in_cell_graph", "cell_frames"]
 
@@ -66,7 +66,7 @@ def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int, *
     """The coarse graph on which :func:`cover_voronoi` starts for ``robots``
     robots: that of ``grid`` split by ``cells`` (H, W), with density ``phi``
     (H, W) and robots standing where ``allowed`` (N,) is not 0 (see
-    :func:`gvgraster.baselines.coarse_graph`); None where it runs on the
+    :func:`gvgraster.coverage.lloyd.coarse_graph`); None where it runs on the
     pixels. The pipeline builds it while the robots are balanced."""
     in_cells, phi_in = _cut(grid, cells, phi)
     return coarse_graph(in_cells, phi_in, robots, allowed=allowed)
@@ -79,14 +79,14 @@ def _cut(grid: Grid, cells: np.ndarray, phi: np.ndarray) -> tuple[Grid, np.ndarr
 
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
-                  steps: int, coarse: bool | CoarseGraph = True, refine: bool = True,
+                  steps: int, coarse: CoarseGraph | None = None, refine: bool = True,
                   allowed: np.ndarray | None = None, progress: Callable[[int, float], None] | None = None,
                   executor: Executor | None = None) -> tuple[CoverageResult, np.ndarray]:
     """Geodesic Lloyd inside each cell (law voronoi).
 
     Parameters
     ----------
-    grid : gvgraster.geodesic.Grid
+    grid : gvgraster.coverage.geodesic.Grid
         The covered pixels, cut here along the cell boundaries.
     cells : (H, W) int
         Cell labels, 0 off the covered pixels.
@@ -94,11 +94,11 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     xy : (K, 2)
         Start positions, each in its cell ``cell_of`` (K,) (1..G).
     steps : int
-    coarse : bool or CoarseGraph
-        Start on a coarse graph on large grids (see
-        :func:`gvgraster.baselines.geodesic_lloyd`); the one of
-        :func:`in_cell_graph` for the same grid, cells, phi and robots is
-        started on as it is.
+    coarse : CoarseGraph, optional
+        Start on this coarse graph: :func:`in_cell_graph`'s for the same
+        grid, cells, phi and robots (see
+        :func:`gvgraster.coverage.lloyd.geodesic_lloyd`); None runs every
+        step on the pixels.
     refine : bool
         After a coarse start, go on over the pixels (False when cover's
         polish goes on from here, on a coarse graph of its own).
@@ -106,15 +106,15 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
         Robots stand only on the nodes of ``grid`` where it is not 0.
     progress : callable(step, cost), optional
     executor : concurrent.futures.Executor, optional
-        For the pass of J at the start (see :func:`gvgraster.baselines.geodesic_lloyd`).
+        For the pass of J at the start (see :func:`gvgraster.coverage.lloyd.geodesic_lloyd`).
 
     Returns
     -------
-    coverage : gvgraster.control.CoverageResult
+    coverage : gvgraster.coverage.control.CoverageResult
     order : (K,) int
         The robot id of every column (here the identity).
     """
-    if isinstance(coarse, CoarseGraph):  # its pixels are the cut grid and phi on it
+    if coarse is not None:  # its pixels are the cut grid and phi on it
         in_cells, phi_in = coarse.pixels.grid, coarse.pixels.mass
         if in_cells.pixels is not grid.pixels or in_cells.labels is None:
             raise ValueError("coarse is not the in_cell_graph of this grid")
@@ -131,11 +131,11 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
                 cell_of: np.ndarray, *, drivable: np.ndarray | None = None
                 ) -> tuple[list[CellFrame], list[np.ndarray], list[Callable], np.ndarray]:
     """The Frenet frame of every merged cell and the robots in it, for
-    :func:`gvgraster.control.run_coverage` (laws centroid and rewritten).
+    :func:`gvgraster.coverage.control.run_coverage` (laws centroid and rewritten).
 
     Parameters
     ----------
-    gvg : gvgraster.gvg.GVG
+    gvg : gvgraster.gvg.extract.GVG
     cells : (H, W) int
         Merged cell labels 1..G, 0 off the covered pixels.
     group : (E + 1,) int
@@ -148,7 +148,7 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
 
     Returns
     -------
-    frames : list of gvgraster.frenet.CellFrame
+    frames : list of gvgraster.coverage.frenet.CellFrame
     starts : list of (K_g, 2)
         The positions of every cell's robots.
     insides : list of callable(x, y) -> bool

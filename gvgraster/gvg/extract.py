@@ -11,13 +11,13 @@ wide, and the curves become a :class:`networkx.MultiGraph`.
 This module holds the stage's entry point, :func:`extract_gvg`, and its
 result, :class:`GVG`. The steps live in modules of their own:
 
-* :mod:`gvgraster.labels`: free components and obstacle labels;
-* :mod:`gvgraster.band`: the band criteria;
-* :mod:`gvgraster.skeleton`: thinning, and tracing the curves into edges;
-* :mod:`gvgraster.prune`: pruning, the real-map criteria, four-way nodes;
-* :mod:`gvgraster.graph`: the graph built from the curves;
-* :mod:`gvgraster.paths`: shortest paths through free pixels;
-* :mod:`gvgraster.serialise`: the GVG as the plain data of ``gvg.json``.
+* :mod:`gvgraster.gvg.labels`: free components and obstacle labels;
+* :mod:`gvgraster.gvg.band`: the band criteria;
+* :mod:`gvgraster.gvg.skeleton`: thinning, and tracing the curves into edges;
+* :mod:`gvgraster.gvg.prune`: pruning, the real-map criteria, four-way nodes;
+* :mod:`gvgraster.gvg.graph`: the graph built from the curves;
+* :mod:`gvgraster.gvg.paths`: shortest paths through free pixels;
+* :mod:`gvgraster.gvg.serialise`: the GVG as the plain data of ``gvg.json``.
 
 The public names of those modules that callers used from here
 (:func:`thin`, :func:`obstacle_labels`, :func:`free_components`,
@@ -49,14 +49,14 @@ from scipy import ndimage as ndi
 
 from gvgraster._raster import CHUNK
 from gvgraster._validate import nonnegative_number, positive_number
-from gvgraster.band import principal_axis, ridge_band, strict_band
-from gvgraster.exceptions import NoGVGError
+from gvgraster.exceptions import NoGVGError, Param
 from gvgraster.frame import Frame
-from gvgraster.graph import PaddedFrame, build_graph
-from gvgraster.labels import free_component_labels, free_components, obstacle_labels, padded_obstacles
-from gvgraster.paths import free_path
-from gvgraster.serialise import gvg_to_dict
-from gvgraster.skeleton import fill_pinholes, thin
+from gvgraster.gvg.band import principal_axis, ridge_band, strict_band
+from gvgraster.gvg.graph import PaddedFrame, build_graph
+from gvgraster.gvg.labels import free_component_labels, free_components, obstacle_labels, padded_obstacles
+from gvgraster.gvg.paths import free_path
+from gvgraster.gvg.serialise import gvg_to_dict
+from gvgraster.gvg.skeleton import fill_pinholes, thin
 
 __all__ = ["CRITERIA", "GVG", "free_component_labels", "free_components", "free_path",
            "obstacle_labels", "extract_gvg", "gvg_to_dict", "thin"]
@@ -291,7 +291,7 @@ def extract_gvg(free: np.ndarray, *, resolution: float = 1.0, origin: tuple[floa
         raise NoGVGError(
             f"the free space touches only {n_obstacles} obstacle, so its GVG (points "
             "equidistant to two distinct obstacles) is empty; the map needs at least "
-            "one obstacle that does not touch the outer wall, or use `criterion='auto'`"
+            "one obstacle that does not touch the outer wall, or use ", Param("criterion", "auto", setting="gvg")
         )
     skeleton = thin(fill_pinholes(band_p, free_p))
 

@@ -14,7 +14,7 @@ This module builds that frame once per cell:
   re-parametrises it by arc length (:class:`Curve`);
 - :func:`build_cell_frame` projects the cell's pixels onto the curve, sorts them
   by ``s`` and stores prefix sums of their mass moments (:class:`CellFrame`), so
-  that the controller (:mod:`gvgraster.control`) finds the mass and centroid of
+  that the controller (:mod:`gvgraster.coverage.control`) finds the mass and centroid of
   any interval of ``s`` with two binary searches.
 
 All coordinates are world coordinates (x right, y up).
@@ -43,8 +43,8 @@ from numpy.typing import ArrayLike
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
-from gvgraster import _kernels
 from gvgraster._validate import positive_number
+from gvgraster.coverage import _frenet
 
 if TYPE_CHECKING:
     from scipy.interpolate import BSpline  # imported where a spline is fitted: only the Frenet laws need it
@@ -234,9 +234,9 @@ class Curve:
         # Newton on (q - gamma(s)) . tau(s) = 0, whose derivative is
         # r kappa - 1: compiled, point by point, on the spline's pieces
         breaks, coef = self._pieces
-        return _kernels.frenet_project(breaks, coef, self.closed, self.spline.k >= 2, self.length, self.s_samples,
-                                       self.u_samples, np.ascontiguousarray(q), s_i, i.astype(np.int64),
-                                       np.clip(ds, prev, nxt), prev, nxt, _NEWTON_STEPS)
+        return _frenet.frenet_project(breaks, coef, self.closed, self.spline.k >= 2, self.length, self.s_samples,
+                                      self.u_samples, np.ascontiguousarray(q), s_i, i.astype(np.int64),
+                                      np.clip(ds, prev, nxt), prev, nxt, _NEWTON_STEPS)
 
 
 def _power_basis(spline):
@@ -537,7 +537,7 @@ class CellFrame:
         Prefix sums of ``m r``, ``m r s`` (normal centroids) and ``m r^2``.
 
     The ``* s`` sums let the controller spread each pixel's mass over one
-    pixel along ``s`` (see :mod:`gvgraster.control`).
+    pixel along ``s`` (see :mod:`gvgraster.coverage.control`).
     """
 
     curve: Curve

@@ -1,10 +1,10 @@
 """Building the GVG's graph from its curves.
 
-:func:`build_graph` traces the thinned curves (:mod:`gvgraster.skeleton`),
-edits the traced graph (:mod:`gvgraster.prune`) and assembles the
-:class:`networkx.MultiGraph` whose schema :func:`gvgraster.gvg.extract_gvg`
+:func:`build_graph` traces the thinned curves (:mod:`gvgraster.gvg.skeleton`),
+edits the traced graph (:mod:`gvgraster.gvg.prune`) and assembles the
+:class:`networkx.MultiGraph` whose schema :func:`gvgraster.gvg.extract.extract_gvg`
 documents: nodes renumbered in raster order, edges routed across the
-junction clusters to their node pixels (:mod:`gvgraster.paths`), in world
+junction clusters to their node pixels (:mod:`gvgraster.gvg.paths`), in world
 coordinates, with the pair of obstacles each edge separates.
 
 Shapes: (H, W) the image padded by a one-pixel frame; V nodes; E edges;
@@ -17,9 +17,9 @@ import networkx as nx
 import numpy as np
 
 from gvgraster.frame import Frame
-from gvgraster.paths import bridge
-from gvgraster.prune import drop_narrow, largest_component, pixel_length, prune_and_merge, split_fours
-from gvgraster.skeleton import trace
+from gvgraster.gvg.paths import bridge
+from gvgraster.gvg.prune import drop_narrow, largest_component, pixel_length, prune_and_merge, split_fours
+from gvgraster.gvg.skeleton import trace
 
 __all__ = ["PaddedFrame", "build_graph"]
 
@@ -69,7 +69,7 @@ def build_graph(skeleton, near_p, sqdist, feature_flat, frame, edge_labels, min_
     Returns
     -------
     networkx.MultiGraph
-        See :func:`gvgraster.gvg.extract_gvg`, with ``graph.graph["removed"]``;
+        See :func:`gvgraster.gvg.extract.extract_gvg`, with ``graph.graph["removed"]``;
         an empty graph without it if ``skeleton`` is all False.
     """
     width = skeleton.shape[1]

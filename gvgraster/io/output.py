@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gvgraster.exceptions import OutputError
+from gvgraster.exceptions import OutputError, Param
 
 __all__ = ["check_output_dir", "atomic_output_dir", "write_json", "write_png"]
 
@@ -45,15 +45,15 @@ def check_output_dir(path, *, force=False, inputs=()):
     here = path.resolve()
     for item in inputs:
         if item is not None and here in Path(item).resolve().parents:
-            raise OutputError(f"`out={path}` holds the input {item}; choose another folder")
+            raise OutputError(Param("out", path), f" holds the input {item}; choose another folder")
     if path.exists() and not path.is_dir():
-        raise OutputError(f"`out={path}` is a file, not a folder; name a folder")
+        raise OutputError(Param("out", path), " is a file, not a folder; name a folder")
     if path.is_dir() and any(path.iterdir()) and not force:
-        raise OutputError(
-            f"{path} already holds a result; pass `force=True` to replace it, or another `out=FOLDER`")
+        raise OutputError(f"{path} already holds a result; pass ", Param("force", True), " to replace it, or another ",
+                          Param("out", "FOLDER"))
     parent = path.resolve().parent
     if parent.exists() and not os.access(parent, os.W_OK):
-        raise OutputError(f"cannot write in {parent}; choose another `out=FOLDER`")
+        raise OutputError(f"cannot write in {parent}; choose another ", Param("out", "FOLDER"))
     return path
 
 
@@ -93,8 +93,8 @@ class atomic_output_dir:
                 os.rename(self.tmp, self.path)
             except OSError:
                 shutil.rmtree(self.tmp, ignore_errors=True)
-                raise OutputError(f"{self.path} already holds a result (another run wrote it meanwhile); "
-                                  "pass `force=True` to replace it, or another `out=FOLDER`") from None
+                raise OutputError(f"{self.path} already holds a result (another run wrote it meanwhile); pass ",
+                                  Param("force", True), " to replace it, or another ", Param("out", "FOLDER")) from None
             return False
         old = None
         if self.path.exists():

@@ -1,4 +1,4 @@
-"""The files of a run: the start positions read, and every result written.
+"""The files of a run: every result written.
 
 ``gvg`` writes gvg.json, route_graph.geojson (for the Nav2 route server),
 gvg.graphml, cells.png, free.png (and fig_gvg.png); ``cover``
@@ -6,7 +6,7 @@ adds allocation.json, trajectory.csv, paths.geojson, cost.csv, run.json, its
 figures (and coverage.gif or coverage.mp4 when animated);
 ``compare`` writes compare.json, compare.csv and fig_compare.png. Each job
 also has its one summary line. A result goes into a folder that appears
-whole or not at all (:mod:`gvgraster._output`).
+whole or not at all (:mod:`gvgraster.io.output`).
 """
 
 from __future__ import annotations
@@ -23,55 +23,28 @@ from typing import TYPE_CHECKING
 import networkx as nx
 import numpy as np
 
-from gvgraster._output import atomic_output_dir, write_json, write_png
 from gvgraster.balance import allocation_to_dict
-from gvgraster.exceptions import MapError, OutputError
-from gvgraster.motion import measure, paths_geojson
-from gvgraster.route_graph import graphml_graph, route_graph
-from gvgraster.serialise import gvg_to_dict
+from gvgraster.coverage.motion import measure, paths_geojson
+from gvgraster.exceptions import MapError, OutputError, Param
+from gvgraster.gvg.route_graph import graphml_graph, route_graph
+from gvgraster.gvg.serialise import gvg_to_dict
+from gvgraster.io.output import atomic_output_dir, write_json, write_png
 from gvgraster.settings import check
 
 if TYPE_CHECKING:
     from gvgraster.compare import Comparison
     from gvgraster.pipeline import CoverRun, MapGVG
 
-__all__ = ["read_start", "write_gvg_files", "gvg_summary", "write_cover_files", "run_json", "cover_summary",
+__all__ = ["write_gvg_files", "gvg_summary", "write_cover_files", "run_json", "cover_summary",
            "check_animate", "write_results", "compare_to_dict", "write_compare_files", "compare_summary",
-           "sweep_ratios", "write_sweep_summary"]
-
-
-def read_start(path: str | os.PathLike) -> np.ndarray:
-    """(K, 2) world positions x, y from a CSV file (a header row and
-    ``#`` comments allowed)."""
-    try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            rows = [r for r in csv.reader(handle) if r and not r[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise MapError(f"cannot read `start={path}`: {exc.strerror}") from None
-    if rows and not _is_number(rows[0][0]):
-        rows = rows[1:]  # a header
-    try:
-        xy = np.array([[float(r[0]), float(r[1])] for r in rows])
-    except (ValueError, IndexError):
-        raise MapError(f"`start={path}`: every row must be two numbers x,y") from None
-    if xy.size == 0 or not np.isfinite(xy).all():
-        raise MapError(f"`start={path}`: needs at least one row of finite x,y")
-    return xy
-
-
-def _is_number(text):
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+           "run_label", "sweep_ratios", "write_sweep_summary"]
 
 
 def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = None, figures: bool = True) -> None:
     """Write gvg.json, route_graph.geojson, gvg.graphml, cells.png, free.png
     (and fig_gvg.png) of a :class:`gvgraster.pipeline.MapGVG` into
     ``folder``; cells.png holds ``cells`` if given, else one cell per GVG
-    edge. See :mod:`gvgraster.route_graph` for the route graph (its chords
+    edge. See :mod:`gvgraster.gvg.route_graph` for the route graph (its chords
     kept in the map's C-space) and GraphML."""
     cells = result.cells if cells is None else cells
     if int(cells.max(initial=0)) > np.iinfo(np.uint16).max:
@@ -88,9 +61,9 @@ def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = 
         for done in pngs:
             done.result()
     if figures:
-        from gvgraster.figures import fig_gvg
+        from gvgraster.figures import fig_gvg, save
 
-        fig_gvg(folder / "fig_gvg.png", result.gvg, result.cells)
+        save(fig_gvg(result), folder / "fig_gvg.png")
 
 
 def gvg_summary(result: MapGVG, name: str) -> str:
@@ -133,7 +106,7 @@ def _cells_under(run, xy):
 
 def _write_trajectory(path, run):
     """trajectory.csv: (step, t, phase, robot, x, y, cell) for every row of
-    the motion (:class:`gvgraster.motion.Motion`), in order of time, then
+    the motion (:class:`gvgraster.coverage.motion.Motion`), in order of time, then
     robot; ``step`` the index of the row's time among all rows' times."""
     motion = run.motion
     cell = _cells_under(run, motion.xy)
@@ -161,7 +134,7 @@ def _allocation(run):
 
 def _motion_json(run):
     """run.json's ``motion`` block: the setting, what the C-space is, and
-    what the rows hold (:func:`gvgraster.motion.measure`)."""
+    what the rows hold (:func:`gvgraster.coverage.motion.measure`)."""
     settings, scene, gvg = run.settings, run.scene, run.gvg
     measured = measure(run.motion, frame=gvg.frame, free=run.map_gvg.occupancy.free, clearance=scene.cspace.clearance,
                        max_speed=settings["max_speed"], dt=settings["dt"])
@@ -174,7 +147,7 @@ def _motion_json(run):
 
 def _without_room(run):
     """The GVG cells (edge ids) without a drivable pixel: each was merged
-    into a neighbour (see :func:`gvgraster.cells.merge_cells`)."""
+    into a neighbour (see :func:`gvgraster.merge.merge_cells`)."""
     return (np.flatnonzero(run.scene.cspace.room(run.map_gvg.cells, run.gvg.n_edges) == 0) + 1).tolist()
 
 
@@ -220,8 +193,8 @@ def check_animate(animate: str) -> str:
     the imageio-ffmpeg package, an OutputError if it is not installed."""
     animate = check("animate", animate)
     if animate == "mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
-        raise OutputError("`animate='mp4'` needs the imageio-ffmpeg package, which is not installed; install it "
-                          "(the extra gvgraster[animation]) or use `animate='gif'`")
+        raise OutputError(Param("animate", "mp4"), " needs the imageio-ffmpeg package, which is not installed; install "
+                          "it (the extra gvgraster[animation]) or use ", Param("animate", "gif"))
     return animate
 
 
@@ -229,7 +202,7 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
     """Write every file of a :class:`gvgraster.pipeline.CoverRun` into
     ``folder``; with ``animate`` gif or mp4 also coverage.gif or coverage.mp4."""
     animate = check_animate(animate)
-    gvg, cells = run.gvg, run.cells
+    cells = run.cells
     merged = (run.group != np.arange(run.group.size)).any()
     # cells.png holds the (merged, renumbered) cells the robots cover;
     # gvg_cells.png, where they differ, one cell per GVG edge
@@ -247,22 +220,14 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
             out.writerow([t, repr(float(h))])
     write_json(folder / "run.json", run_json(run, allocation))
     if figures:
-        from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage, fig_gvg
+        from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage, fig_gvg, save
 
-        n_cells = int(run.group.max())
-        fig_gvg(folder / "fig_gvg.png", gvg, cells, title=f"GVG: {gvg.n_edges} edges, {n_cells} cells"
-                + (" (merged)" if n_cells < gvg.n_edges else ""))
-        alloc = run.allocation
-        fig_balance(folder / "fig_balance.png", alloc.history, alloc.ideal)
-        fig_allocation(folder / "fig_allocation.png", alloc.ideal, alloc.final)
-        fig_coverage(folder / "fig_coverage.png", gvg, cells, phi=run.phi, initial=run.motion.first,
-                     balanced=run.balance_positions[-1], motion=run.motion, final=run.final,
-                     planned=run.settings["motion"] == "plan")
-        fig_cost(folder / "fig_cost.png", run.coverage.cost)
+        for draw in (fig_gvg, fig_balance, fig_allocation, fig_coverage, fig_cost):
+            save(draw(run), folder / f"{draw.__name__}.png")
     if animate != "off":
         from gvgraster.figures import animate_coverage
 
-        animate_coverage(folder / f"coverage.{animate}", gvg, cells, motion=run.motion)
+        animate_coverage(folder / f"coverage.{animate}", run)
 
 
 def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool = True, animate: str = "off",
@@ -339,12 +304,9 @@ def write_compare_files(folder: Path, result: Comparison, map_name: str, *, figu
                           m.steps, f"{m.seconds:.4f}", m.through_walls, repr(m.distance_total),
                           repr(m.distance_max), repr(m.makespan)])
     if figures:
-        from gvgraster.figures import fig_compare
+        from gvgraster.figures import fig_compare, save
 
-        fig_compare(folder / "fig_compare.png", result.scene.map_gvg.gvg, result.scene.map_gvg.cells,
-                    start=result.scene.xy0, start_cost=result.methods[0].J_start,
-                    methods=[(m.name, m.final_positions, m.J_final, m.distance_total, m.makespan)
-                             for m in result.methods])
+        save(fig_compare(result), folder / "fig_compare.png")
 
 
 def compare_summary(result: Comparison, map_name: str) -> str:
@@ -353,10 +315,15 @@ def compare_summary(result: Comparison, map_name: str) -> str:
     return f"{map_name}: {len(result.scene.xy0)} robots, J start {result.methods[0].J_start:.4g} -> {parts}"
 
 
+def run_label(row: dict) -> str:
+    """What a sweep's row ran: ``"paper / centroid"`` (a cover run's method
+    and law), or the baseline's name."""
+    return row["baseline"] or f"{row['method']} / {row['law']}"
+
+
 def sweep_ratios(rows: list[dict]) -> dict[str, list[float]]:
     """J_final of every ok row over the best J_final of its map and robot
-    count in the sweep, by method and law (``"paper / centroid"``, or the
-    baseline's name)."""
+    count in the sweep, by :func:`run_label`."""
     best: dict[tuple, float] = {}
     for r in rows:
         if r["status"] == "ok":
@@ -365,9 +332,8 @@ def sweep_ratios(rows: list[dict]) -> dict[str, list[float]]:
     out: dict[str, list[float]] = {}
     for r in rows:
         if r["status"] == "ok":
-            name = f"{r['method']} / {r['law']}" if r["law"] else r["method"]
             b = best[(r["map"], r["robots"])]
-            out.setdefault(name, []).append(r["J_final"] / b if b > 0 else 1.0)
+            out.setdefault(run_label(r), []).append(r["J_final"] / b if b > 0 else 1.0)
     return out
 
 
@@ -379,18 +345,17 @@ def write_sweep_summary(folder: Path, rows: list[dict], *, figures: bool = True)
              "and robot count in the sweep (1 = the best):", "",
              "| method / law | runs | median | worst | median seconds |", "|---|---|---|---|---|"]
     for name, values in ratios.items():
-        method, _, law = name.partition(" / ")
-        seconds = [r["seconds"] for r in rows if r["status"] == "ok" and r["method"] == method and r["law"] == law]
+        seconds = [r["seconds"] for r in rows if r["status"] == "ok" and run_label(r) == name]
         lines.append(f"| {name} | {len(values)} | {np.median(values):.3f} | {max(values):.3f} | "
                      f"{np.median(seconds):.2f} |")
     if failed:
         lines += ["", "Failed runs:", ""] + [
-            f"* {r['map']} r{r['robots']} s{r['seed']} {r['method']} {r['law']}: {r['error']}"
+            f"* {r['map']} r{r['robots']} s{r['seed']} {run_label(r)}: {r['error']}"
             for r in rows if r["status"] != "ok"]
     (folder / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     if figures and ratios:
-        from gvgraster.figures import fig_sweep
+        from gvgraster.figures import fig_sweep, save
 
-        fig_sweep(folder / "fig_sweep.png", ratios)
+        save(fig_sweep(ratios), folder / "fig_sweep.png")
     best = min(ratios.items(), key=lambda kv: np.median(kv[1]))[0] if ratios else "none"
     return f"{len(rows)} runs, {failed} failed; lowest median J / best: {best}"

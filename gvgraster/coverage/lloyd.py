@@ -1,7 +1,9 @@
-"""The Lloyd baselines that every coverage method is compared with.
+"""Lloyd's iteration on the covered pixels: the two baselines that every
+coverage method is compared with, and, run inside the cells and over the
+whole map, the engine of cover's default law (voronoi) and of its polish.
 
 Both start from given robot positions, work on the covered pixels of a
-:class:`gvgraster.geodesic.Grid` with a density phi on them, and stop when no
+:class:`gvgraster.coverage.geodesic.Grid` with a density phi on them, and stop when no
 robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
 ``steps`` steps.
 
@@ -11,7 +13,7 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     its Euclidean-nearest robot, and each robot jumps to the mass centre of
     its region, or, when that centre is not on a covered pixel of the region,
     to the region's covered pixel nearest the centre. The jump is a straight
-    line and may cross a wall (:func:`gvgraster.motion.through_walls` counts
+    line and may cross a wall (:func:`gvgraster.coverage.motion.through_walls` counts
     such moves).
 ``geodesic_lloyd``
     Regions by geodesic distance, as in the cost J: every pixel goes to the
@@ -19,49 +21,36 @@ robot moves more than ``tol`` (default a tenth of a pixel) in a step, or after
     mass centre, over-relaxed (``RELAX`` = 1.5 times the way from the robot
     to the centre, the classical acceleration of Lloyd's iteration) and
     projected to the region's pixel nearest it; the robot moves there along
-    a shortest path (inside its region, so never through a wall). Measured
-    on five maps, the over-relaxation reaches the same J (within 0.2 %, and
-    11 % lower on MovingAI room-64-64-8) in 40 % fewer steps. Robots stand
-    on pixel centres, and a projected centre is not the exact minimiser of
-    the region's geodesic cost, so a step can raise J and the iteration can
-    cycle. It stops when no robot moves, or when J has not
+    a shortest path (inside its region, so never through a wall). Robots
+    stand on pixel centres, and a projected centre is not the exact
+    minimiser of the region's geodesic cost, so a step can raise J and the
+    iteration can cycle. It stops when no robot moves, or when J has not
     reached a new low for ``PATIENCE`` steps, and returns the configuration
     of lowest J it passed through (its steps up to there): it never ends
-    above its start. Keeping the steps that raise J matters: refusing them
-    (per robot, as a descent method would) stopped it at configurations up
-    to 1.4x worse on room-like maps (MovingAI room-64-64-8).
+    above its start. The steps that raise J are kept: refusing them (per
+    robot, as a descent method would) stops it at worse configurations on
+    room-like maps. A step is one multi-source Dijkstra pass, O(N).
 
-**Coarse start.** One step costs a Dijkstra pass over every covered pixel
-(0.08-0.10 s with the compiled kernel on the 3.2 million of nav2's 100by100_20),
-and the iteration takes tens of steps. On a grid of more than
-``COARSE_ABOVE`` nodes it first runs on a coarse graph (:func:`_coarsen`):
-blocks of :func:`coarse_factor` pixels a
-side, each cut into its connected pieces, so that it joins what the pixels
-join and no wall is crossed. Its steps are Dijkstra passes over some
-``COARSE_NODES`` nodes instead of millions; their J
-is the coarse graph's, an estimate (about 1.5 % low on 100by100_20), and
+**Coarse start.** Given a :class:`CoarseGraph` (:func:`coarse_graph` makes
+one for a grid of more than ``COARSE_ABOVE`` nodes), the iteration first
+runs on it: blocks of :func:`coarse_factor` pixels a side, each cut into its
+connected pieces, so that it joins what the pixels join and no wall is
+crossed. Its steps are Dijkstra passes over some ``COARSE_NODES`` nodes
+instead of millions; their J is the coarse graph's, an estimate, and
 ``LloydResult.coarse`` counts them. From the coarse graph's best
 configuration the iteration goes on over the pixels with a patience of
 ``REFINE_PATIENCE`` steps, and the configurations it compares with the start
 and returns are chosen by J on the pixels: it still never ends above its
-start. Measured from cover's random start with 20 robots, against the same
-iteration over the pixels alone (both with scipy's Dijkstra pass, 3x slower
-than the kernel's): on nav2's 100by100_20 (3.2 million pixels)
-8.5 s instead of 103 s, with a final J 2.2 % higher (the pixels alone go on,
-slowly, for 72 steps); on nav2's warehouse (1.4 million) 4.0 s instead of
-36 s, J 0.3 % higher; on the four other public maps over ``COARSE_ABOVE``
-pixels 1.2x to 4.6x faster, J within 0.05 % (1.2 % lower on Willow Garage at
-0.05 m). ``coarse=False`` runs every step on the pixels.
+start. Without a coarse graph every step runs on the pixels.
 
 Run inside the cells of a GVG (the grid split by the cell labels), the
 geodesic iteration is ``law="voronoi"``: each cell's robots split their own
 cell into geodesic Voronoi regions and never leave it. When cover's polish
 follows, that run stops at its coarse graph's best configuration
 (``refine=False``): the polish starts on a coarse graph of its own, where
-the in-cell steps on the pixels were lost. Measured on the seven public maps
-over ``COARSE_ABOVE`` pixels, cover's final J is the same on five, 0.02 %
-lower on Stage's autolab and 0.01 % higher on Stage's rink, and the in-cell
-stage takes 1.6 s instead of 2.8 s on 100by100_20.
+the in-cell steps on the pixels would be lost. docs/performance.md has the
+measurements behind these choices (the over-relaxation, the coarse start,
+``refine=False``).
 
 Shapes: N covered pixels; K robots; T steps taken.
 """
@@ -78,8 +67,8 @@ from numpy.typing import ArrayLike
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
-from gvgraster import _kernels
-from gvgraster.geodesic import Grid, nearest_sources, reached_cost, scratch_pass
+from gvgraster.coverage import _lloyd
+from gvgraster.coverage.geodesic import Grid, nearest_sources, reached_cost
 
 __all__ = ["COARSE_ABOVE", "COARSE_NODES", "PATIENCE", "RELAX", "CoarseGraph", "LloydResult", "coarse_factor",
            "coarse_graph", "lloyd", "geodesic_lloyd"]
@@ -123,7 +112,7 @@ class LloydResult:
         no new low for ``patience`` steps).
     unreached : int
         For :func:`geodesic_lloyd`, the nodes no robot reaches at the end
-        (with ``cost[-1]``, J as :func:`gvgraster.geodesic.coverage_cost`
+        (with ``cost[-1]``, J as :func:`gvgraster.coverage.geodesic.coverage_cost`
         gives it there); 0 for :func:`lloyd`.
     coarse : int
         For :func:`geodesic_lloyd`, how many steps after the start ran on its
@@ -144,7 +133,7 @@ def _centres_of(owner, weight, points, k):
     every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) (None:
     1 each) and ``points`` (N, 2), where its mass lies."""
     weight = None if weight is None else np.ascontiguousarray(weight, float)
-    mass, *moment = _kernels.region_sums(np.ascontiguousarray(owner, np.int64), weight, np.asarray(points, float), k)
+    mass, *moment = _lloyd.region_sums(np.ascontiguousarray(owner, np.int64), weight, np.asarray(points, float), k)
     safe = np.where(mass > 0, mass, 1.0)
     return mass, np.stack([m / safe for m in moment], axis=1)
 
@@ -167,14 +156,14 @@ def _nearest_member(locate, owner, centres, centre, allowed=None):
     out = np.where(hit, at, -1)
     fail = np.flatnonzero(out < 0)
     if fail.size:  # one pass over the nodes, for all robots (ties to the lower node)
-        out[fail] = _kernels.nearest_members(owner, centres, np.ascontiguousarray(centre, float), allowed)[fail]
+        out[fail] = _lloyd.nearest_members(owner, centres, np.ascontiguousarray(centre, float), allowed)[fail]
     return out
 
 
 @dataclass(frozen=True, eq=False)
 class _Graph:
     """What Lloyd's iteration needs of the graph it runs on: the pixels of a
-    :class:`~gvgraster.geodesic.Grid`, or the coarse graph of :func:`_coarsen`.
+    :class:`~gvgraster.coverage.geodesic.Grid`, or the coarse graph of :func:`_coarsen`.
 
     ``graph`` (M, M) holds the step lengths (None on the pixels, whose
     passes go through the grid itself); a robot on node ``i`` stands at
@@ -198,12 +187,23 @@ class _Graph:
         centres = grid.centres()
         return cls(grid, None, centres, phi, centres, grid.nodes_of, allowed)
 
-    def nearest(self, nodes):
-        """(J, unreached) of robots on ``nodes``, and every node's robot (on
-        the pixels, valid until this thread's next pass: see
-        :func:`gvgraster.geodesic.scratch_pass`)."""
-        dist, owner = scratch_pass(self.grid, nodes) if self.graph is None else nearest_sources(self.graph, nodes)
+    def arrays(self):
+        """A context that lends the (dist, owner) arrays for :meth:`nearest`
+        (on the pixels, from the grid's workspace; None on a coarse graph,
+        whose passes make their own)."""
+        return self.grid.workspace.arrays(self.grid.n) if self.graph is None else nullcontext(None)
+
+    def nearest(self, nodes, out=None):
+        """(J, unreached) of robots on ``nodes``, and every node's robot (in
+        ``out``, from :meth:`arrays`, if given)."""
+        dist, owner = (self.grid.nearest(nodes, out=out) if self.graph is None
+                       else nearest_sources(self.graph, nodes))
         return reached_cost(self.grid, self.mass, dist, overwrite=True), owner
+
+    def cost(self, nodes):
+        """(J, unreached) of robots on ``nodes``."""
+        with self.arrays() as out:
+            return self.nearest(nodes, out)[0]
 
 
 def coarse_factor(n: int, k: int) -> int:
@@ -245,14 +245,14 @@ def _coarsen(pixels, factor):
     """
     grid, phi, centres = pixels.grid, pixels.mass, pixels.centres
     n = grid.n
-    piece, pairs = _kernels.block_pieces(grid.padded, grid.mask, grid.pixels, factor)
+    piece, pairs = _lloyd.block_pieces(grid.padded, grid.mask, grid.pixels, factor)
     m = int(piece.max()) + 1 if n else 0
     _, centroid = _centres_of(piece, None, centres, m)
     mass, mass_centres = _centres_of(piece, phi, centres, m)
-    stand = _kernels.nearest_members(piece, centres, centroid)  # (M,) pixel node of each piece
+    stand = _lloyd.nearest_members(piece, centres, centroid)  # (M,) pixel node of each piece
     allowed = None
     if pixels.allowed is not None:
-        inside = _kernels.nearest_members(piece, centres, centroid, pixels.allowed)
+        inside = _lloyd.nearest_members(piece, centres, centroid, pixels.allowed)
         allowed = (inside >= 0).view(np.uint8)
         stand = np.where(inside >= 0, inside, stand)
     keys = np.sort(pairs[:, 0] * m + pairs[:, 1])  # (np.unique hashes, 80x slower here)
@@ -279,8 +279,15 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
     """Lloyd's iteration on ``graph`` (a :class:`_Graph`) from robots on
     ``nodes`` (K,): the nodes (T + 1, K) and (J, unreached) (T + 1) of its
     steps up to the lowest J, and whether it converged."""
+    with graph.arrays() as out:
+        return _steps(graph, nodes, out, steps=steps, patience=patience, relax=relax, progress=progress,
+                      first_step=first_step)
+
+
+def _steps(graph, nodes, out, *, steps, patience, relax, progress, first_step):
+    """:func:`_iterate`, its passes writing into ``out``."""
     k = len(nodes)
-    cost, owner = graph.nearest(nodes)
+    cost, owner = graph.nearest(nodes, out)
     history, costs = [nodes], [cost]
     best = 0
     if progress is not None:
@@ -295,7 +302,7 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
             converged = True
             break
         nodes = np.where(move, target, nodes)
-        cost, owner = graph.nearest(nodes)
+        cost, owner = graph.nearest(nodes, out)
         history.append(nodes)
         costs.append(cost)
         if progress is not None:
@@ -309,14 +316,14 @@ def _iterate(graph, nodes, *, steps, patience, relax, progress, first_step=0):
 
 
 def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, patience: int = PATIENCE,
-                   relax: float = RELAX, coarse: bool | CoarseGraph = True, refine: bool = True,
+                   relax: float = RELAX, coarse: CoarseGraph | None = None, refine: bool = True,
                    allowed: np.ndarray | None = None, progress: Callable[[int, float], None] | None = None,
                    executor: Executor | None = None) -> LloydResult:
     """Lloyd's iteration with geodesic regions (see the module notes).
 
     Parameters
     ----------
-    grid : gvgraster.geodesic.Grid
+    grid : gvgraster.coverage.geodesic.Grid
         The covered pixels; a grid split by labels keeps every robot inside
         the label it starts in.
     phi : (N,) float
@@ -331,11 +338,11 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         Over-relaxation: the target point is ``p + relax (C - p)`` for a
         robot at ``p`` whose region has mass centre ``C``, projected onto the
         region (1 is plain Lloyd).
-    coarse : bool or CoarseGraph
-        On a grid of more than ``COARSE_ABOVE`` nodes, start on the coarse
-        graph of :func:`coarse_factor` (see the module notes); False runs
-        every step on the pixels. A :class:`CoarseGraph` of this grid, phi
-        and robot count (from :func:`coarse_graph`) is started on as it is.
+    coarse : CoarseGraph, optional
+        Start on this coarse graph of the same grid, phi, robot count and
+        ``allowed`` (from :func:`coarse_graph`, which gives None on a grid
+        too small for one; see the module notes); None runs every step on
+        the pixels.
     refine : bool
         After a coarse start, go on over the pixels; False stops at the
         coarse graph's best configuration (J measured there on the pixels,
@@ -344,7 +351,7 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
         polish).
     allowed : (N,) uint8, optional
         Robots stand only on the nodes where it is not 0 (the drivable
-        pixels of robots with a body, :mod:`gvgraster.cspace`), the start
+        pixels of robots with a body, :mod:`gvgraster.coverage.cspace`), the start
         positions included; regions and J still span every node.
     progress : callable(step, J), optional
     executor : concurrent.futures.Executor, optional
@@ -369,31 +376,28 @@ def geodesic_lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 4
     if off.any():
         raise ValueError(f"robot {int(np.flatnonzero(off)[0])} does not stand on a covered pixel"
                          + ("" if allowed is None else " where robots may stand"))
-    factor = coarse_factor(grid.n, len(xy)) if coarse is not False else 1
-    if isinstance(coarse, CoarseGraph):
-        if (coarse.pixels.grid is not grid or coarse.pixels.mass is not phi or coarse.factor != factor
-                or coarse.pixels.allowed is not allowed):
+    if coarse is not None:
+        if (coarse.pixels.grid is not grid or coarse.pixels.mass is not phi
+                or coarse.factor != coarse_factor(grid.n, len(xy)) or coarse.pixels.allowed is not allowed):
             raise ValueError("coarse is the CoarseGraph of another grid, density, robot count or standing mask")
         pixels = coarse.pixels
     else:
         pixels = _Graph.of_pixels(grid, phi, allowed)
     options = {"patience": patience, "relax": relax, "progress": progress}
-    if factor == 1:
+    if coarse is None:
         history, costs, converged = _iterate(pixels, nodes, steps=steps, **options)
         return _result(pixels, xy, history, costs, converged)
     # J at the start is a pass over the pixels that only the end compares
     # with: on a second core (the kernel lets go of the GIL) meanwhile
     with ThreadPoolExecutor(max_workers=1) if executor is None else nullcontext(executor) as pool:
-        start_pass = pool.submit(pixels.nearest, nodes)
-        if not isinstance(coarse, CoarseGraph):
-            coarse = _coarsen(pixels, factor)
+        start_pass = pool.submit(pixels.cost, nodes)
         graph, piece, stand = coarse.graph, coarse.piece, coarse.stand
         rough, rough_costs, converged = _iterate(graph, piece[nodes], steps=steps, **options)
         fine, fine_costs, refined = _iterate(pixels, stand[rough[-1]],
                                              steps=steps - len(rough) + 1 if refine else 0,
                                              first_step=len(rough) - 1,
                                              **{**options, "patience": min(patience, REFINE_PATIENCE)})
-        start = start_pass.result()[0]
+        start = start_pass.result()
     converged = refined if refine else converged
     if fine_costs[-1][0] >= start[0]:  # the whole run ends no lower than it started: stay
         return _result(pixels, xy, [nodes], [start], True)
@@ -444,7 +448,7 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
 
     Parameters
     ----------
-    grid : gvgraster.geodesic.Grid
+    grid : gvgraster.coverage.geodesic.Grid
     phi : (N,) float
     xy : (K, 2) float
         Start positions.

@@ -30,8 +30,8 @@ Each criterion returns an (H, W) bool band.
 import cv2
 import numpy as np
 
-from gvgraster import _kernels
 from gvgraster._raster import CHUNK
+from gvgraster.gvg import _band
 
 __all__ = ["principal_axis", "ridge_band", "strict_band"]
 
@@ -106,8 +106,8 @@ def ridge_band(free_p, obstacles_p, feature_flat, sqdist, ratio):
     """
     contour, arc, lengths = _boundary_arcs(obstacles_p)
     # the gaps and the clearances in float32, in one pass over the pairs
-    band = _kernels.ridge_band(free_p.view(np.uint8), feature_flat, sqdist, contour, arc,
-                               lengths.astype(np.float32), ratio)
+    band = _band.ridge_band(free_p.view(np.uint8), feature_flat, sqdist, contour, arc,
+                            lengths.astype(np.float32), ratio)
     return band.view(bool)
 
 

@@ -7,7 +7,7 @@ a top speed can drive (DESIGN item 10), and measures what it wrote.
 Legs
     One robot's drive in one step is a *leg*: a polyline of world points,
     every piece a straight segment on drivable pixels
-    (:mod:`gvgraster.cspace`). :func:`legs_between` makes the legs of moves
+    (:mod:`gvgraster.coverage.cspace`). :func:`legs_between` makes the legs of moves
     between two drivable points: the straight segment where it stays on
     drivable pixels, else a shortest path on their grid (8-connected, no
     corner cut), written as its corners.
@@ -39,7 +39,8 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from gvgraster.cspace import CSpace, segments_clear
+from gvgraster._raster import segments_clear
+from gvgraster.coverage.cspace import CSpace
 from gvgraster.frame import Frame
 
 __all__ = ["Motion", "Drive", "legs_between", "drive_steps", "corners", "assign_goals",
@@ -274,11 +275,11 @@ def _dedupe(points, tol=0.0):
 def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | None = None
                  ) -> tuple[np.ndarray, list]:
     """Robots matched to goals by the least total shortest-path length on
-    ``grid`` (a :class:`gvgraster.geodesic.Grid`).
+    ``grid`` (a :class:`gvgraster.coverage.geodesic.Grid`).
 
     Parameters
     ----------
-    grid : gvgraster.geodesic.Grid
+    grid : gvgraster.coverage.geodesic.Grid
     starts, goals : (K,) int
         Nodes of the robots and of the goals.
     parts : ((K,) int, (K,) int), optional

@@ -18,7 +18,7 @@ C-space, are still covered (J counts them) but no robot stands on them;
 :meth:`CSpace.report` says how many there are.
 
 A straight move is drivable when every pixel its segment touches is
-drivable (:func:`segments_clear`).
+drivable (:func:`gvgraster._raster.segments_clear`).
 
 Shapes: (H, W) the image; N drivable pixels; M segments.
 """
@@ -31,18 +31,9 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from gvgraster.geodesic import Grid
+from gvgraster.coverage.geodesic import Grid
 
-__all__ = ["CSpace", "configuration_space", "min_sqdist", "segments_clear"]
-
-# A segment "touches" a pixel whose square, widened by this (pixels), it meets:
-# grazing a corner or a side counts, also through the rounding of world
-# coordinates (pixel centres computed from world points are whole numbers
-# only to about 1e-12).
-_TOUCH = 1e-9
-
-# The 3 x 3 neighbourhood of a pixel.
-_NEAR = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 2)
+__all__ = ["CSpace", "configuration_space", "min_sqdist"]
 
 
 def min_sqdist(radius: float, resolution: float) -> int:
@@ -71,7 +62,7 @@ class CSpace:
     drivable : (H, W) bool
         The pixels robots stand on: the largest 4-connected piece of the
         C-space in every covered component that has one.
-    covered : gvgraster.geodesic.Grid
+    covered : gvgraster.coverage.geodesic.Grid
         The covered pixels (the domain of J), through which a robot that
         starts off the drivable pixels finds its way onto them.
     rooms : tuple of int
@@ -100,7 +91,7 @@ class CSpace:
     @cached_property
     def grid(self) -> Grid:
         """The covered grid split into its drivable pixels and the others
-        (:meth:`gvgraster.geodesic.Grid.split` with ``sides``): from a
+        (:meth:`gvgraster.coverage.geodesic.Grid.split` with ``sides``): from a
         drivable node, its steps and routes keep to drivable pixels and cut
         no corner of another. Its nodes are the covered grid's."""
         return self.covered.split(self.drivable, sides=True)
@@ -178,12 +169,12 @@ def configuration_space(covered: Grid, sqdist_p: np.ndarray, specks: np.ndarray 
 
     Parameters
     ----------
-    covered : gvgraster.geodesic.Grid
+    covered : gvgraster.coverage.geodesic.Grid
         The covered pixels.
     sqdist_p : (H + 2, W + 2) int32
         The squared distance in pixels of every pixel to the nearest blocked
         pixel, on the image padded by a blocked frame (the GVG's
-        :attr:`~gvgraster.gvg.GVG.sqdist_p`).
+        :attr:`~gvgraster.gvg.extract.GVG.sqdist_p`).
     specks : (H, W) bool or None
         Pixels blocked in the map that ``sqdist_p`` counts as free (the
         obstacles that cleaning removed): no centre comes nearer than R.
@@ -235,74 +226,3 @@ def configuration_space(covered: Grid, sqdist_p: np.ndarray, specks: np.ndarray 
     left_out = {"pixels": int(np.count_nonzero(mask)) - int(np.count_nonzero(drivable)),
                 "components": sorted((size for c, size in sizes.items() if c not in rooms), reverse=True)}
     return CSpace(float(radius), mask, drivable, covered, rooms, left_out, sqdist_p, components, specks)
-
-
-def segments_clear(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Whether each straight segment ``a[i] -> b[i]`` stays on the pixels of
-    ``mask`` (H, W): every pixel whose square the segment touches (a side or
-    a corner grazed counts) is True in it.
-
-    Parameters
-    ----------
-    mask : (H, W) bool
-    a, b : (M, 2) float
-        Fractional pixel (row, col) of the ends (pixel centres are whole
-        numbers; pixel (r, c) is the square [r - 0.5, r + 0.5] x
-        [c - 0.5, c + 0.5]).
-
-    Returns
-    -------
-    (M,) bool
-
-    Notes
-    -----
-    A segment is sampled every half pixel; every pixel its squares meet
-    lies in the 3 x 3 neighbourhood of a sample's pixel, and each of those
-    is tested exactly against the segment (the slab test). O(total length).
-
-    Examples
-    --------
-    >>> mask = np.ones((3, 3), bool); mask[1, 1] = False
-    >>> segments_clear(mask, np.array([[0.0, 0], [0, 0]]), np.array([[0.0, 2], [2, 2]])).tolist()
-    [True, False]
-    """
-    a = np.asarray(a, float).reshape(-1, 2)
-    b = np.asarray(b, float).reshape(-1, 2)
-    m = len(a)
-    if m == 0:
-        return np.zeros(0, bool)
-    n = np.ceil(np.hypot(*(b - a).T) / 0.5).astype(np.int64) + 1
-    seg = np.repeat(np.arange(m), n)
-    first = np.repeat(np.cumsum(n) - n, n)
-    f = (np.arange(seg.size) - first) / np.repeat(np.maximum(n - 1, 1), n)
-    samples = a[seg] + f[:, None] * (b - a)[seg]
-    pixel = (np.floor(samples + 0.5).astype(np.int64)[:, None, :] + _NEAR).reshape(-1, 2)
-    seg = np.repeat(seg, len(_NEAR))
-    touch = _touches(a[seg], b[seg], pixel)
-    height, width = mask.shape
-    inside = (pixel[:, 0] >= 0) & (pixel[:, 0] < height) & (pixel[:, 1] >= 0) & (pixel[:, 1] < width)
-    good = inside & mask[np.clip(pixel[:, 0], 0, height - 1), np.clip(pixel[:, 1], 0, width - 1)]
-    clear = np.ones(m, bool)
-    clear[seg[touch & ~good]] = False
-    return clear
-
-
-def _touches(a, b, pixel):
-    """Whether the segment a -> b meets the square of ``pixel`` widened by
-    ``_TOUCH`` (the slab test, (Q,) segments against (Q,) pixels)."""
-    enter = np.zeros(len(a))
-    leave = np.ones(len(a))
-    for k in range(2):
-        d = b[:, k] - a[:, k]
-        lo = pixel[:, k] - 0.5 - _TOUCH - a[:, k]
-        hi = pixel[:, k] + 0.5 + _TOUCH - a[:, k]
-        flat = d == 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1, t2 = lo / d, hi / d
-        near, far = np.minimum(t1, t2), np.maximum(t1, t2)
-        within = (lo <= 0) & (hi >= 0)
-        near = np.where(flat, np.where(within, -np.inf, np.inf), near)
-        far = np.where(flat, np.where(within, np.inf, -np.inf), far)
-        enter = np.maximum(enter, near)
-        leave = np.minimum(leave, far)
-    return enter <= leave

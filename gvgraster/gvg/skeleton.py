@@ -3,7 +3,7 @@
 The band is thinned to 8-connected curves one pixel wide (:func:`thin`);
 the curves are traced into the nodes and :class:`Edge` records of a graph
 under construction (:func:`trace`), which the pruning steps
-(:mod:`gvgraster.prune`) edit and :func:`gvgraster.graph.build_graph` turns
+(:mod:`gvgraster.gvg.prune`) edit and :func:`gvgraster.gvg.graph.build_graph` turns
 into the GVG's :class:`networkx.MultiGraph`.
 
 Shapes: (H, W) the image; N curve pixels; P pixels of one edge.
@@ -11,7 +11,7 @@ Pixels are flat indices into the image padded by a one-pixel frame.
 
 The nodes under construction are a dict ``{node id: (kind, flat pixel)}``,
 ``kind`` one of ``"junction"``, ``"end"`` and ``"anchor"`` (see
-:func:`gvgraster.gvg.extract_gvg`).
+:func:`gvgraster.gvg.extract.extract_gvg`).
 """
 
 from dataclasses import dataclass
