@@ -6,6 +6,7 @@
     python tools/bench.py --sizes "" --repeat 1 --public    # cover on every public map, worst ratio first
     python tools/bench.py --sizes "" --kernel ../shared/maps-public/nav2/100by100_20.yaml   # one Dijkstra pass
     python tools/bench.py --sizes "" --cover MAP --against OTHER/bin/python   # cover against another version
+    python tools/bench.py --sizes 1024,2048,4096 --skip-naive --cover MAP --doc docs/performance.md   # regenerate it
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -42,14 +43,24 @@ the map's free pixels from 1, 20 and 200 random sources: scipy's
 gvgraster's kernel on that matrix and on the grid itself (the pass J and
 geodesic Lloyd make), checks that the distances are equal and prints the
 ratios.
+
+``--doc PATH`` then writes what was printed, with the command line, the
+date, the cores and the Python and numpy versions, into the markdown file
+PATH between the lines ``<!-- bench:start -->`` and ``<!-- bench:end -->``
+(appended with them if it has none, created if absent), leaving the rest of
+the file as it was.
 """
 
 import argparse
+import os
+import platform
 import resource
+import shlex
 import subprocess
 import sys
 import tempfile
 import time
+from datetime import datetime, timezone
 from functools import partial
 from pathlib import Path
 
@@ -81,6 +92,74 @@ EDT = _READ + "ndi.distance_transform_edt(free, return_indices=True)\n"
 NAIVE = (_READ + "from skimage.morphology import skeletonize; from skimage.segmentation import watershed\n"
          "d = ndi.distance_transform_edt(free, return_indices=True)[0]\n"
          "m = ndi.label(skeletonize(free), structure=np.ones((3, 3)))[0]\nwatershed(-d, markers=m, mask=free)\n")
+
+START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+PRINTED = []  # every line say() printed, for --doc
+
+
+def say(line):
+    """Print ``line`` and keep it for --doc."""
+    print(line)
+    PRINTED.append(line)
+
+
+def shown(path):
+    """``path`` as the command is run, from the repository (``docs/...``, ``../shared/...``) if it lies under the
+    repository's parent folder, else ``.../`` and its name: never a path of this machine."""
+    full = Path(os.path.abspath(path))
+    full = full.parent.resolve() / full.name  # the folders' links resolved, not a python's own link
+    if full.is_relative_to(ROOT.parent):
+        return Path(os.path.relpath(full, ROOT)).as_posix()
+    return f".../{full.name}"
+
+
+def marked(path, text):
+    """The indices of the marker lines among ``text``'s lines, or None if it has none."""
+    lines = [line.strip() for line in text.splitlines()]
+    starts = [i for i, line in enumerate(lines) if line == START]
+    ends = [i for i, line in enumerate(lines) if line == END]
+    if not starts and not ends:
+        return None
+    if len(starts) != 1 or len(ends) != 1 or ends[0] < starts[0]:
+        raise SystemExit(f"{path}: expected one {START} line, then one {END} line")
+    return starts[0], ends[0]
+
+
+def write_doc(path, command, printed):
+    """Write ``printed`` between the markers of the markdown file ``path``, atomically."""
+    block = [START,
+             f"Measured with `{command}` on {datetime.now(timezone.utc):%Y-%m-%d} (UTC), {os.cpu_count()} cores, "
+             f"Python {platform.python_version()}, numpy {np.__version__}:",
+             "", "```text", *printed, "```", END]
+    block = "".join(line + "\n" for line in block)
+    text = path.read_text() if path.exists() else "# Performance\n"
+    where = marked(path, text)
+    if where is None:
+        text += ("\n" if text.endswith("\n") else "\n\n") + block
+    else:
+        lines = text.splitlines(keepends=True)
+        text = "".join(lines[:where[0]]) + block + "".join(lines[where[1] + 1:])
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "x") as f:
+            f.write(text)
+        if path.exists():
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def command_line(argv, args):
+    """``python tools/bench.py`` and ``argv``, its paths as shown()."""
+    paths = {Path(p) for p in [*args.cover, args.public, args.kernel, args.doc] if p is not None}
+    if args.against and "/" in args.against:  # a python on the PATH stays as it was named
+        paths.add(Path(args.against))
+    words = []
+    for word in argv:
+        option, eq, value = word.partition("=") if word.startswith("-") else ("", "", word)
+        words.append(option + eq + shown(value) if value and Path(value) in paths else word)
+    return shlex.join(["python", "tools/bench.py", *words])
 
 
 def bench_map(size, obstacles, seed=0):
@@ -147,7 +226,7 @@ def reference(results):
 def show(results):
     for name, (median, all_times, peak) in results.items():
         mem = f", peak {peak:.0f} MB" if peak else ""
-        print(f"  {name:10s} {median:7.2f} s  ({', '.join(f'{t:.2f}' for t in all_times)}{mem})")
+        say(f"  {name:10s} {median:7.2f} s  ({', '.join(f'{t:.2f}' for t in all_times)}{mem})")
 
 
 def bench_gvg(path, repeat, naive, hugepages, tmp):
@@ -162,9 +241,9 @@ def bench_gvg(path, repeat, naive, hugepages, tmp):
     results = medians(commands, repeat, tmp)
     show(results)
     edt, gvg = reference(results), results["gvg"][0]
-    print(f"  ratio gvg / edt   = {gvg / edt:5.2f}  (target <= 2)")
+    say(f"  ratio gvg / edt   = {gvg / edt:5.2f}  (target <= 2)")
     if naive:
-        print(f"  ratio naive / gvg = {results['naive'][0] / gvg:5.2f}  (target >= 4)")
+        say(f"  ratio naive / gvg = {results['naive'][0] / gvg:5.2f}  (target >= 4)")
     return results
 
 
@@ -189,7 +268,7 @@ def bench_kernel(path, repeat):
     grid = Grid.from_mask(occ.free, resolution=occ.resolution)
     graph = grid.graph
     rng = np.random.default_rng(0)
-    print(f"one Dijkstra pass over the {grid.n} free pixels of {path}, medians of {repeat}:")
+    say(f"one Dijkstra pass over the {grid.n} free pixels of {shown(path)}, medians of {repeat}:")
     for k in (1, 20, 200):
         sources = rng.choice(grid.n, k, replace=False)
         passes = {"scipy": lambda: dijkstra(graph, directed=True, indices=sources, min_only=True),
@@ -204,9 +283,9 @@ def bench_kernel(path, repeat):
                 times.append(time.perf_counter() - t)
             seconds[name] = float(np.median(times))
         same = all(np.array_equal(dists["scipy"], d) for d in dists.values())
-        print(f"  {k:3d} sources: scipy {seconds['scipy']:.3f} s, kernel on the CSR {seconds['csr']:.3f} s "
-              f"({seconds['scipy'] / seconds['csr']:.2f}x), on the grid {seconds['grid']:.3f} s "
-              f"({seconds['scipy'] / seconds['grid']:.2f}x); equal distances: {same}")
+        say(f"  {k:3d} sources: scipy {seconds['scipy']:.3f} s, kernel on the CSR {seconds['csr']:.3f} s "
+            f"({seconds['scipy'] / seconds['csr']:.2f}x), on the grid {seconds['grid']:.3f} s "
+            f"({seconds['scipy'] / seconds['grid']:.2f}x); equal distances: {same}")
 
 
 def main(argv=None):
@@ -223,7 +302,16 @@ def main(argv=None):
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     parser.add_argument("--against", metavar="PYTHON",
                         help="also time cover with this Python's gvgraster (another checkout's venv)")
+    parser.add_argument("--doc", type=Path, metavar="PATH",
+                        help=f"then write the printed tables, the command, date, cores and versions into the "
+                        f"markdown file PATH between its {START} and {END} lines (e.g. docs/performance.md)")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    if args.doc:  # fail now, not after the benchmark
+        if not args.doc.parent.is_dir():
+            parser.error(f"--doc: no folder {args.doc.parent}")
+        if args.doc.exists():
+            marked(args.doc, args.doc.read_text())
     if args.kernel:
         bench_kernel(args.kernel, args.repeat)
     covers = [(Path(path), []) for path in args.cover] + (find_maps(args.public) if args.public else [])
@@ -235,18 +323,18 @@ def main(argv=None):
             path = tmp / f"bench{size}.png"
             obstacles = max(1, round(args.obstacles * (size / 4096) ** 2))
             cv2.imwrite(str(path), bench_map(size, obstacles))
-            print(f"map {size} x {size}, {obstacles} obstacles:")
+            say(f"map {size} x {size}, {obstacles} obstacles:")
             (tmp / f"size{size}").mkdir()
             results = bench_gvg(path, args.repeat, not args.skip_naive, args.hugepages, tmp / f"size{size}")
             per_pixel[size] = results["gvg"][0] / size ** 2
         if len(per_pixel) > 1:
             first = min(per_pixel)
-            print("size   gvg seconds per Mpx   / at the smallest size")
+            say("size   gvg seconds per Mpx   / at the smallest size")
             for size, t in per_pixel.items():
-                print(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
+                say(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
         ratios = {}
         for i, (path, extra) in enumerate(covers):
-            print(f"cover {path} {' '.join(extra)}:")
+            say(f"cover {shown(path)} {' '.join(extra)}:")
             (tmp / f"cover{i}").mkdir()
             commands = {**references(path), "cover": partial(cover_process, path, extra)}
             if args.hugepages:
@@ -256,16 +344,19 @@ def main(argv=None):
             results = medians(commands, args.repeat, tmp / f"cover{i}")
             show(results)
             ratios[path] = results["cover"][0] / reference(results), results["cover"][0]
-            print(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
-                  "(target <= 5 on 100by100_20, <= 10 on every public map)")
+            say(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
+                "(target <= 5 on 100by100_20, <= 10 on every public map)")
             if args.against:
-                print(f"  ratio cover / cover-against = {results['cover'][0] / results['cover-against'][0]:5.2f}")
+                say(f"  ratio cover / cover-against = {results['cover'][0] / results['cover-against'][0]:5.2f}")
         if len(ratios) > 1:
-            print(f"cover / edt over {len(ratios)} maps, worst first: median "
-                  f"{np.median([r for r, _ in ratios.values()]):.2f}, "
-                  f"{sum(r > 10 for r, _ in ratios.values())} above 10")
+            say(f"cover / edt over {len(ratios)} maps, worst first: median "
+                f"{np.median([r for r, _ in ratios.values()]):.2f}, "
+                f"{sum(r > 10 for r, _ in ratios.values())} above 10")
             for path, (ratio, seconds) in sorted(ratios.items(), key=lambda item: -item[1][0]):
-                print(f"  {ratio:6.2f}  {seconds:7.2f} s  {path}")
+                say(f"  {ratio:6.2f}  {seconds:7.2f} s  {shown(path)}")
+    if args.doc:
+        write_doc(args.doc, command_line(argv, args), PRINTED)
+        print(f"wrote {args.doc}")
 
 
 if __name__ == "__main__":
