@@ -6,6 +6,7 @@ traceback.
 """
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -110,7 +111,18 @@ def _setting_flags(p, command, *, skip=()):
 
 
 #: The command's arguments that are no settings, as messages may name them.
-_FLAGS = {"config": "--config", "force": "--force"}
+_FLAGS = {"config": "--config", "force": "--force", "scheduler": "--scheduler", "connect_timeout": "--connect-timeout"}
+
+
+def _seconds(text):
+    """An argparse type: a positive finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
 
 
 def _worded(message) -> str:
@@ -193,6 +205,8 @@ def _parser():
                         "another) or a scheduler's address such as tcp://host:8786 (default local)")
     p.add_argument("--workers", type=_type(table.BY_NAME["robots"]),
                    help="processes of the local cluster (default: the number of cores)")
+    p.add_argument("--connect-timeout", type=_seconds, default=10.0, metavar="SECONDS",
+                   help="how long to wait for the scheduler at --scheduler ADDRESS (default 10)")
     p.add_argument("--keep-runs", action="store_true", help="write each run's files to DIR/runs/<run>/")
     p.add_argument("--figures", action="store_true", help="with --keep-runs, also each run's figures")
     p.add_argument("--verbose", action="store_true", help="a line per finished run")
@@ -333,7 +347,7 @@ def _cmd_sweep(args):
     common = {k: v for k, v in settings.items() if k not in table.names("cover", groups=("output",))}
     bar = Bar(verbose=args.verbose) if not args.quiet else None
     rows = run_sweep(tasks, common, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs,
-                     figures=args.figures, progress=bar)
+                     figures=args.figures, connect_timeout=args.connect_timeout, progress=bar)
     print(f"{out}: " + write_sweep_summary(out, rows))
     return 1 if any(r["status"] != "ok" for r in rows) else 0
 

@@ -26,6 +26,7 @@ __all__ = [
     "DensityError",
     "BalanceError",
     "OutputError",
+    "SchedulerError",
     "GvgrasterWarning",
 ]
 
@@ -82,6 +83,10 @@ class BalanceError(GvgrasterError):
 
 class OutputError(GvgrasterError):
     """The output folder cannot be written as asked."""
+
+
+class SchedulerError(GvgrasterError):
+    """A sweep's Dask scheduler address is malformed or does not answer."""
 
 
 class GvgrasterWarning(_Worded, UserWarning):

@@ -31,6 +31,7 @@ import glob
 import json
 import math
 import os
+import socket
 import sys
 import time
 import warnings
@@ -38,7 +39,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from gvgraster.exceptions import GvgrasterError, OutputError, Param, SettingError
+from gvgraster.exceptions import GvgrasterError, OutputError, Param, SchedulerError, SettingError
 from gvgraster.settings import flag_word
 
 __all__ = ["COLUMNS", "Task", "expand_maps", "parse_list", "parse_seeds", "plan", "run_one", "run_sweep"]
@@ -325,6 +326,7 @@ def _read_rows(path):
 
 def run_sweep(tasks: Sequence[Task], settings: dict, out: str | os.PathLike, *, scheduler: str = "local",
               workers: int | None = None, keep_runs: bool = False, figures: bool = False,
+              connect_timeout: float = 10.0,
               progress: Callable[[int, int, int, dict | None], None] | None = None) -> list[dict]:
     """Run ``tasks`` (those not already in ``out``'s table) and return
     every row of the table, sorted.
@@ -344,17 +346,27 @@ def run_sweep(tasks: Sequence[Task], settings: dict, out: str | os.PathLike, *, 
         Write every run's files to ``out/runs/<task.name>/``.
     figures : bool
         With ``keep_runs``, also the runs' figures.
+    connect_timeout : float
+        Seconds to wait for the scheduler at an address; a malformed address,
+        or one that does not answer in that time, is a SchedulerError before
+        anything is written.
     progress : callable(done, total, failed, row), optional
         Called once before the first run (row None) and after every row.
     """
     folder = Path(out)
-    todo, result = _open(folder, tasks, settings)
+    client = None if scheduler in ("local", "none") else _connect(scheduler, connect_timeout)
+    try:
+        todo, result = _open(folder, tasks, settings)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     keys = {t.key for t in tasks}
     done, total = len(tasks) - len(todo), len(tasks)
     report = progress or (lambda done, total, failed, row: None)
     failed = sum(r["status"] != "ok" for r in result.rows if tuple(r[k] for k in _KEY) in keys)
     report(done, total, failed, None)
-    rows = _engine(scheduler, workers)(todo, settings, folder / "runs" if keep_runs else None, figures)
+    rows = _engine(scheduler, workers, client)(todo, settings, folder / "runs" if keep_runs else None, figures)
     try:
         for row in rows:
             result.add(row)
@@ -385,10 +397,44 @@ def _open(folder, tasks, settings):
     return [t for t in tasks if t.key not in result.done], result
 
 
-def _engine(scheduler, workers):
+def _connect(address, timeout):
+    """A Dask client of the scheduler at ``address``, or a SchedulerError
+    that names it: a malformed address at once, one where nothing answers
+    after ``timeout`` seconds (tried with a plain socket first, again every
+    0.1 s, so that no client is left to time out again as it is collected)."""
+    from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        protocol, location = parse_address(address)
+        host, port = parse_host_port(location) if protocol in ("tcp", "tls") else (None, None)
+    except ValueError as exc:
+        raise SchedulerError(Param("scheduler", address), f" is no scheduler address ({exc}); give one such as "
+                             "tcp://HOST:8786, or ", Param("scheduler", "local")) from None
+    hint = (f"; start one with 'dask scheduler' and its workers with 'dask worker {address}', or use ",
+            Param("scheduler", "local"))
+    deadline = time.monotonic() + timeout
+    while host is not None:  # until it answers, as one that is starting up does after a while
+        try:
+            socket.create_connection((host, port), timeout=max(deadline - time.monotonic(), 0.01)).close()
+            break
+        except OSError as exc:
+            if time.monotonic() + 0.1 >= deadline:
+                raise SchedulerError(f"no Dask scheduler answers at {address} within {timeout:g} s "
+                                     f"({exc.strerror or exc})", *hint) from None
+            time.sleep(0.1)
+    try:
+        return Client(address, timeout=timeout)
+    except Exception as exc:  # noqa: BLE001 - whatever listens there is no scheduler (a proxy, another server)
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise SchedulerError(f"what answers at {address} is no Dask scheduler, or not within {timeout:g} s "
+                             f"({type(exc).__name__}: {reason})", *hint) from None
+
+
+def _engine(scheduler, workers, client):
     if scheduler == "none":
         return _in_process
-    return lambda *args: _on_dask(*args, scheduler=scheduler, workers=workers)
+    return lambda *args: _on_dask(*args, workers=workers, client=client)
 
 
 def _in_process(todo, settings, runs, figures):
@@ -400,17 +446,20 @@ def _run_dir(runs, task):
     return None if runs is None else str(runs / task.name)
 
 
-def _on_dask(todo, settings, runs, figures, *, scheduler, workers):
-    if not todo:
-        return
+def _on_dask(todo, settings, runs, figures, *, workers, client):
+    """The rows of ``todo`` as ``client``'s workers finish them, or, without
+    a client, a LocalCluster's of ``workers`` processes; the client (and the
+    cluster) closed at the end."""
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-    client = Client(cluster if cluster is not None else scheduler, timeout="30s")
     try:
+        if not todo:
+            return
+        if client is None:
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster, timeout="30s")
         futures = {client.submit(run_one, task, settings, _run_dir(runs, task), figures,
                                  key=f"gvgraster-{i}-{task.name}", pure=False): task for i, task in enumerate(todo)}
         for future in as_completed(futures):
@@ -420,7 +469,8 @@ def _on_dask(todo, settings, runs, figures, *, scheduler, workers):
             except Exception as exc:  # noqa: BLE001 - the task's worker died (KilledWorker), or the like
                 yield dict(zip(_KEY, task.key), status="error", error=_one_line(exc, internal=True))
     finally:
-        client.close()
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
 

@@ -265,3 +265,26 @@ def test_a_row_cut_short_by_a_kill_is_run_again(tmp_path):
     assert sweep_cli(out, "--scheduler", "none") == 0
     again = (out / "sweep.csv").read_text().splitlines()
     assert [r.rsplit(",", 1)[0] for r in again] == [r.rsplit(",", 1)[0] for r in lines]  # the seconds aside
+
+
+@pytest.mark.parametrize("address, fragment", [
+    ("nonsense", "--scheduler nonsense is no scheduler address (missing port number"),
+    ("tcp://127.0.0.1", "--scheduler tcp://127.0.0.1 is no scheduler address"),
+    ("tcp://127.0.0.1:{port}", "no Dask scheduler answers at tcp://127.0.0.1:{port} within 1 s"),
+], ids=["word", "no-port", "nobody-listens"])
+def test_a_bad_scheduler_address_is_one_line_exit_2_and_writes_nothing(address, fragment, tmp_path, capsys):
+    port = _free_port()
+    address, fragment = address.format(port=port), fragment.format(port=port)
+    out = tmp_path / "s"
+    start = time.monotonic()
+    assert main(["sweep", MAPS3[0], "--scheduler", address, "--connect-timeout", "1", "--out", str(out),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gvgraster: error: ") and fragment in err[0], err
+    assert "--scheduler local" in err[0] and not out.exists()
+    assert time.monotonic() - start < 10
+
+
+def test_the_connect_timeout_must_be_a_positive_number(tmp_path, capsys):
+    assert main(["sweep", MAPS3[0], "--connect-timeout", "0", "--out", str(tmp_path / "s")]) == 2
+    assert "expected a positive number of seconds, got '0'" in capsys.readouterr().err
