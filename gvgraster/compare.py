@@ -100,7 +100,8 @@ class Comparison:
 
 
 def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, xy0: np.ndarray | None = None,
-            phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None) -> Comparison:
+            phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
+            scene: Scene | None = None) -> Comparison:
     """Run ``methods`` (names of :data:`METHODS`) from the same initial positions.
 
     Parameters
@@ -115,6 +116,9 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
         What the start file and the density image hold
         (:func:`gvgraster.pipeline.prepare`).
     progress : callable(str), optional
+    scene : Scene, optional
+        What :func:`gvgraster.pipeline.prepare` made of the same map and
+        settings; made here if not given.
 
     Returns
     -------
@@ -122,7 +126,8 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
     """
     say = progress or (lambda message: None)
     settings = run_settings(settings)
-    scene = prepare(occupancy, settings, xy0=xy0, phi_image=phi_image, progress=say)
+    if scene is None:
+        scene = prepare(occupancy, settings, xy0=xy0, phi_image=phi_image, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
     rows = []

@@ -31,11 +31,11 @@ from __future__ import annotations
 import inspect
 import os
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 import textwrap
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import cv2
@@ -329,28 +329,38 @@ class Scene:
     entry: np.ndarray         # (K, 2) where they join the drivable pixels (xy0 for those on them)
     entry_legs: list          # the first moves of the robots that start off them: (robot, (P, 2))
     seconds: dict = field(default_factory=dict)
+    shared: dict = field(default_factory=dict)  # what the scenes of one map's work make once (see once)
 
-    @cached_property
+    def once(self, key, make):
+        """``make()``, made once for this scene and every scene that shares
+        its map's work (``prepare(like=)``): ``key`` must name all it
+        depends on besides the map and its settings."""
+        if key not in self.shared:
+            self.shared[key] = make()
+        return self.shared[key]
+
+    @property
     def phi_nodes(self):
         """(N,) the density on the grid's nodes."""
-        return self.phi.ravel()[self.grid.pixels]
+        return self.once("phi_nodes", lambda: self.phi.ravel()[self.grid.pixels])
 
-    @cached_property
+    @property
     def adjacency(self):
         """The cells' adjacency graph (:func:`gvgraster.gvg.cells.cell_adjacency`)."""
-        return cell_adjacency(self.map_gvg.gvg.graph)
+        return self.once("adjacency", lambda: cell_adjacency(self.map_gvg.gvg.graph))
 
-    @cached_property
+    @property
     def moments(self):
         """(E, 3) the cells' area moments (:func:`gvgraster.gvg.cells.cell_moments`)."""
-        return cell_moments(self.map_gvg.cells, self.map_gvg.gvg.n_edges)
+        return self.once("moments", lambda: cell_moments(self.map_gvg.cells, self.map_gvg.gvg.n_edges))
 
-    @cached_property
+    @property
     def coarse_graph(self):
         """The coarse graph of geodesic Lloyd over the covered pixels for
         the scene's robots (None on a small grid), built once for the runs
         of :meth:`geodesic_lloyd`."""
-        return coarse_graph(self.grid, self.phi_nodes, len(self.xy0), allowed=self.cspace.allowed)
+        return self.once(("coarse_graph", len(self.xy0)),
+                         lambda: coarse_graph(self.grid, self.phi_nodes, len(self.xy0), allowed=self.cspace.allowed))
 
     def geodesic_lloyd(self, positions, settings, progress=None, executor=None) -> LloydResult:
         """Geodesic Lloyd over the covered pixels from ``positions`` (K, 2),
@@ -375,7 +385,8 @@ def run_settings(settings: dict) -> dict:
 
 
 def prepare(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None = None,
-            phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None) -> Scene:
+            phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
+            like: Scene | None = None) -> Scene:
     """The map's GVG and cells, where the robots fit, the density, and the
     robots' initial positions: the part of a run that does not depend on the
     method.
@@ -399,6 +410,12 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None =
         The density on every pixel, needed when ``settings`` name a density
         image (read likewise); it overrides ``density``.
     progress : callable(str), optional
+    like : Scene, optional
+        A scene of the same ``occupancy`` made with the same map settings
+        (those of reading, of the GVG and of the density), whose map's work
+        this one shares: the GVG, the cells, the density, the C-space and
+        what :meth:`Scene.once` made (a sweep's runs on one map). Only the
+        robots are placed anew.
 
     Returns
     -------
@@ -411,6 +428,25 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None =
             raise ValueError(f"the {name} file is read by gvgraster.io.inputs.read_inputs, not here: pass what it "
                              "returns")
     place_rng = np.random.default_rng(np.random.SeedSequence(settings["seed"]).spawn(2)[0])
+    if like is None:
+        scene = _map_work(occupancy, settings, phi_image, say)
+    elif like.map_gvg.occupancy is not occupancy:
+        raise ValueError("like is a scene of another map")
+    else:
+        scene = replace(like, seconds={})
+    map_gvg, cspace, edge_masses = scene.map_gvg, scene.cspace, scene.edge_masses
+    component_of, components = scene.component_of, scene.components
+    if xy0 is not None:
+        xy0 = _check_start(map_gvg.gvg.frame, map_gvg.cells, np.asarray(xy0, float), settings["start"])
+    else:
+        counts = split_robots(settings["robots"], [edge_masses[component_of[1:] == c].sum() for c in components])
+        xy0 = _place(map_gvg, cspace, component_of, components, counts, place_rng)
+    entry, legs = _entries(scene.grid, cspace, xy0, settings["start"])
+    return replace(scene, xy0=xy0, entry=entry, entry_legs=legs)
+
+
+def _map_work(occupancy, settings, phi_image, say):
+    """:func:`prepare`'s work on the map alone: a Scene without robots."""
     map_gvg = build_map_gvg(occupancy, gvg=settings["gvg"], component=settings["component"],
                             min_obstacle_area=settings["min_obstacle_area"], spur_length=settings["spur_length"],
                             robot_radius=settings["robot_radius"], progress=say)
@@ -441,15 +477,10 @@ def prepare(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None =
     if cspace.left_out["components"]:
         warnings.warn(GvgrasterWarning(
             f"{len(cspace.left_out['components'])} free components are narrower everywhere than a robot of radius "
-            f"{settings['robot_radius']:g}: no robot goes there (listed in run.json)"), stacklevel=2)
+            f"{settings['robot_radius']:g}: no robot goes there (listed in run.json)"), stacklevel=3)
     seconds["cspace"] = time.perf_counter() - t
-    if xy0 is not None:
-        xy0 = _check_start(gvg.frame, edge_cells, np.asarray(xy0, float), settings["start"])
-    else:
-        counts = split_robots(settings["robots"], [edge_masses[component_of[1:] == c].sum() for c in components])
-        xy0 = _place(map_gvg, cspace, component_of, components, counts, place_rng)
-    entry, legs = _entries(grid, cspace, xy0, settings["start"])
-    return Scene(map_gvg, phi, edge_masses, component_of, components, grid, cspace, xy0, entry, legs, seconds)
+    none = np.zeros((0, 2))
+    return Scene(map_gvg, phi, edge_masses, component_of, components, grid, cspace, none, none, [], seconds)
 
 
 @dataclass
@@ -516,7 +547,7 @@ class CoverRun:
 
 def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None = None,
               phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
-              scene: Scene | None = None) -> CoverRun:
+              scene: Scene | None = None, threads: int = 2) -> CoverRun:
     """Run ``cover`` on a map: the paper's method, or our variants of it.
 
     Parameters
@@ -531,6 +562,10 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
     scene : Scene, optional
         What :func:`prepare` made of the same map and settings (so that
         several methods share it); made here if not given.
+    threads : int
+        2: what no stage waits for at once runs on a second thread (the
+        kernels let go of the GIL); 1: everything in this thread, for a run
+        that owns one core (a sweep's worker). The result is the same.
 
     Returns
     -------
@@ -566,10 +601,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
     # and J at the start and after the balancing, which nothing waits for
     # but the end (seconds["J"] is that wait): beside the Frenet laws'
     # coverage, and after law voronoi's, whose start's pass comes first
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    with _executor(threads) as pool:
         in_cells = None
         if voronoi and settings["coarse"]:
-            in_cells = pool.submit(in_cell_graph, grid, cells, scene.phi, len(xy0), allowed=cspace.allowed)
+            in_cells = pool.submit(scene.once, ("in_cell_graph", len(xy0), group.tobytes()),
+                                   lambda: in_cell_graph(grid, cells, scene.phi, len(xy0), allowed=cspace.allowed))
 
         def passes_for_J():
             return pool.submit(lambda: scene.J_start), pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
@@ -631,6 +667,23 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
                     coverage, order, group, cells, motion, scene, seconds, uncovered,
                     J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
                     polish=polish)
+
+
+def _executor(threads: int) -> Executor:
+    """Where a run makes what it does not wait for at once: a second thread, or (one thread) its own."""
+    return ThreadPoolExecutor(max_workers=1) if threads > 1 else _InThread()
+
+
+class _InThread(Executor):
+    """An executor that runs what it is given at once, in the caller's thread."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - the future holds it, as a thread's would
+            future.set_exception(exc)
+        return future
 
 
 def _motion(scene, settings, balance_legs, coverage, polish, final):

@@ -198,14 +198,59 @@ def _settings_of(task, settings):
     return {**settings, "robots": task.robots, "seed": task.seed}
 
 
+class _Scenes:
+    """The scene of the map a worker process ran last, whose map's work
+    (the GVG, the cells, the density, the C-space, the coarse graphs: see
+    :func:`gvgraster.pipeline.prepare`'s ``like``) the next runs on the same
+    map and map settings share; one map's at a time, so that a worker's
+    memory stays that of one run. A sweep plans a map's tasks together, and
+    Dask runs a worker's tasks one after another (one thread each)."""
+
+    def __init__(self):
+        self.key, self.scene, self.built = None, None, 0
+
+    def prepare(self, task, values):
+        """The occupancy of ``task``'s map and a scene of it for ``values``,
+        made from the kept scene's map work where it is the same map's."""
+        from gvgraster.io.inputs import read_inputs, read_occupancy
+        from gvgraster.pipeline import prepare, run_settings
+
+        values = run_settings(values)
+        key = (task.map,) + tuple(repr(values[name]) for name in _MAP_SETTINGS)
+        like = self.scene if key == self.key else None
+        occupancy = read_occupancy(task.map, values) if like is None else like.map_gvg.occupancy
+        scene = prepare(occupancy, values, like=like, **read_inputs(values, occupancy.free.shape))
+        self.built += like is None
+        self.key, self.scene = key, scene
+        return occupancy, scene
+
+
+def _threads():
+    """The threads a run may use: those of the Dask worker it runs on (one
+    each, as the sweep's LocalCluster and the README's workers have them),
+    else the two of a cover run."""
+    try:
+        from distributed import get_worker
+
+        return max(1, min(2, get_worker().state.nthreads))
+    except (ImportError, ValueError):  # not on a worker
+        return 2
+
+
+#: What a run's map work depends on besides the map: reading it, its GVG, the density.
+_MAP_SETTINGS = ("unknown", "max_pixels", "resolution", "origin", "gvg", "min_obstacle_area", "spur_length",
+                 "robot_radius", "component", "density", "density_image")
+#: This process's (a worker's) kept scene.
+_SCENES = _Scenes()
+
+
 def _cover(task, settings, run_dir, figures):
-    from gvgraster.io.inputs import read_inputs, read_occupancy
     from gvgraster.pipeline import run_cover
     from gvgraster.results import write_cover_files
 
     values = {**_settings_of(task, settings), "method": task.method, "law": task.law}
-    occupancy = read_occupancy(task.map, values)
-    run = run_cover(occupancy, values, **read_inputs(values, occupancy.free.shape))
+    occupancy, scene = _SCENES.prepare(task, values)
+    run = run_cover(occupancy, values, scene=scene, threads=_threads())
     if run_dir is not None:
         from gvgraster.io.output import atomic_output_dir
 
@@ -219,11 +264,10 @@ def _cover(task, settings, run_dir, figures):
 
 def _baseline(task, settings):
     from gvgraster.compare import compare
-    from gvgraster.io.inputs import read_inputs, read_occupancy
 
     values = _settings_of(task, settings)
-    occupancy = read_occupancy(task.map, values)
-    result = compare(occupancy, values, [task.baseline], **read_inputs(values, occupancy.free.shape))
+    occupancy, scene = _SCENES.prepare(task, values)
+    result = compare(occupancy, values, [task.baseline], scene=scene)
     m = result.methods[0]
     return {"J_start": m.J_start, "J_final": m.J_final, "gvg_edges": int(result.scene.map_gvg.gvg.n_edges),
             "steps": m.steps}

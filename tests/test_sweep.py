@@ -29,7 +29,7 @@ def sweep_cli(out, *extra, maps=MAPS3):
 def table(folder):
     """sweep.parquet without the timings, sorted by the key."""
     df = pd.read_parquet(folder / "sweep.parquet").drop(columns="seconds")
-    return df.sort_values(["map", "robots", "seed", "method", "law"]).reset_index(drop=True)
+    return df.sort_values(["map", "robots", "seed", "method", "law", "baseline"]).reset_index(drop=True)
 
 
 @pytest.fixture(scope="module")
@@ -288,3 +288,31 @@ def test_a_bad_scheduler_address_is_one_line_exit_2_and_writes_nothing(address, 
 def test_the_connect_timeout_must_be_a_positive_number(tmp_path, capsys):
     assert main(["sweep", MAPS3[0], "--connect-timeout", "0", "--out", str(tmp_path / "s")]) == 2
     assert "expected a positive number of seconds, got '0'" in capsys.readouterr().err
+
+
+def test_a_worker_does_a_map_s_work_once_for_its_rows_and_the_rows_do_not_change(tmp_path, monkeypatch):
+    """The runs on one map share its GVG, cells, density, C-space and coarse
+    graphs (two seeds, two methods and a baseline each: the map's work done
+    once), and their rows are those of runs that each did it anew."""
+    import gvgraster.pipeline
+
+    built = []
+    real = gvgraster.pipeline.build_map_gvg
+    monkeypatch.setattr(gvgraster.pipeline, "build_map_gvg", lambda *a, **k: built.append(1) or real(*a, **k))
+    args = ["--robots", "6", "--steps", "40", "--baselines", "geodesic-lloyd", "--scheduler", "none", "--quiet"]
+
+    class Anew(sweep._Scenes):
+        def prepare(self, task, values):
+            self.key = None  # nothing kept
+            return super().prepare(task, values)
+
+    tables = []
+    for scenes in (sweep._Scenes(), Anew()):
+        monkeypatch.setattr(sweep, "_SCENES", scenes)
+        built.clear()
+        out = tmp_path / type(scenes).__name__
+        assert main(["sweep", MAPS3[1], *ARGS, *args, "--out", str(out)]) == 0
+        tables.append(table(out))
+        assert scenes.built == len(built) == (1 if type(scenes) is sweep._Scenes else 6)
+    assert len(tables[0]) == 6  # two seeds: two methods and the baseline each
+    pd.testing.assert_frame_equal(tables[0], tables[1])
