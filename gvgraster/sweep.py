@@ -217,7 +217,9 @@ class _Scenes:
 
         values = run_settings(values)
         key = (task.map,) + tuple(repr(values[name]) for name in _MAP_SETTINGS)
-        like = self.scene if key == self.key else None
+        if key != self.key:
+            self.key, self.scene = None, None  # another map's work let go before this one's is done
+        like = self.scene
         occupancy = read_occupancy(task.map, values) if like is None else like.map_gvg.occupancy
         scene = prepare(occupancy, values, like=like, **read_inputs(values, occupancy.free.shape))
         self.built += like is None
