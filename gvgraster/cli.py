@@ -226,12 +226,10 @@ def _out_path(out, map_path, suffix=""):
 def _run_job(args, command, *, suffix, run, write, summary, check=None):
     """A job: settings (defaults < config < flags), ``check(settings)`` and
     the output folder checked before any work, the map read,
-    ``run(occupancy, settings, progress, **arrays)`` (``arrays`` what the
-    start file and the density image hold, :func:`gvgraster.io.inputs.read_inputs`;
-    none for ``gvg``, which takes neither), its files written by
+    ``run(occupancy, settings, progress)``, its files written by
     ``write(folder, result, **output settings but out)`` into a folder that
     appears whole, and its summary line printed."""
-    from gvgraster.io.inputs import read_inputs, read_occupancy
+    from gvgraster.io.inputs import read_occupancy
     from gvgraster.io.output import atomic_output_dir, check_output_dir
 
     settings = _settings(args, command)
@@ -244,9 +242,8 @@ def _run_job(args, command, *, suffix, run, write, summary, check=None):
         occupancy = read_occupancy(args.map, settings)
     except ValueError as exc:  # flags that do not go with this map
         raise UsageError(_worded(exc)) from exc
-    arrays = read_inputs(settings, occupancy.free.shape) if command != "gvg" else {}
     output = table.names(command, groups=("output",))
-    result = run(occupancy, {k: v for k, v in settings.items() if k not in output}, progress, **arrays)
+    result = run(occupancy, {k: v for k, v in settings.items() if k not in output}, progress)
     progress(f"writing {out}")
     with atomic_output_dir(out, force=args.force, inputs=inputs) as tmp:
         write(tmp, result, **{k: settings[k] for k in output if k != "out"})
@@ -282,18 +279,20 @@ def _cmd_balance(args):
 
 
 def _cmd_cover(args):
+    from gvgraster.io.inputs import read_inputs
     from gvgraster.pipeline import run_cover
     from gvgraster.results import check_animate, cover_summary, write_cover_files
 
     return _run_job(args, "cover", suffix="",
-                    run=lambda occ, settings, progress, **arrays: run_cover(occ, settings, progress=progress,
-                                                                            **arrays),
+                    run=lambda occ, settings, progress: run_cover(occ, settings, progress=progress,
+                                                                  **read_inputs(settings, occ.free.shape)),
                     write=write_cover_files, summary=cover_summary,
                     check=lambda settings: check_animate(settings["animate"]))
 
 
 def _cmd_compare(args):
     from gvgraster.compare import compare, parse_methods
+    from gvgraster.io.inputs import read_inputs
     from gvgraster.results import compare_summary, write_compare_files
 
     try:
@@ -302,8 +301,8 @@ def _cmd_compare(args):
         raise UsageError(f"--methods: {exc}") from None
     name = Path(args.map).name
     return _run_job(args, "compare", suffix="-compare",
-                    run=lambda occ, settings, progress, **arrays: compare(occ, settings, methods, progress=progress,
-                                                                          **arrays),
+                    run=lambda occ, settings, progress: compare(occ, settings, methods, progress=progress,
+                                                                **read_inputs(settings, occ.free.shape)),
                     write=lambda folder, result, figures: write_compare_files(folder, result, name,
                                                                               figures=figures),
                     summary=compare_summary)

@@ -405,11 +405,18 @@ def _closest_approach(motion: Motion, max_speed: float, dt: float) -> dict | Non
     return best
 
 
+def _moves(motion: Motion):
+    """Every move (start, end, robot: :meth:`Motion.moves`), its length, and
+    every robot's distance."""
+    a, b, robot = motion.moves()
+    length = np.hypot(*(b - a).T)
+    return a, b, length, np.bincount(robot, weights=length, minlength=motion.robots)
+
+
 def summary(motion: Motion, *, frame: Frame, free: np.ndarray) -> dict:
     """``distance_total``, ``distance_max`` (of one robot), ``makespan`` and
     ``through_walls`` (:func:`through_walls` against ``free``) of the rows."""
-    a, b, robot = motion.moves()
-    per_robot = np.bincount(robot, weights=np.hypot(*(b - a).T), minlength=motion.robots)
+    a, b, _, per_robot = _moves(motion)
     return {"distance_total": float(per_robot.sum()), "distance_max": float(per_robot.max(initial=0.0)),
             "makespan": motion.makespan, "through_walls": through_walls(frame, free, a, b)}
 
@@ -438,9 +445,7 @@ def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, max_sp
         ``closest_approach`` {``distance``, ``robots``, ``t``} (None for one
         robot).
     """
-    a, b, robot = motion.moves()
-    length = np.hypot(*(b - a).T)
-    per_robot = np.bincount(robot, weights=length, minlength=motion.robots)
+    a, b, length, per_robot = _moves(motion)
     rows, cols, inside = _samples(frame, a, b, 0.1)[:3] if len(a) else frame.pixel_of(motion.first)
     low = float(clearance(rows, cols).min()) if inside.all() else 0.0
     return {"distance": {"total": float(length.sum()), "max": float(per_robot.max(initial=0.0)),
