@@ -28,7 +28,7 @@ from gvgraster.coverage.motion import measure, paths_geojson
 from gvgraster.exceptions import MapError, OutputError, Param
 from gvgraster.gvg.route_graph import graphml_graph, route_graph
 from gvgraster.gvg.serialise import gvg_to_dict
-from gvgraster.io.output import atomic_output_dir, write_json, write_png
+from gvgraster.io.output import atomic_output_dir, write_csv, write_json, write_png
 from gvgraster.settings import check
 
 if TYPE_CHECKING:
@@ -109,13 +109,9 @@ def _write_trajectory(path, run):
     the motion (:class:`gvgraster.coverage.motion.Motion`), in order of time, then
     robot; ``step`` the index of the row's time among all rows' times."""
     motion = run.motion
-    cell = _cells_under(run, motion.xy)
-    phase = np.array(motion.phases)[motion.phase]
-    with open(path, "w") as handle:
-        handle.write("step,t,phase,robot,x,y,cell\n")
-        handle.writelines(f"{n},{t:.6f},{p},{r},{x:.6f},{y:.6f},{c}\n" for n, t, p, r, x, y, c in
-                          zip(motion.step.tolist(), motion.t.tolist(), phase.tolist(), motion.robot.tolist(),
-                              motion.xy[:, 0].tolist(), motion.xy[:, 1].tolist(), cell.tolist()))
+    write_csv(path, "step,t,phase,robot,x,y,cell",
+              [motion.step, motion.t, motion.phase, motion.robot, motion.xy[:, 0], motion.xy[:, 1],
+               _cells_under(run, motion.xy)], "dfwdffd", motion.phases)
 
 
 def _allocation(run):

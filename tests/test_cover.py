@@ -393,3 +393,35 @@ def test_a_run_on_one_thread_gives_what_a_run_on_two_gives(monkeypatch):
     assert runs[0].J == runs[1].J and runs[0].polish.coarse > 0
     np.testing.assert_array_equal(runs[0].motion.xy, runs[1].motion.xy)
     np.testing.assert_array_equal(runs[0].coverage.cost, runs[1].coverage.cost)
+
+
+@pytest.mark.parametrize("motion", ["plan", "phases"])
+def test_trajectory_csv_rebuilds_every_position_of_the_run(motion, tmp_path):
+    """Every robot's position at every step of trajectory.csv, interpolated
+    from its own rows as the README says, is the run's own (to the file's six
+    decimals); with --motion phases the run's every coverage configuration is
+    among each robot's rows, in order."""
+    import gvgraster
+    from gvgraster.results import write_results
+
+    run = gvgraster.cover(str(MAPS / "t_junction.png"), robots=9, seed=3, law="centroid", polish=False,
+                          motion=motion, steps=40)
+    write_results(run, tmp_path / "out", figures=False)
+    step, t, _, robot, xy, _ = read_trajectory(tmp_path / "out" / "trajectory.csv")
+    times = t[np.r_[0, np.flatnonzero(np.diff(step)) + 1]]  # one time a step
+    assert len(times) == step[-1] + 1 and (np.diff(times) >= 0).all()  # distinct times, to six decimals
+    rebuilt = np.stack([np.stack([np.interp(times, t[robot == k], xy[robot == k, a]) for a in (0, 1)], axis=1)
+                        for k in range(9)], axis=1)
+    np.testing.assert_allclose(rebuilt, run.motion.at(times), rtol=0, atol=2e-6)
+    # still robots cost nothing: a repeated row (where a robot sets off again after waiting) is followed by a
+    # move (in the rows themselves: the file's six decimals hide the controller's last creeping moves)
+    for k in range(9):
+        moved = np.abs(np.diff(run.motion.rows_of(k)[1], axis=0)).max(axis=1) > 0
+        assert moved[-1] and not (~moved[:-1] & ~moved[1:]).any()
+    if motion == "phases":
+        configurations = run.coverage.positions[:, np.argsort(run.robot_order)]
+        for k in range(9):
+            mine, at = xy[robot == k], 0
+            for p in configurations[:, k]:
+                while np.abs(mine[at] - p).max() > 1e-6:
+                    at += 1  # raises IndexError if a configuration is missing or out of order

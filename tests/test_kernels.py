@@ -1,10 +1,13 @@
 """The compiled kernels (the _*.pyx beside their wrappers), against references written
-here: heapq Dijkstra from every source alone, and components by scipy."""
+here: heapq Dijkstra from every source alone, components by scipy, and CSV rows
+formatted by Python."""
 
 import heapq
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.sparse import csr_matrix, random as sparse_random
 from scipy.sparse.csgraph import connected_components
 
@@ -15,6 +18,7 @@ from gvgraster.gvg import _cells
 from gvgraster.gvg.band import _boundary_arcs, ridge_band
 from gvgraster.gvg.extract import _nearest
 from gvgraster.gvg.labels import padded_obstacles
+from gvgraster.io._rows import csv_rows
 from references import geodesic_distances, random_hole_map, steps_of
 
 
@@ -324,3 +328,41 @@ def test_label_moments_by_hand_and_against_bincount():
     expected = np.stack([np.bincount(labels.ravel(), weights=w, minlength=40)[1:]
                          for w in (None, rows.ravel(), cols.ravel())], axis=1)
     np.testing.assert_array_equal(_cells.label_moments(labels, 39), expected)
+
+
+# -- the rows of trajectory.csv as text
+
+
+def python_rows(columns, kinds, words):
+    """The CSV text of the rows by Python's own formatting: the reference."""
+    cells = {"d": lambda v: str(int(v)), "f": lambda v: f"{float(v):.6f}", "w": lambda v: words[int(v)]}
+    return "".join(",".join(cells[k](v) for k, v in zip(kinds, row)) + "\n" for row in zip(*columns))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=40),
+       st.lists(st.integers(-2**63, 2**63 - 1), min_size=1, max_size=40))
+def test_csv_rows_are_pythons_text(floats, ints):
+    n = min(len(floats), len(ints))
+    f, i = np.array(floats[:n]), np.array(ints[:n], np.int64)
+    words = ["start", "drive", ""]
+    w = np.abs(i) % 3
+    assert csv_rows([i, f, w, f[::-1].copy()], "dfwf", words).decode() == python_rows([i, f, w, f[::-1]], "dfwf",
+                                                                                    words)
+
+
+def test_csv_rows_round_near_halves_as_python():
+    # values within a rounding error of a half of the sixth decimal take the exact path; the rest the fast one
+    rng = np.random.default_rng(0)
+    base = np.round(rng.uniform(-1e6, 1e6, 20000), 6) + 5e-7
+    f = np.concatenate([base, np.nextafter(base, np.inf), np.nextafter(base, -np.inf), rng.uniform(-1e7, 1e7, 20000),
+                        [0.0, -0.0, 1e-7, -1e-7, 5e-7, 2.5e-6, 999999.9999995, 1e6, 1e300, -np.inf, np.nan]])
+    assert csv_rows([f], "f", []).decode() == python_rows([f], "f", [])
+
+
+def test_csv_rows_refuse_bad_columns():
+    with pytest.raises(ValueError, match="word index"):
+        csv_rows([np.array([0, 3])], "w", ["a", "b"])
+    with pytest.raises(ValueError, match="one column for each kind"):
+        csv_rows([np.zeros(2), np.zeros(3)], "ff", [])
+    assert csv_rows([np.zeros(0)], "f", []) == b""

@@ -16,8 +16,9 @@ import cv2
 import numpy as np
 
 from gvgraster.exceptions import OutputError, Param
+from gvgraster.io._rows import csv_rows
 
-__all__ = ["check_output_dir", "atomic_output_dir", "write_json", "write_png"]
+__all__ = ["check_output_dir", "atomic_output_dir", "write_json", "write_png", "write_csv"]
 
 
 def check_output_dir(path, *, force=False, inputs=()):
@@ -129,3 +130,14 @@ def write_png(path, image):
         image = image[..., ::-1]  # cv2 writes BGR
     if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
         raise OutputError(f"could not write {path}")
+
+
+def write_csv(path, header, columns, kinds, words=()):
+    """Write a CSV file: the line ``header``, then a row for each index of
+    the equal-length ``columns``, one per character of ``kinds``: ``d``
+    integers, ``f`` floats as ``%.6f``, ``w`` indices into ``words``
+    written as those words. The text is that of Python's ``f"{x:.6f}"``
+    and ``str``, written by a compiled loop (:mod:`gvgraster.io._rows`)."""
+    with open(path, "wb") as handle:
+        handle.write(header.encode() + b"\n")
+        handle.write(csv_rows(list(columns), kinds, list(words)))
