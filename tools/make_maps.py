@@ -1,12 +1,14 @@
 """Draw the bundled maps in maps/ (8-bit PNG: 255 free, 0 blocked).
 
 Run from the repository root:  python tools/make_maps.py
+A large floor plan, not bundled:  python tools/make_maps.py --floor-plan OUT.png [--size 4096]
 
-The maps are small hand-designed scenes in general position (no four
+The bundled maps are small hand-designed scenes in general position (no four
 obstacles equidistant to one point), so that their GVGs have the textbook
 counts E = 3M - 3 and V = 2M - 2 for M >= 2 holes.
 """
 
+import argparse
 from pathlib import Path
 
 import cv2
@@ -80,6 +82,33 @@ def rooms_doors():
     return img
 
 
+def floor_plan(size=4096):
+    """A building of ``size`` x ``size`` pixels (not bundled; for
+    benchmarks at scale): outer walls, a corridor across the middle with
+    three doors on each side, three rooms above and below it whose walls
+    stop short of the outer wall, two tables, a desk and a pillar. At 4096
+    it has 15.7 million free pixels, 9 obstacles and 23 GVG cells."""
+    def px(v):
+        return round(v * size / 4096)
+
+    w = max(2, px(24))
+    img = _canvas(size, size)
+    img[:w], img[-w:], img[:, :w], img[:, -w:] = 0, 0, 0, 0
+    door = px(240)
+    for y in (px(1850), px(2250)):  # the corridor's walls, three doors each
+        img[y:y + w, :] = 0
+        for x in (px(650), px(2000), px(3400)):
+            img[y:y + w, x - door // 2:x + door // 2] = 255
+    for x in (px(1300), px(2700)):  # the rooms' walls, a gap at the outer wall
+        img[px(260):px(1850), x:x + w] = 0
+        img[px(2250):size - px(260), x:x + w] = 0
+    cv2.rectangle(img, (px(500), px(700)), (px(800), px(1100)), 0, -1)       # a table
+    cv2.circle(img, (px(3300), px(3000)), px(180), 0, -1)                    # a round table
+    cv2.rectangle(img, (px(1800), px(3000)), (px(2200), px(3250)), 0, -1)    # a desk
+    cv2.circle(img, (px(2048), px(2050)), px(40), 0, -1)                     # a pillar in the corridor
+    return img
+
+
 ALL = {
     "paper_four_holes": paper_four_holes,
     "single_hole": single_hole,
@@ -89,7 +118,17 @@ ALL = {
 }
 
 
-def main():
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--floor-plan", type=Path, metavar="OUT", help="write floor_plan() to OUT instead")
+    parser.add_argument("--size", type=int, default=4096, help="the floor plan's side in pixels (default 4096)")
+    args = parser.parse_args(argv)
+    if args.floor_plan:
+        if args.floor_plan.exists():
+            raise SystemExit(f"{args.floor_plan} exists; remove it or name another file")
+        cv2.imwrite(str(args.floor_plan), floor_plan(args.size))
+        print(args.floor_plan)
+        return
     MAPS.mkdir(exist_ok=True)
     for name, draw in ALL.items():
         path = MAPS / f"{name}.png"
