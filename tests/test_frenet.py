@@ -364,11 +364,13 @@ def test_build_cell_frame_errors(kwargs, match):
 
 def newton_by_arrays(curve, points, steps=3):
     """The projection's Newton steps written with Curve.evaluate (whole arrays,
-    the spline evaluated by scipy), from the nearest coarse sample as the
-    curve's k-d tree gives it: the reference for the compiled steps."""
+    the spline evaluated by scipy), from the nearest coarse sample as a k-d
+    tree gives it: the reference for the compiled steps."""
+    from scipy.spatial import cKDTree
+
     q = np.asarray(points, float)
-    idx = curve._tree_index
-    _, j = curve._tree.query(q)
+    idx = curve._coarse_index
+    _, j = cKDTree(curve.xy_samples[idx]).query(q)
     s_c = curve.s_samples[idx]
     s_i = s_c[j]
     ds = np.einsum("ij,ij->i", q - curve.xy_samples[idx[j]], curve.tangent_samples[idx[j]])

@@ -1,6 +1,6 @@
 """The compiled kernels (the _*.pyx beside their wrappers), against references written
-here: heapq Dijkstra from every source alone, components by scipy, and CSV rows
-formatted by Python."""
+here: heapq Dijkstra from every source alone, components by scipy, nearest
+samples by brute force, prefix sums by numpy, and CSV rows formatted by Python."""
 
 import heapq
 
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.sparse import csr_matrix, random as sparse_random
 from scipy.sparse.csgraph import connected_components
 
-from gvgraster.coverage import _geodesic, _lloyd
+from gvgraster.coverage import _frenet, _geodesic, _lloyd
 from gvgraster.coverage.geodesic import Grid, nearest_sources
 from gvgraster.exceptions import MapError
 from gvgraster.gvg import _cells
@@ -366,3 +366,56 @@ def test_csv_rows_refuse_bad_columns():
     with pytest.raises(ValueError, match="one column for each kind"):
         csv_rows([np.zeros(2), np.zeros(3)], "ff", [])
     assert csv_rows([np.zeros(0)], "f", []) == b""
+
+
+# -- the Frenet frames' kernels
+
+
+def brute_nearest(samples, q):
+    """The index of the nearest sample to every point, the first of equally near ones."""
+    d2 = ((q[:, None, :] - samples[None, :, :]) ** 2).sum(axis=2)
+    return np.argmin(d2, axis=1)
+
+
+@pytest.mark.parametrize("shape", ["wave", "circle", "zigzag", "random", "one", "repeated"])
+def test_nearest_samples_is_the_nearest(shape):
+    rng = np.random.default_rng(7)
+    x = np.linspace(0, 300, 301)
+    samples = {"wave": np.c_[x, 40 * np.sin(x / 25)],
+               "circle": 80 * np.c_[np.cos(x / 48), np.sin(x / 48)],  # a loop, once round and on
+               "zigzag": np.c_[x, np.where(x.astype(int) % 20 < 10, x % 10, 10 - x % 10)],
+               "random": rng.uniform(-100, 100, (300, 2)),
+               "one": np.array([[3.0, 4.0]]),
+               "repeated": np.repeat(rng.integers(-50, 50, (30, 2)).astype(float), 4, axis=0)}[shape]
+    yy, xx = np.mgrid[-130:140:3, -110:320:3]  # a raster, far off the curve too, in raster order
+    q = np.c_[xx.ravel() + 0.5, yy.ravel()].astype(float)
+    q = np.concatenate([q, samples, rng.permutation(q)[:2000]])  # on the samples; out of raster order
+    got = _frenet.nearest_samples(np.ascontiguousarray(samples), np.ascontiguousarray(q))
+    np.testing.assert_array_equal(got, brute_nearest(samples, q))
+
+
+def test_nearest_samples_breaks_ties_by_the_first():
+    samples = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0], [2.0, 0.0]])
+    q = np.array([[1.0, 5.0], [3.0, -1.0], [2.0, 3.0], [5.0, 0.0], [1.0, 5.0]])
+    np.testing.assert_array_equal(_frenet.nearest_samples(samples, q), [0, 1, 1, 2, 0])
+
+
+def test_frame_sums_are_numpys():
+    rng = np.random.default_rng(3)
+    n = 5000
+    s, r, phi = rng.uniform(0, 90, n), rng.normal(0, 4, n), rng.exponential(1.0, n)
+    r[:3], phi[3] = -0.0, 0.0  # zeros of either sign stay as numpy leaves them
+    points = rng.uniform(-20, 60, (n, 2))
+    order = np.argsort(s, kind="stable")
+    centre, area = points.mean(axis=0), 0.25
+    (s_sorted, r_sorted, phi_sorted), cum = _frenet.frame_sums(order, s, r, phi, points, *centre, area)
+    m, ss, rr = phi[order] * area, s[order], r[order]
+    xy = points[order] - centre
+    moments = [m, m * ss, m * ss * ss, m * xy[:, 0], m * xy[:, 0] * ss, m * xy[:, 1], m * xy[:, 1] * ss,
+               m * (xy[:, 0] ** 2 + xy[:, 1] ** 2), m * rr, m * rr * ss, m * rr * rr]
+    for got, want in zip([s_sorted, r_sorted, phi_sorted], [ss, rr, phi[order]]):
+        np.testing.assert_array_equal(got, want)
+    for got, v in zip(cum, moments):
+        want = np.r_[0.0, np.cumsum(v)]
+        np.testing.assert_array_equal(got, want)
+        assert (np.signbit(got) == np.signbit(want)).all()

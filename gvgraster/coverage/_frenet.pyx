@@ -1,6 +1,13 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False, cdivision=True
 """The compiled part of :mod:`gvgraster.coverage.frenet`.
 
+:func:`nearest_samples`
+    The nearest of a curve's samples to each of many points, by a hierarchy
+    of capsules along the curve.
+
+:func:`frame_sums`
+    A cell's pixels sorted along the edge and the prefix sums of their
+    moments, in one pass.
 :func:`frenet_project`
     The Newton steps of the Frenet projection
     (:meth:`gvgraster.coverage.frenet.Curve.project`), point by point on the spline's
@@ -8,7 +15,7 @@
 """
 
 from libc.float cimport DBL_MIN
-from libc.math cimport fmod, hypot
+from libc.math cimport fmod, hypot, sqrt
 
 import numpy as np
 
@@ -101,19 +108,22 @@ cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize
 
 
 def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint closed, bint curved, double length,
-                   const double[::1] s_samples, const double[::1] u_samples, const double[:, ::1] q,
-                   const double[::1] start, const long long[::1] hint, const double[::1] off,
-                   const double[::1] lo, const double[::1] hi, int steps):
-    """The Newton steps of :meth:`gvgraster.coverage.frenet.Curve.project`, point by
-    point: from arc length ``start + off`` (Q,) (``start`` that of the table
-    sample ``hint``), ``steps`` steps on ``(q - gamma(s)) . tau(s) = 0``
-    with the offset kept in ``[lo, hi]``, then (s, r) there. The curve is
-    the spline of its power basis (``breaks``, ``coef`` (L, 4, 2); degree
-    >= 2 when ``curved``) read through the arc-length table."""
+                   const double[::1] s_samples, const double[::1] u_samples, const double[:, ::1] xy_samples,
+                   const double[:, ::1] tangent_samples, const long long[::1] coarse, const double[:, ::1] q,
+                   const long long[::1] nearest, int steps):
+    """The projection of :meth:`gvgraster.coverage.frenet.Curve.project`, point
+    by point: from the table sample ``coarse[nearest]`` of every point of
+    ``q`` (Q, 2) (the nearest of the coarse samples ``coarse``), one step
+    along its tangent, then ``steps`` Newton steps on
+    ``(q - gamma(s)) . tau(s) = 0``, the offset from that sample's arc
+    length kept between the neighbouring coarse samples'; then (s, r) there.
+    The curve is the spline of its power basis (``breaks``, ``coef``
+    (L, 4, 2); degree >= 2 when ``curved``) read through the arc-length
+    table."""
     cdef Spline c
     c.breaks, c.coef, c.pieces, c.curved = &breaks[0], &coef[0, 0, 0], coef.shape[0], curved
     c.s_samples, c.u_samples, c.samples = &s_samples[0], &u_samples[0], s_samples.shape[0]
-    cdef Py_ssize_t nq = q.shape[0], i, at, piece = 0
+    cdef Py_ssize_t nq = q.shape[0], nc = coarse.shape[0], i, j, at, piece = 0
     cdef int step
     s_ = np.empty(nq)
     r_ = np.empty(nq)
@@ -121,17 +131,163 @@ def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint 
     cdef double[::1] r_out = r_
     cdef double point[2]
     cdef double tangent[2]
-    cdef double kappa, dx, dy, r, x
+    cdef double kappa, dx, dy, r, x, start, lo, hi
     with nogil:
         for i in range(nq):
-            x = off[i]
-            at = hint[i]
+            j = nearest[i]
+            at = coarse[j]
+            start = s_samples[at]
+            lo = s_samples[coarse[max(j - 1, 0)]] - start
+            hi = s_samples[coarse[min(j + 1, nc - 1)]] - start
+            if closed:  # the coarse samples cover [0, L); the neighbours wrap around
+                if j == 0:
+                    lo = s_samples[coarse[nc - 1]] - length
+                if j == nc - 1:
+                    hi = length - start
+            x = (q[i, 0] - xy_samples[at, 0]) * tangent_samples[at, 0] \
+                + (q[i, 1] - xy_samples[at, 1]) * tangent_samples[at, 1]
+            x = min(max(x, lo), hi)
             for step in range(steps):
-                _frame_at(&c, _wrap(start[i] + x, length, closed), &at, &piece, point, tangent, &kappa)
+                _frame_at(&c, _wrap(start + x, length, closed), &at, &piece, point, tangent, &kappa)
                 dx, dy = q[i, 0] - point[0], q[i, 1] - point[1]
                 r = dx * tangent[1] - dy * tangent[0]  # v = (tau_y, -tau_x)
-                x = min(max(x + (dx * tangent[0] + dy * tangent[1]) / max(1.0 - r * kappa, 0.1), lo[i]), hi[i])
-            s_out[i] = _wrap(start[i] + x, length, closed)
+                x = min(max(x + (dx * tangent[0] + dy * tangent[1]) / max(1.0 - r * kappa, 0.1), lo), hi)
+            s_out[i] = _wrap(start + x, length, closed)
             _frame_at(&c, s_out[i], &at, &piece, point, tangent, &kappa)
             r_out[i] = (q[i, 0] - point[0]) * tangent[1] - (q[i, 1] - point[1]) * tangent[0]
     return s_, r_
+
+
+cdef inline double _to_segment2(double px, double py, double ax, double ay, double bx, double by) noexcept nogil:
+    """The squared distance of point p to the segment a-b (a point when a == b)."""
+    cdef double dx = bx - ax, dy = by - ay, length2 = dx * dx + dy * dy, f = 0.0
+    if length2 > 0.0:
+        f = min(max(((px - ax) * dx + (py - ay) * dy) / length2, 0.0), 1.0)
+    dx, dy = px - ax - f * dx, py - ay - f * dy
+    return dx * dx + dy * dy
+
+
+cdef enum:
+    _BRANCH = 8  # samples of a leaf, and children of a node of the hierarchy
+
+
+def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
+    """The index of the nearest of ``samples`` (M, 2), points in order
+    along a curve, to every point of ``q`` (Q, 2); of equally near ones the
+    first: the exact nearest, like a k-d tree's, found faster for points of
+    a raster far from the curve.
+
+    The samples are grouped into runs of 8 consecutive ones, those into
+    runs of 8 runs, and so on: every run is bounded by a capsule, the
+    segment from its first to its last sample and the greatest distance of
+    its samples from it, so that no sample of the run is nearer to a point
+    than the point's distance to the segment less that radius. A query
+    starts from the answer of the query before it (a neighbouring pixel,
+    when the points come in raster order, so that its distance is already
+    nearly the least) and opens only the runs that this bound cannot rule
+    out."""
+    cdef Py_ssize_t m = samples.shape[0], nq = q.shape[0], i, k, j, lo, hi, best, span, node, top
+    cdef Py_ssize_t levels = 0, n_nodes = 0, depth
+    cdef double d2, best2, bound, reach, qx, qy, slack, width
+    out = np.zeros(nq, np.int64)
+    if m == 0 or nq == 0:
+        return out
+    cdef long long[::1] found = out
+    # the hierarchy: level l has runs of _BRANCH ** (l + 1) samples; its capsules' radii
+    spans = []
+    span = _BRANCH
+    while True:
+        spans.append(span)
+        if span >= m:
+            break
+        span *= _BRANCH
+    levels = len(spans)
+    cdef long long[::1] span_of = np.array(spans, np.int64)
+    offsets = np.zeros(levels + 1, np.int64)
+    for k in range(levels):
+        offsets[k + 1] = offsets[k] + (m + spans[k] - 1) // spans[k]
+    cdef long long[::1] offset = offsets
+    radius_ = np.zeros(offsets[levels])
+    cdef double[::1] radius = radius_
+    width = 0.0
+    for k in range(m):
+        width = max(width, abs(samples[k, 0]), abs(samples[k, 1]))
+    slack = 1e-12 * max(width, 1.0)  # for the rounding of the distances
+    with nogil:
+        for k in range(levels):
+            for node in range(offset[k + 1] - offset[k]):
+                lo, hi = node * span_of[k], min((node + 1) * span_of[k], m) - 1
+                bound = 0.0
+                for j in range(lo, hi + 1):
+                    bound = max(bound, sqrt(_to_segment2(samples[j, 0], samples[j, 1], samples[lo, 0],
+                                                         samples[lo, 1], samples[hi, 0], samples[hi, 1])))
+                radius[offset[k] + node] = bound + slack
+    cdef long long[::1] stack = np.zeros(levels * _BRANCH + _BRANCH * 64, np.int64)  # (level, node) pairs, flat
+    best = 0
+    with nogil:
+        for i in range(nq):
+            qx, qy = q[i, 0], q[i, 1]
+            best2 = (qx - samples[best, 0]) ** 2 + (qy - samples[best, 1]) ** 2
+            reach = sqrt(best2) * (1.0 + 1e-12)
+            top = 0
+            for node in range(offset[levels] - offset[levels - 1]):
+                stack[top], stack[top + 1] = levels - 1, node
+                top += 2
+            while top:
+                top -= 2
+                depth, node = stack[top], stack[top + 1]
+                lo, hi = node * span_of[depth], min((node + 1) * span_of[depth], m) - 1
+                bound = reach + radius[offset[depth] + node]  # no sample of the run is nearer than best if
+                if _to_segment2(qx, qy, samples[lo, 0], samples[lo, 1], samples[hi, 0], samples[hi, 1]) > bound * bound:
+                    continue
+                if depth == 0:
+                    for j in range(lo, hi + 1):
+                        d2 = (qx - samples[j, 0]) ** 2 + (qy - samples[j, 1]) ** 2
+                        if d2 < best2 or (d2 == best2 and j < best):
+                            best2, best = d2, j
+                            reach = sqrt(best2) * (1.0 + 1e-12)
+                else:
+                    for k in range(min(_BRANCH, (hi - lo) // span_of[depth - 1] + 1) - 1, -1, -1):
+                        stack[top], stack[top + 1] = depth - 1, node * _BRANCH + k
+                        top += 2
+            found[i] = best
+    return out
+
+
+def frame_sums(const long long[::1] order, const double[::1] s, const double[::1] r, const double[::1] phi,
+               const double[:, ::1] points, double cx, double cy, double area):
+    """What :func:`gvgraster.coverage.frenet.build_cell_frame` keeps of a cell's
+    pixels in the order ``order`` (N,): their ``s``, ``r`` and ``phi`` in
+    that order, and the prefix sums (N + 1,), with a leading zero, of
+    ``m``, ``m s``, ``m s s``, ``m x``, ``m x s``, ``m y``, ``m y s``,
+    ``m (x x + y y)``, ``m r``, ``m r s`` and ``m r r``, where ``m = phi
+    area`` and (x, y) is the point less (cx, cy): one pass, each product and
+    sum rounded as numpy's would be (``np.cumsum`` adds in order)."""
+    cdef Py_ssize_t n = order.shape[0], i, k, q
+    out = np.empty((3, n)), np.empty((11, n + 1))
+    cdef double[:, ::1] sorted_ = out[0]
+    cdef double[:, ::1] cum = out[1]
+    cdef double m, si, ri, x, y, v[11]
+    with nogil:
+        for q in range(11):
+            cum[q, 0] = 0.0
+        for i in range(n):
+            k = order[i]
+            si, ri = s[k], r[k]
+            m = phi[k] * area
+            x, y = points[k, 0] - cx, points[k, 1] - cy
+            sorted_[0, i], sorted_[1, i], sorted_[2, i] = si, ri, phi[k]
+            v[0] = m
+            v[1] = m * si
+            v[2] = v[1] * si
+            v[3] = m * x
+            v[4] = v[3] * si
+            v[5] = m * y
+            v[6] = v[5] * si
+            v[7] = m * (x * x + y * y)
+            v[8] = m * ri
+            v[9] = v[8] * si
+            v[10] = v[8] * ri
+            for q in range(11):  # the first as np.cumsum has it: the value itself (a -0.0 stays -0.0)
+                cum[q, i + 1] = cum[q, i] + v[q] if i else v[q]
+    return out

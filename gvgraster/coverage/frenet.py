@@ -41,7 +41,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.ndimage import gaussian_filter1d
-from scipy.spatial import cKDTree
 
 from gvgraster._validate import positive_number
 from gvgraster.coverage import _frenet
@@ -120,8 +119,8 @@ class Curve:
     tangent_samples: np.ndarray
     _d1: BSpline
     _d2: BSpline | None
-    _tree: cKDTree
-    _tree_index: np.ndarray
+    _coarse_xy: np.ndarray
+    _coarse_index: np.ndarray
 
     @cached_property
     def _pieces(self):
@@ -209,34 +208,20 @@ class Curve:
 
         Notes
         -----
-        The nearest of the coarse samples (one per pixel of length, in a k-d
-        tree: the search slows down with the distance to a dense curve) is
-        refined by one step along its tangent and Newton steps on
-        ``(q - gamma(s)) . tau(s) = 0``, all kept between the neighbouring
-        coarse samples. Points beyond an end of an open curve project onto
+        The nearest of the coarse samples (one per pixel of length, found
+        by :func:`gvgraster.coverage._frenet.nearest_samples`, fastest for
+        points in raster order) is refined by one step along its tangent
+        and Newton steps on ``(q - gamma(s)) . tau(s) = 0``, all kept
+        between the neighbouring coarse samples (compiled, point by point,
+        on the spline's pieces). Points beyond an end of an open curve project onto
         that end (``s = 0`` or ``s = L``); their ``r`` is then the normal
         component of ``q - gamma(s)``. Cost O(Q log M).
         """
-        q = np.asarray(points, dtype=float).reshape(-1, 2)
-        idx = self._tree_index
-        nc = len(idx)
-        _, j = self._tree.query(q, workers=-1)
-        i = idx[j]
-        s_c = self.s_samples[idx]
-        s_i = s_c[j]
-        ds = np.einsum("ij,ij->i", q - self.xy_samples[i], self.tangent_samples[i])
-        prev = s_c[np.maximum(j - 1, 0)] - s_i
-        nxt = s_c[np.minimum(j + 1, nc - 1)] - s_i
-        if self.closed:
-            # The coarse samples cover [0, L); the neighbours wrap around.
-            prev = np.where(j > 0, prev, s_c[nc - 1] - self.length)
-            nxt = np.where(j < nc - 1, nxt, self.length - s_i)
-        # Newton on (q - gamma(s)) . tau(s) = 0, whose derivative is
-        # r kappa - 1: compiled, point by point, on the spline's pieces
+        q = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
         breaks, coef = self._pieces
         return _frenet.frenet_project(breaks, coef, self.closed, self.spline.k >= 2, self.length, self.s_samples,
-                                      self.u_samples, np.ascontiguousarray(q), s_i, i.astype(np.int64),
-                                      np.clip(ds, prev, nxt), prev, nxt, _NEWTON_STEPS)
+                                      self.u_samples, self.xy_samples, self.tangent_samples, self._coarse_index, q,
+                                      _frenet.nearest_samples(self._coarse_xy, q), _NEWTON_STEPS)
 
 
 def _power_basis(spline):
@@ -477,14 +462,12 @@ def fit_curve(curve, *, closed, resolution, sigma=DEFAULT_SIGMA):
         resolution=resolution,
         s_samples=_readonly(s),
         u_samples=_readonly(u),
-        xy_samples=_readonly(xy),
-        tangent_samples=_readonly(tau),
+        xy_samples=_readonly(np.ascontiguousarray(xy)),
+        tangent_samples=_readonly(np.ascontiguousarray(tau)),
         _d1=d1,
         _d2=d2,
-        # leaves of 64: the queries come from far off the curve; 30 % faster
-        # than 16 on 100by100_20's cells, the same nearest samples
-        _tree=cKDTree(xy[coarse], leafsize=64),
-        _tree_index=_readonly(coarse),
+        _coarse_xy=_readonly(np.ascontiguousarray(xy[coarse])),
+        _coarse_index=_readonly(coarse.astype(np.int64)),
     )
 
 
@@ -628,13 +611,6 @@ def _epsilon_bounds(s_sorted, r_sorted, length, resolution, closed):
     return width, np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
 
-def _prefix(values):
-    out = np.empty(len(values) + 1)
-    out[0] = 0.0
-    np.cumsum(values, out=out[1:])
-    return _readonly(out)
-
-
 def build_cell_frame(curve: ArrayLike, points: ArrayLike, phi: ArrayLike, *, closed: bool, resolution: float,
                      pixel_area: float | None = None, sigma: float = DEFAULT_SIGMA) -> CellFrame:
     """Project a cell's pixels onto its edge and precompute prefix sums.
@@ -693,15 +669,9 @@ def build_cell_frame(curve: ArrayLike, points: ArrayLike, phi: ArrayLike, *, clo
     quantum = _S_QUANTUM * resolution
     s = crv.wrap(np.round(s / quantum) * quantum)
     order = np.argsort(s, kind="stable")
-    s = s[order]
-    r = r[order]
-    ph = phi[order]
     center = pts.mean(axis=0)
-    xy = pts[order] - center
-    m = ph * area
-    ms = m * s
-    mx = m * xy[:, 0]
-    my = m * xy[:, 1]
+    (s, r, ph), cum = _frenet.frame_sums(order, s, r, np.ascontiguousarray(phi), np.ascontiguousarray(pts), *center,
+                                         area)
     width, eps_lo, eps_hi = _epsilon_bounds(s, r, crv.length, resolution, crv.closed)
     return CellFrame(
         curve=crv,
@@ -715,15 +685,15 @@ def build_cell_frame(curve: ArrayLike, points: ArrayLike, phi: ArrayLike, *, clo
         bin_width=width,
         eps_lo=_readonly(eps_lo),
         eps_hi=_readonly(eps_hi),
-        cum_m=_prefix(m),
-        cum_ms=_prefix(ms),
-        cum_ms2=_prefix(ms * s),
-        cum_mx=_prefix(mx),
-        cum_mxs=_prefix(mx * s),
-        cum_my=_prefix(my),
-        cum_mys=_prefix(my * s),
-        cum_mq2=_prefix(m * (xy[:, 0] ** 2 + xy[:, 1] ** 2)),
-        cum_mr=_prefix(m * r),
-        cum_mrs=_prefix(m * r * s),
-        cum_mr2=_prefix(m * r * r),
+        cum_m=_readonly(cum[0]),
+        cum_ms=_readonly(cum[1]),
+        cum_ms2=_readonly(cum[2]),
+        cum_mx=_readonly(cum[3]),
+        cum_mxs=_readonly(cum[4]),
+        cum_my=_readonly(cum[5]),
+        cum_mys=_readonly(cum[6]),
+        cum_mq2=_readonly(cum[7]),
+        cum_mr=_readonly(cum[8]),
+        cum_mrs=_readonly(cum[9]),
+        cum_mr2=_readonly(cum[10]),
     )
