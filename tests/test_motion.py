@@ -5,10 +5,13 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gvgraster.coverage.cspace import configuration_space
 from gvgraster.coverage.geodesic import Grid
-from gvgraster.coverage.motion import Drive, assign_goals, corners, legs_between, measure, paths_geojson
+from gvgraster.coverage.motion import (Drive, Motion, _closest_approach, assign_goals, corners, legs_between,
+                                       measure, paths_geojson)
 from gvgraster.frame import Frame
 from references import geodesic_distances, random_hole_map
 
@@ -115,3 +118,110 @@ def test_what_the_rows_measure():
     paths = paths_geojson(m, np.array([3, 4]))
     line = paths["features"][1]["geometry"]["coordinates"]
     assert line == [[8.5, 5.5], [8.5, 4.5], [8.5, 3.5]] and paths["features"][1]["properties"]["goal_cell"] == 4
+
+
+def motion_of(rows, robots):
+    """A Motion from rows (t, robot, x, y) in any order."""
+    t, robot, x, y = np.array(sorted(rows, key=lambda r: (r[0], r[1])), float).T
+    return Motion(t, robot.astype(np.int64), np.stack([x, y], axis=1), np.zeros(t.size, np.int64), ("start",), robots)
+
+
+def closest_pairs(m):
+    """[(distance, i, j, t)] of every pair i < j, by brute force: between
+    consecutive times of the two robots' rows both move linearly, and so does
+    their relative position p + s v, s in [0, 1], least at s = -p.v / v.v."""
+    out = []
+    for i, j in itertools.combinations(range(m.robots), 2):
+        times = np.union1d(m.rows_of(i)[0], m.rows_of(j)[0])
+        pos = m.at(times, [i, j])
+        rel = pos[:, 0] - pos[:, 1]
+        p, v = rel[:-1], np.diff(rel, axis=0)
+        vv = (v * v).sum(axis=1)
+        s = np.clip(-(p * v).sum(axis=1) / np.where(vv > 0, vv, 1.0), 0.0, 1.0)
+        d = np.r_[np.hypot(*rel[0]), np.hypot(*(p + s[:, None] * v).T)]
+        when = np.r_[times[0], times[:-1] + s * np.diff(times)]
+        out.append((d.min(), i, j, when[d.argmin()]))
+    return out
+
+
+def check_closest_approach(m, got):
+    """``got`` is the least of brute force, of a pair that comes that close, then."""
+    pairs = closest_pairs(m)
+    least = min(p[0] for p in pairs)
+    assert got["distance"] == pytest.approx(least, abs=1e-9)
+    i, j = got["robots"]
+    assert (i, j) in [(p[1], p[2]) for p in pairs if p[0] <= least + 1e-9]
+    where = m.at([got["t"]], [i, j])[0]
+    assert np.hypot(*(where[0] - where[1])) == pytest.approx(got["distance"], abs=1e-9)
+    assert 0.0 <= got["t"] <= m.makespan
+
+
+def random_motion(rng, k):
+    """Rows on a grid of half-integer times, at integer or at uniform
+    positions; some robots still, some with one row, some on top of the
+    robot before them, some driving its rows backwards (they cross)."""
+    tracks = []
+    on_grid = rng.random() < 0.5
+    for _ in range(k):
+        n = int(rng.integers(1, 8))
+        t = np.r_[0.0, np.sort(rng.choice(np.arange(1, 21), n - 1, replace=False)) / 2]
+        xy = rng.integers(0, 4, (n, 2)).astype(float) if on_grid else rng.uniform(0, 10, (n, 2))
+        kind = rng.random()
+        if kind < 0.15:
+            xy[:] = xy[0]  # rows, but still
+        elif tracks and kind < 0.22:
+            t, xy = tracks[-1]
+        elif tracks and kind < 0.3:
+            t, xy = tracks[-1][0], tracks[-1][1][::-1]
+        tracks.append((t, xy))
+    return motion_of([(ti, r, x, y) for r, (t, xy) in enumerate(tracks) for ti, (x, y) in zip(t, xy)], k)
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(2, 30), dt=st.sampled_from([0.01, 0.3, 1.0, 20.0]))
+def test_the_closest_approach_is_the_least_of_brute_force(seed, k, dt):
+    m = random_motion(np.random.default_rng(seed), k)
+    got = _closest_approach(m, 1.0, dt)
+    check_closest_approach(m, got)
+    i, j = got["robots"]
+    same = [(a, b) for a, b in itertools.combinations(range(k), 2)
+            if all(np.array_equal(u, v) for u, v in zip(m.rows_of(a), m.rows_of(b)))]
+    if same:  # on top of each other all along: ties at 0, exactly, to the smallest pair at its first time
+        assert got["distance"] == 0.0 and (i, j) <= min(same)
+        assert got["t"] == 0.0 or (i, j) < min(same)
+
+
+def test_the_closest_approach_of_robots_driving_close_together():
+    """An 8 x 8 formation, 1 apart, drives about 200 diagonally, its robots
+    ending up to 0.6 out of line, and a robot drives across it: many pairs
+    stay near the least distance, and the windows are halved."""
+    rng = np.random.default_rng(1)
+    start = np.stack(np.meshgrid(np.arange(8.0), np.arange(8.0)), axis=-1).reshape(-1, 2)
+    goal = start + 140 + rng.uniform(-0.3, 0.3, start.shape)
+    drive = Drive(np.r_[start, [[20.0, -5.0]]], 1.0, 0.5)
+    drive.step([(r, np.array([start[r], goal[r]])) for r in range(64)] + [(64, np.array([[20, -5], [100, 160]]))],
+               "go")
+    m = drive.motion()
+    check_closest_approach(m, _closest_approach(m, 1.0, 0.5))
+
+
+def test_the_closest_approach_by_hand():
+    """Robot 1 drives (0, 0) to (4, 0) in t 0 to 4; robot 2 waits at (3, 1)
+    until t = 1 and then drives to (1, 1) by t = 3: between t 1 and 3 robot
+    2 is (4 - 2t, 1) from robot 1, 1 apart at t = 2, between their rows.
+    Robot 0 stands far away; robots 3 and 4 stand 1.5 apart."""
+    rows = [(0, 0, 10, 10), (0, 1, 0, 0), (4, 1, 4, 0), (0, 2, 3, 1), (1, 2, 3, 1), (3, 2, 1, 1),
+            (0, 3, -5, 0), (0, 4, -5, 1.5)]
+    for dt in (0.1, 1.0, 10.0):
+        got = _closest_approach(motion_of(rows, 5), 1.0, dt)
+        assert got["robots"] == [1, 2]
+        assert got["distance"] == pytest.approx(1.0, abs=1e-12) and got["t"] == pytest.approx(2.0, abs=1e-12)
+    # robot 4 a whole 1 from robot 3: a tie at distance 1, which goes to the smaller pair, at its first time
+    rows[-1] = (0, 4, -5, 1)
+    assert _closest_approach(motion_of(rows, 5), 1.0, 1.0) == {"distance": 1.0, "robots": [1, 2], "t": 2.0}
+    rows[-1] = (0, 4, -5, 0)
+    assert _closest_approach(motion_of(rows, 5), 1.0, 1.0) == {"distance": 0.0, "robots": [3, 4], "t": 0.0}
+    # nobody moves; one robot
+    assert _closest_approach(motion_of([(0, 0, 0, 0), (0, 1, 3, 4), (0, 2, 9, 9)], 3), 1.0, 1.0) == \
+        {"distance": 5.0, "robots": [0, 1], "t": 0.0}
+    assert _closest_approach(motion_of([(0, 0, 0, 0), (2, 0, 1, 1)], 1), 1.0, 1.0) is None

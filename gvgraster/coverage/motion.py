@@ -38,6 +38,7 @@ from functools import cached_property
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
 
 from gvgraster._raster import segments_clear
 from gvgraster.coverage.cspace import CSpace
@@ -370,39 +371,106 @@ def through_walls(frame: Frame, free: np.ndarray, a: np.ndarray, b: np.ndarray, 
 
 
 def _closest_approach(motion: Motion, max_speed: float, dt: float) -> dict | None:
-    """The least distance between two robots' centres over the whole
-    motion, positions linear between rows: found among the pairs that come
-    within ``max_speed * dt`` of the least distance at times ``dt`` apart
-    (no robot moves faster), then exactly between their rows."""
+    """The least distance between two robots' centres over the whole motion.
+
+    Positions are linear in time between a robot's rows, and still after its
+    last row. The result is exact, not sampled. Time is cut into windows; in
+    a window every robot stays inside the bounding box of its positions at
+    the window's ends and at its rows in between, so only pairs whose boxes
+    come within ``D``, the least distance found so far (at first, that of
+    the nearest pair at t = 0), can come closer than ``D`` in it; a
+    ``cKDTree`` finds them. For each of these pairs the relative position is
+    linear between consecutive times among the window's ends and both
+    robots' rows in it, and its least length on every such piece has a
+    closed form. The windows start ``makespan / 64`` long (or ``dt``, if
+    longer) and are halved, down to ``dt``, while they hold many more
+    pairs' times than rows (robots driving close together). The boxes come
+    from the rows themselves: ``max_speed`` is not needed.
+
+    Returns
+    -------
+    dict or None
+        ``distance``, ``robots`` [i, j] with i < j and ``t``; None for fewer
+        than two robots. Of pairs equally close, the smallest (i, j) is
+        given, at its earliest time of least distance.
+    """
     k = motion.robots
     if k < 2:
         return None
-    times = np.arange(0.0, motion.makespan + dt, dt)
-    pos = motion.at(times)  # (T, K, 2)
-    upper = np.triu(np.ones((k, k), bool), 1)
-    least = np.full((k, k), np.inf)
-    for chunk in np.array_split(np.arange(len(times)), max(1, len(times) * k * k // 4_000_000)):
-        d = np.hypot(*np.moveaxis(pos[chunk, :, None, :] - pos[chunk, None, :, :], -1, 0))
-        least = np.minimum(least, d.min(axis=0))
-    least[~upper] = np.inf
-    best = {"distance": np.inf, "robots": [0, 1], "t": 0.0}
-    for i, j in zip(*np.nonzero(least <= least.min() + max_speed * dt)):
-        ti, _ = motion.rows_of(i)
-        tj, _ = motion.rows_of(j)
-        t = np.union1d(ti, tj)
-        p = motion.at(t, [i, j])
-        rel = p[:, 0] - p[:, 1]
-        d0, d1 = rel[:-1], rel[1:]
-        span = d1 - d0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tau = np.clip(-(d0 * span).sum(axis=1) / (span * span).sum(axis=1), 0.0, 1.0)
-        tau = np.nan_to_num(tau)
-        close = np.hypot(*(d0 + tau[:, None] * span).T) if len(t) > 1 else np.hypot(*rel.T)
-        at = int(np.argmin(close))
-        if close[at] < best["distance"]:
-            when = t[at] + tau[at] * (t[at + 1] - t[at]) if len(t) > 1 else t[0]
-            best = {"distance": float(close[at]), "robots": [int(i), int(j)], "t": float(when)}
-    return best
+    rows = motion.by_robot
+    t, xy, bounds = motion.t[rows], motion.xy[rows], motion.bounds
+    times = np.unique(motion.t)
+    key = motion.robot[rows] * times.size + np.searchsorted(times, t)  # (robot, time) of the rows, sorted
+    everyone = np.arange(k)
+
+    def at(who, when):
+        """The positions of robots ``who`` at times ``when`` (broadcast)."""
+        i = np.searchsorted(key, who * times.size + np.searchsorted(times, when, "right")) - 1
+        i = np.maximum(i, bounds[who])  # the last row at or before `when`, else the first
+        j = np.minimum(i + 1, bounds[who + 1] - 1)
+        span = t[j] - t[i]
+        f = np.clip((when - t[i]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+        return xy[i] + f[..., None] * (xy[j] - xy[i])
+
+    slack = 1e-9 * (1.0 + np.abs(xy).max())  # for the rounding of the boxes and of the tree
+    least = cKDTree(xy[bounds[:-1]]).query(xy[bounds[:-1]], 2)[0][:, 1].min()
+    best = (np.inf, 0, 1, 0.0)  # (distance, i, j, t)
+    edges = np.linspace(0.0, motion.makespan, int(np.clip(motion.makespan // dt, 1, 64)) + 1)
+    windows = list(zip(edges[:-1], edges[1:]))[::-1]  # a stack, the earliest on top
+    while windows:
+        t0, t1 = windows.pop()
+        # every robot's rows at times in [t0, t1], and its box there
+        first = np.searchsorted(key, everyone * times.size + np.searchsorted(times, t0))
+        count = np.searchsorted(key, everyone * times.size + np.searchsorted(times, t1, "right")) - first
+        ends = at(everyone[:, None], np.array([t0, t1]))
+        lo, hi = ends.min(axis=1), ends.max(axis=1)
+        inside, has = _ranges(first, count), count > 0
+        if inside.size:
+            runs = (np.cumsum(count) - count)[has]
+            lo[has] = np.minimum(lo[has], np.minimum.reduceat(xy[inside], runs))
+            hi[has] = np.maximum(hi[has], np.maximum.reduceat(xy[inside], runs))
+        c, h = (hi + lo) / 2, (hi - lo) / 2
+        a, b = cKDTree(c).query_pairs(least + 2 * np.hypot(*h.T).max() + slack, output_type="ndarray").T
+        near = np.hypot(*np.maximum(np.abs(c[a] - c[b]) - h[a] - h[b], 0.0).T) <= least + slack
+        a, b = a[near], b[near]
+        size = 2 * a.size + count[a].sum() + count[b].sum()  # the pairs' times
+        if size > 16 * (k + inside.size) and t1 - t0 >= 2 * dt:
+            windows += [((t0 + t1) / 2, t1), (t0, (t0 + t1) / 2)]
+            continue
+        if not a.size:
+            continue
+        # every pair's times: the window's ends and both robots' rows in it
+        m = np.arange(a.size)
+        pair = np.concatenate([m, m, np.repeat(m, count[a]), np.repeat(m, count[b])])
+        when = np.concatenate([np.full(a.size, t0), np.full(a.size, t1),
+                               t[_ranges(first[a], count[a])], t[_ranges(first[b], count[b])]])
+        order = np.lexsort((when, pair))
+        pair, when = pair[order], when[order]
+        rel = at(a[pair], when) - at(b[pair], when)
+        s = np.flatnonzero(pair[1:] == pair[:-1])  # the pieces, from s to s + 1
+        d, f = _nearest_on_segments(rel[s], rel[s + 1])
+        tt = when[s] + f * (when[s + 1] - when[s])
+        i, j = a[pair[s]], b[pair[s]]
+        p = np.lexsort((tt, j, i, d))[0]
+        best = min(best, (float(d[p]), int(i[p]), int(j[p]), float(tt[p])))
+        least = min(least, best[0])
+    distance, i, j, when = best
+    return {"distance": distance, "robots": [i, j], "t": when}
+
+
+def _nearest_on_segments(p, q):
+    """(d, f) (S,): for every row of ``p`` and ``q`` (S, 2), the least length
+    ``d`` of ``p + f * (q - p)`` over f in [0, 1], and that f (0 if q = p)."""
+    span = q - p
+    length2 = (span * span).sum(axis=1)
+    f = np.clip(-(p * span).sum(axis=1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.hypot(*(p + f[:, None] * span).T), f
+
+
+def _ranges(start, count):
+    """The ranges ``start[i] + arange(count[i])``, one after the other."""
+    stop = np.cumsum(count)
+    return np.repeat(start - stop + count, count) + np.arange(stop[-1] if stop.size else 0)
 
 
 def _moves(motion: Motion):
