@@ -15,6 +15,7 @@
 """
 
 from libc.float cimport DBL_MIN
+from libc.stdlib cimport free, malloc
 from libc.math cimport fmod, hypot, sqrt
 
 import numpy as np
@@ -131,7 +132,7 @@ def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint 
     cdef double[::1] r_out = r_
     cdef double point[2]
     cdef double tangent[2]
-    cdef double kappa, dx, dy, r, x, start, lo, hi
+    cdef double kappa, dx, dy, r, x, moved, start, lo, hi
     with nogil:
         for i in range(nq):
             j = nearest[i]
@@ -151,7 +152,10 @@ def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint 
                 _frame_at(&c, _wrap(start + x, length, closed), &at, &piece, point, tangent, &kappa)
                 dx, dy = q[i, 0] - point[0], q[i, 1] - point[1]
                 r = dx * tangent[1] - dy * tangent[0]  # v = (tau_y, -tau_x)
-                x = min(max(x + (dx * tangent[0] + dy * tangent[1]) / max(1.0 - r * kappa, 0.1), lo), hi)
+                moved = min(max(x + (dx * tangent[0] + dy * tangent[1]) / max(1.0 - r * kappa, 0.1), lo), hi)
+                if moved == x:  # a fixed point: the steps left would give x again (the hints change no result)
+                    break
+                x = moved
             s_out[i] = _wrap(start + x, length, closed)
             _frame_at(&c, s_out[i], &at, &piece, point, tangent, &kappa)
             r_out[i] = (q[i, 0] - point[0]) * tangent[1] - (q[i, 1] - point[1]) * tangent[0]
@@ -254,6 +258,10 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
     return out
 
 
+cdef struct Pixel:
+    double s, r, phi, x, y
+
+
 def frame_sums(const long long[::1] order, const double[::1] s, const double[::1] r, const double[::1] phi,
                const double[:, ::1] points, double cx, double cy, double area):
     """What :func:`gvgraster.coverage.frenet.build_cell_frame` keeps of a cell's
@@ -261,33 +269,54 @@ def frame_sums(const long long[::1] order, const double[::1] s, const double[::1
     that order, and the prefix sums (N + 1,), with a leading zero, of
     ``m``, ``m s``, ``m s s``, ``m x``, ``m x s``, ``m y``, ``m y s``,
     ``m (x x + y y)``, ``m r``, ``m r s`` and ``m r r``, where ``m = phi
-    area`` and (x, y) is the point less (cx, cy): one pass, each product and
-    sum rounded as numpy's would be (``np.cumsum`` adds in order)."""
+    area`` and (x, y) is the point less (cx, cy): each product and sum
+    rounded as numpy's would be (``np.cumsum`` adds in order). The pixels
+    are first packed in their own order, so that reading them in ``order``
+    costs one cache line a pixel, not five."""
     cdef Py_ssize_t n = order.shape[0], i, k, q
     out = np.empty((3, n)), np.empty((11, n + 1))
     cdef double[:, ::1] sorted_ = out[0]
     cdef double[:, ::1] cum = out[1]
     cdef double m, si, ri, x, y, v[11]
-    with nogil:
-        for q in range(11):
-            cum[q, 0] = 0.0
-        for i in range(n):
-            k = order[i]
-            si, ri = s[k], r[k]
-            m = phi[k] * area
-            x, y = points[k, 0] - cx, points[k, 1] - cy
-            sorted_[0, i], sorted_[1, i], sorted_[2, i] = si, ri, phi[k]
-            v[0] = m
-            v[1] = m * si
-            v[2] = v[1] * si
-            v[3] = m * x
-            v[4] = v[3] * si
-            v[5] = m * y
-            v[6] = v[5] * si
-            v[7] = m * (x * x + y * y)
-            v[8] = m * ri
-            v[9] = v[8] * si
-            v[10] = v[8] * ri
-            for q in range(11):  # the first as np.cumsum has it: the value itself (a -0.0 stays -0.0)
-                cum[q, i + 1] = cum[q, i] + v[q] if i else v[q]
+    cdef double* row[11]
+    cdef double* out_s = &sorted_[0, 0]
+    cdef double* out_r = &sorted_[1, 0]
+    cdef double* out_phi = &sorted_[2, 0]
+    cdef Pixel* pixel = <Pixel*>malloc(max(n, 1) * sizeof(Pixel))
+    cdef Pixel* p
+    if pixel == NULL:
+        raise MemoryError()
+    for q in range(11):
+        row[q] = &cum[q, 0]
+    try:
+        with nogil:
+            for k in range(n):
+                pixel[k].s, pixel[k].r, pixel[k].phi = s[k], r[k], phi[k]
+                pixel[k].x, pixel[k].y = points[k, 0] - cx, points[k, 1] - cy
+            for q in range(11):
+                row[q][0] = 0.0
+            for i in range(n):
+                p = &pixel[order[i]]
+                si, ri, x, y = p.s, p.r, p.x, p.y
+                m = p.phi * area
+                out_s[i], out_r[i], out_phi[i] = si, ri, p.phi
+                v[0] = m
+                v[1] = m * si
+                v[2] = v[1] * si
+                v[3] = m * x
+                v[4] = v[3] * si
+                v[5] = m * y
+                v[6] = v[5] * si
+                v[7] = m * (x * x + y * y)
+                v[8] = m * ri
+                v[9] = v[8] * si
+                v[10] = v[8] * ri
+                if i == 0:  # as np.cumsum has it: the value itself (a -0.0 stays -0.0)
+                    for q in range(11):
+                        row[q][1] = v[q]
+                else:
+                    for q in range(11):
+                        row[q][i + 1] = row[q][i] + v[q]
+    finally:
+        free(pixel)
     return out
