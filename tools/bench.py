@@ -7,6 +7,7 @@
     python tools/bench.py --sizes "" --kernel ../shared/maps-public/nav2/100by100_20.yaml   # one Dijkstra pass
     python tools/bench.py --sizes "" --cover MAP --against OTHER/bin/python   # cover against another version
     python tools/bench.py --sizes 1024,2048,4096 --skip-naive --cover MAP --doc docs/performance.md   # regenerate it
+    python tools/bench.py --sizes "" --scale 4096 --repeat 3   # the paper's controller, 1000 robots, a floor plan
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -37,6 +38,16 @@ default, which the command turns off. ``--against PYTHON`` also times
 checkout, such as the last release) and prints cover over it, so that a
 change's cost is measured in one interleaved run.
 
+``--scale SIZE`` times the paper's controller at scale: ``gvgraster cover``
+with 1000 robots, ``--method paper --law centroid --no-polish --no-merge
+--steps 201`` on tools/make_maps.py's floor plan of SIZE x SIZE pixels,
+interleaved with the EDT process on it, and prints, besides the whole
+process against the EDT (target <= 7), run.json's ``seconds.frames``
+(target <= 5 s at 4096) and ``seconds.coverage`` per step (target <= 5 ms),
+trajectory.csv's size (target <= 30 MB) and the time its writer takes for
+the same rows in this process (target <= 1 s), checked to give the run's
+file byte for byte.
+
 ``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
 the map's free pixels from 1, 20 and 200 random sources: scipy's
 ``dijkstra(min_only=True)`` on the grid's sparse matrix against
@@ -52,6 +63,7 @@ the file as it was.
 """
 
 import argparse
+import json
 import os
 import platform
 import resource
@@ -68,6 +80,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from make_maps import floor_plan  # noqa: E402
 from realmaps import DEFAULT_MAPS, ROOT, find_maps  # noqa: E402
 
 # The reference processes: read the map's image with OpenCV (a ROS YAML's
@@ -288,6 +301,54 @@ def bench_kernel(path, repeat):
             f"({seconds['scipy'] / seconds['grid']:.2f}x); equal distances: {same}")
 
 
+SCALE = ["--robots", 1000, "--seed", 3, "--method", "paper", "--law", "centroid", "--no-polish", "--no-merge",
+         "--steps", 201]
+
+
+def trajectory_writer_seconds(folder):
+    """Seconds that gvgraster's writer takes for the rows of
+    ``folder``/trajectory.csv, in this process; and whether it wrote the
+    same bytes."""
+    import pyarrow.csv
+
+    sys.path.insert(0, str(ROOT))  # this checkout's gvgraster, as the processes run it
+    from gvgraster.io.output import write_csv
+
+    path = folder / "trajectory.csv"
+    table = pyarrow.csv.read_csv(path, convert_options=pyarrow.csv.ConvertOptions(
+        column_types={"t": "string", "x": "string", "y": "string"}))  # the written digits, as written
+    cols = {name: table[name].to_numpy() for name in table.column_names}
+    words, phase = np.unique(cols["phase"].astype(str), return_inverse=True)
+    columns = [cols["step"], cols["t"].astype(float), phase, cols["robot"], cols["x"].astype(float),
+               cols["y"].astype(float), cols["cell"]]
+    again = folder.parent / f"{folder.name}-trajectory.csv"
+    t = time.perf_counter()
+    write_csv(again, "step,t,phase,robot,x,y,cell", columns, "dfwdffd", list(words))
+    seconds = time.perf_counter() - t
+    same = again.read_bytes() == path.read_bytes()
+    again.unlink()
+    return seconds, same
+
+
+def bench_scale(size, repeat, tmp):
+    """The paper's controller with 1000 robots on a floor plan (see --scale)."""
+    path = tmp / f"floor{size}.png"
+    cv2.imwrite(str(path), floor_plan(size))
+    say(f"cover on the {size} x {size} floor plan, {' '.join(map(str, SCALE))}:")
+    results = medians({**references(path), "cover": partial(cover_process, path, SCALE)}, repeat, tmp)
+    show(results)
+    runs = sorted(tmp.glob("cover-*"))
+    seconds = [json.loads((out / "run.json").read_text())["seconds"] for out in runs]
+    frames = float(np.median([s["frames"] for s in seconds]))
+    step = float(np.median([s["coverage"] for s in seconds])) / 201
+    megabytes = (runs[-1] / "trajectory.csv").stat().st_size / 1e6
+    writer, same = trajectory_writer_seconds(runs[-1])
+    say(f"  ratio cover / edt = {results['cover'][0] / reference(results):5.2f}  (target <= 7)")
+    say(f"  frames {frames:.2f} s (target <= 5), a coverage step {1e3 * step:.2f} ms (target <= 5), "
+        f"trajectory.csv {megabytes:.1f} MB (target <= 30), written in {writer:.2f} s (target <= 1; "
+        f"{'the same bytes' if same else 'OTHER BYTES'})")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="4096", help="comma-separated map sizes (default 4096)")
@@ -298,6 +359,8 @@ def main(argv=None):
     parser.add_argument("--public", nargs="?", const=DEFAULT_MAPS, type=Path, metavar="DIR",
                         help=f"also time cover on every public map (default folder {DEFAULT_MAPS})")
     parser.add_argument("--kernel", type=Path, metavar="MAP", help="time one Dijkstra pass on this map")
+    parser.add_argument("--scale", type=int, metavar="SIZE",
+                        help="time the paper's controller with 1000 robots on a SIZE x SIZE floor plan")
     parser.add_argument("--hugepages", action="store_true",
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     parser.add_argument("--against", metavar="PYTHON",
@@ -332,6 +395,9 @@ def main(argv=None):
             say("size   gvg seconds per Mpx   / at the smallest size")
             for size, t in per_pixel.items():
                 say(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
+        if args.scale:
+            (tmp / "scale").mkdir()
+            bench_scale(args.scale, args.repeat, tmp / "scale")
         ratios = {}
         for i, (path, extra) in enumerate(covers):
             say(f"cover {shown(path)} {' '.join(extra)}:")

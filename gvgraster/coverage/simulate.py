@@ -159,13 +159,15 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     frame = gvg.frame
     n_cells = int(group.max())
     frames, starts, insides, order = [], [], [], []
-    flat_cells = cells.ravel()
+    # a stable sort of 16-bit labels is numpy's radix sort: the same order, three times as fast
+    flat_cells = cells.ravel().astype(np.uint16 if n_cells < 2**16 else np.int64)
     pixel_order = np.argsort(flat_cells, kind="stable")
-    bounds = np.searchsorted(flat_cells[pixel_order], np.arange(n_cells + 2))
+    bounds = np.r_[0, np.cumsum(np.bincount(flat_cells, minlength=n_cells + 1))]  # cell c: bounds[c]:bounds[c + 1]
     for cid in range(1, n_cells + 1):
-        rr, cc = np.divmod(pixel_order[bounds[cid]:bounds[cid + 1]], cells.shape[1])
+        pixels = pixel_order[bounds[cid]:bounds[cid + 1]]
+        rr, cc = np.divmod(pixels, cells.shape[1])
         curve, closed = group_curve(gvg.graph, set(np.flatnonzero(group == cid).tolist()))
-        frames.append(build_cell_frame(curve, frame.centres(rr, cc), phi[rr, cc], closed=closed,
+        frames.append(build_cell_frame(curve, frame.centres(rr, cc), phi.ravel()[pixels], closed=closed,
                                        resolution=frame.resolution, pixel_area=frame.pixel_area))
         mine = np.flatnonzero(cell_of == cid)
         order.extend(mine.tolist())
