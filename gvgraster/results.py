@@ -104,14 +104,22 @@ def _cells_under(run, xy):
     return out
 
 
-def _write_trajectory(path, run):
-    """trajectory.csv: (step, t, phase, robot, x, y, cell) for every row of
-    the motion (:class:`gvgraster.coverage.motion.Motion`), in order of time, then
-    robot; ``step`` the index of the row's time among all rows' times."""
+def _write_trajectory(folder, run, kind):
+    """trajectory.csv (or, ``kind`` parquet, trajectory.parquet): (step, t,
+    phase, robot, x, y, cell) for every row of the motion
+    (:class:`gvgraster.coverage.motion.Motion`), in order of time, then robot;
+    ``step`` the index of the row's time among all rows' times."""
     motion = run.motion
-    write_csv(path, "step,t,phase,robot,x,y,cell",
-              [motion.step, motion.t, motion.phase, motion.robot, motion.xy[:, 0], motion.xy[:, 1],
-               _cells_under(run, motion.xy)], "dfwdffd", motion.phases)
+    columns = {"step": motion.step, "t": motion.t, "phase": motion.phase, "robot": motion.robot,
+               "x": motion.xy[:, 0], "y": motion.xy[:, 1], "cell": _cells_under(run, motion.xy)}
+    if kind == "csv":
+        write_csv(folder / "trajectory.csv", ",".join(columns), list(columns.values()), "dfwdffd", motion.phases)
+        return
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns["phase"] = pa.DictionaryArray.from_arrays(pa.array(motion.phase, pa.int32()), pa.array(motion.phases))
+    pq.write_table(pa.table(columns), folder / "trajectory.parquet", compression="zstd")
 
 
 def _allocation(run):
@@ -194,10 +202,12 @@ def check_animate(animate: str) -> str:
     return animate
 
 
-def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, animate: str = "off") -> None:
+def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, animate: str = "off",
+                      trajectory: str = "csv") -> None:
     """Write every file of a :class:`gvgraster.pipeline.CoverRun` into
-    ``folder``; with ``animate`` gif or mp4 also coverage.gif or coverage.mp4."""
-    animate = check_animate(animate)
+    ``folder``; with ``animate`` gif or mp4 also coverage.gif or coverage.mp4;
+    with ``trajectory`` parquet trajectory.parquet instead of trajectory.csv."""
+    animate, trajectory = check_animate(animate), check("trajectory", trajectory)
     cells = run.cells
     merged = (run.group != np.arange(run.group.size)).any()
     # cells.png holds the (merged, renumbered) cells the robots cover;
@@ -207,7 +217,7 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
         write_png(folder / "gvg_cells.png", run.map_gvg.cells.astype(np.uint16))
     allocation = _allocation(run)
     write_json(folder / "allocation.json", allocation)
-    _write_trajectory(folder / "trajectory.csv", run)
+    _write_trajectory(folder, run, trajectory)
     write_json(folder / "paths.geojson", paths_geojson(run.motion, _cells_under(run, run.motion.last)))
     with open(folder / "cost.csv", "w", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
@@ -227,7 +237,7 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
 
 
 def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool = True, animate: str = "off",
-                  force: bool = False) -> Path:
+                  trajectory: str = "csv", force: bool = False) -> Path:
     """Write a :func:`gvgraster.cover` result into ``folder``, which
     appears whole or not at all.
 
@@ -240,6 +250,9 @@ def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool 
     animate : {"off", "gif", "mp4"}
         Also write the run as coverage.gif, or coverage.mp4 (which needs the
         imageio-ffmpeg package).
+    trajectory : {"csv", "parquet"}
+        Write the rows as trajectory.csv, or as trajectory.parquet (exact
+        values, a third the size).
     force : bool
         Replace a folder that already holds a result (never one that holds
         the map or another input of the run).
@@ -251,9 +264,9 @@ def write_results(result: CoverRun, folder: str | os.PathLike, *, figures: bool 
     """
     inputs = [result.map_gvg.occupancy.source] + [result.settings.get(k) for k in ("start", "density_image")]
     inputs = [p for p in inputs if isinstance(p, (str, Path))]
-    animate = check_animate(animate)
+    animate, trajectory = check_animate(animate), check("trajectory", trajectory)
     with atomic_output_dir(folder, force=force, inputs=inputs) as tmp:
-        write_cover_files(tmp, result, figures=figures, animate=animate)
+        write_cover_files(tmp, result, figures=figures, animate=animate, trajectory=trajectory)
     return Path(folder)
 
 

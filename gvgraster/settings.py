@@ -221,6 +221,9 @@ SETTINGS = (
             "coverage.mp4 (needs the imageio-ffmpeg package); the flag alone means gif (after the map, "
             "or followed by a value)",
             choices=("off", "gif", "mp4"), const="gif", commands=("cover",), group="output"),
+    Setting("trajectory", "choice", "csv", "how the rows of what the robots drive are written: csv = "
+            "trajectory.csv (six decimals); parquet = trajectory.parquet (the same columns, exact values; a "
+            "third the size, for large runs)", choices=("csv", "parquet"), commands=("cover",), group="output"),
 )
 
 #: Every setting by its name.

@@ -1,7 +1,7 @@
 """An independent check that robots could drive the plan of a ``gvgraster cover`` folder.
 
 Written from the output format alone (nothing of gvgraster is imported): it
-reads ``free.png``, ``cells.png``, ``run.json``, ``trajectory.csv``,
+reads ``free.png``, ``cells.png``, ``run.json``, ``trajectory.csv`` (or ``.parquet``),
 ``paths.geojson`` and ``route_graph.geojson`` and measures
 
 * every move of the trajectory, every segment of the paths and every chord of
@@ -73,7 +73,7 @@ def read_folder(folder):
         "robot_radius": float(settings["robot_radius"]),
         "max_step": float(settings["max_speed"]) * float(settings["dt"]),
         "run": run,
-        "robots": read_trajectory(folder / "trajectory.csv"),
+        "robots": read_trajectory(trajectory_file(folder)),
     }
 
 
@@ -97,19 +97,33 @@ def clearance_of(free, resolution):
     return ndi.distance_transform_edt(padded)[1:-1, 1:-1] * resolution
 
 
+def trajectory_file(folder):
+    """The folder's trajectory.csv, or its trajectory.parquet (``--trajectory parquet``)."""
+    csv_file = Path(folder) / "trajectory.csv"
+    return csv_file if csv_file.exists() else csv_file.with_suffix(".parquet")
+
+
 def read_trajectory(path):
-    """Each robot's rows of trajectory.csv, sorted by (t, step).
+    """Each robot's rows of trajectory.csv (or of trajectory.parquet, which
+    holds the same columns), sorted by (t, step).
 
     Returns
     -------
     dict
         {robot id: {"t": (n,) float, "xy": (n, 2) float}}.
     """
+    path = Path(path)
     rows = {}
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            key = (float(row["t"]), int(row["step"]))
-            rows.setdefault(int(row["robot"]), []).append((key, float(row["x"]), float(row["y"])))
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path, columns=["step", "t", "robot", "x", "y"]).to_pydict()
+        records = zip(table["step"], table["t"], table["robot"], table["x"], table["y"])
+    else:
+        with open(path, newline="") as f:
+            records = [(row["step"], row["t"], row["robot"], row["x"], row["y"]) for row in csv.DictReader(f)]
+    for step, t, robot, x, y in records:
+        rows.setdefault(int(robot), []).append(((float(t), int(step)), float(x), float(y)))
     robots = {}
     for k in sorted(rows):
         ordered = sorted(rows[k])

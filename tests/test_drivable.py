@@ -11,6 +11,7 @@ drives its transfers along the GVG and every step of its controller;
 ``--motion phases`` with the defaults drives every geodesic Lloyd step.
 """
 
+import csv
 import json
 
 import numpy as np
@@ -95,3 +96,25 @@ def test_default_cover_on_every_public_map(tmp_path):
     for i, path in enumerate(public_maps()):
         ratios[str(path.relative_to(PUBLIC))] = _ratio(_drivable(_cover(path, tmp_path / str(i), []), bound=True))
     assert np.median(list(ratios.values())) <= MEDIAN, ratios
+
+
+def test_trajectory_parquet_holds_the_csvs_rows_exactly(tmp_path):
+    """--trajectory parquet writes trajectory.parquet instead of trajectory.csv: the
+    same rows, their exact values (the CSV's to six decimals), and as drivable."""
+    import pyarrow.parquet as pq
+
+    flags = ["--robots", "12", "--motion", "phases"]
+    as_csv = _cover(MAPS / "rooms_doors.png", tmp_path / "csv", flags)
+    as_parquet = _cover(MAPS / "rooms_doors.png", tmp_path / "parquet", flags + ["--trajectory", "parquet"])
+    assert not (as_parquet / "trajectory.csv").exists() and not (as_csv / "trajectory.parquet").exists()
+    table = pq.read_table(as_parquet / "trajectory.parquet").to_pydict()
+    with open(as_csv / "trajectory.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(table) == list(rows[0]) and len(table["t"]) == len(rows)
+    for name in ("step", "robot", "cell"):
+        assert table[name] == [int(row[name]) for row in rows]
+    assert table["phase"] == [row["phase"] for row in rows]
+    for name in ("t", "x", "y"):
+        assert [f"{v:.6f}" for v in table[name]] == [row[name] for row in rows]
+    assert len(set(table["x"]) - {float(row["x"]) for row in rows}) > 0  # more than six decimals
+    _drivable(as_parquet, bound=False)
