@@ -2,7 +2,8 @@
 
 The references are hand computations (centroids, quarter points), a 1D
 centroidal fixed point computed here by brute force, H summed pixel by pixel
-over boolean masks, and invariants on random runs.
+over boolean masks, invariants on random runs, and, for run_coverage's
+compiled steps, the per-cell functions step by step (to the last bit).
 """
 
 import numpy as np
@@ -466,6 +467,117 @@ def test_step_does_not_modify_inputs_and_keeps_order():
     np.testing.assert_array_equal(s, s0)
     np.testing.assert_array_equal(d, d0)
     assert np.array_equal(np.argsort(s1), np.argsort(s))
+
+
+# ---------------------------------------------------------------------------
+# run_coverage's compiled steps against the per-cell functions
+
+
+def stepwise_run(frames, starts, insides, *, steps, law, gain=0.1, dt=1.0):
+    """run_coverage's history, step by step: coverage_step in every cell,
+    then positions and cell_cost (the plain statement of the run)."""
+    state = [place_robots(f, np.reshape(xy, (-1, 2)), inside=ins) for f, xy, ins in zip(frames, starts, insides)]
+    hist = []
+    for t in range(steps + 1):
+        if t:
+            state = [coverage_step(f, s, d, gain=gain, dt=dt, inside=ins, law=law)
+                     for f, (s, d), ins in zip(frames, state, insides)]
+        hist.append((np.concatenate([positions(f, s, d) for f, (s, d) in zip(frames, state)]),
+                     np.concatenate([s for s, _ in state]), np.concatenate([d for _, d in state]),
+                     [cell_cost(f, s, d) for f, (s, d) in zip(frames, state)]))
+    return [np.array(h) for h in zip(*hist)]
+
+
+def cells_for_runs():
+    """Cells of every kind, with robots where the run's special cases are:
+    both ends of an open edge and beyond them, across s = 0 on a loop (whose
+    order along s then turns), two robots at one point, a region without
+    mass, a cell without robots, and edges of degree 1 and 2."""
+    out = []
+    cell, edge = corridor(60, 9)
+    phi = 0.2 + cell.points[:, 0] / 30.0
+    out.append((cell, frame_of(cell, edge, phi), [edge[0], edge[-1], [-3.0, 8.0], [30.0, 1.0]]))
+    cell, edge = annulus(20.0, 5.0)
+    c = cell.mask.shape[0] / 2
+    ang = np.array([-0.3, 0.05, 0.1, 2.0, 2.0])
+    out.append((cell, frame_of(cell, edge, closed=True),
+                np.c_[c + 21 * np.cos(ang), c + 21 * np.sin(ang)]))
+    cell, edge = annulus(25.0, 6.0, t0=-1.5, t1=1.0, clockwise=True)
+    x, y = cell.points.T
+    out.append((cell, frame_of(cell, edge, 1e-8 * ((x - 10) ** 2 + (y - 40) ** 2)), cell.points[[0, 40, -1]]))
+    cell, edge = corridor(40, 5)
+    out.append((cell, frame_of(cell, edge), np.zeros((0, 2))))
+    phi = (cell.points[:, 0] > 25).astype(float)
+    out.append((cell, frame_of(cell, edge, phi), [[5.0, 2.5], [30.0, 2.5]]))
+    cell, _ = corridor(4, 3)
+    for edge in ([[0.5, 1.5], [3.5, 1.5]], [[0.5, 1.5], [1.5, 1.5], [2.5, 1.5]]):
+        out.append((cell, frame_of(cell, np.array(edge)), [[1.0, 1.0], [3.0, 2.0]]))
+    return out
+
+
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("with_inside", [True, False])
+def test_run_equals_the_per_cell_steps_to_the_last_bit(law, with_inside):
+    # run_coverage does all cells' steps at once, compiled; the per-cell
+    # functions are the reference, and the arithmetic is the same.
+    cells = cells_for_runs()
+    frames = [f for _, f, _ in cells]
+    starts = [xy for _, _, xy in cells]
+    assert [f.curve.spline.k for f in frames] == [3, 3, 3, 3, 3, 1, 2] and frames[1].closed
+    insides = [cell.inside if with_inside else None for cell, _, _ in cells]
+    if with_inside:
+        insides[2] = None                       # cells with and without a test in one run
+    res = run_coverage(frames, starts, inside=insides, steps=60, tol=0.0, law=law)
+    want_p, want_s, want_d, want_c = stepwise_run(frames, starts, insides, steps=60, law=law)
+    assert res.steps == 60
+    np.testing.assert_array_equal(res.positions, want_p)
+    np.testing.assert_array_equal(res.s, want_s)
+    np.testing.assert_array_equal(res.delta, want_d)
+    np.testing.assert_array_equal(res.cell_cost, want_c)
+    np.testing.assert_array_equal(res.cost, want_c.sum(axis=1))
+    loop = res.cell == 1                        # its robots' order along s turns
+    assert not all(np.array_equal(np.argsort(res.s[0, loop]), np.argsort(st)) for st in res.s[:, loop])
+    assert np.ptp(res.positions[:, res.cell == 4][:, 0], axis=0)[0] == 0.0   # no mass: stays
+
+
+def test_run_equals_the_per_cell_steps_with_gain_and_dt():
+    cells = cells_for_runs()[:3]
+    frames, starts = [f for _, f, _ in cells], [xy for _, _, xy in cells]
+    insides = [cell.inside for cell, _, _ in cells]
+    res = run_coverage(frames, starts, inside=insides, steps=30, tol=0.0, gain=0.003, dt=0.7)
+    want_p, _, _, want_c = stepwise_run(frames, starts, insides, steps=30, law="centroid", gain=0.003, dt=0.7)
+    np.testing.assert_array_equal(res.positions, want_p)
+    np.testing.assert_array_equal(res.cell_cost, want_c)
+
+
+@settings(max_examples=16, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1),
+       kinds=st.lists(st.sampled_from(["corridor", "wavy", "sector", "loop"]), min_size=1, max_size=3),
+       law=st.sampled_from(LAWS))
+def test_random_runs_equal_the_per_cell_steps(seed, kinds, law):
+    rng = np.random.default_rng(seed)
+    frames, starts, insides = [], [], []
+    for i, kind in enumerate(kinds):
+        cell, edge, closed, phi = random_cell(kind, rng)
+        frames.append(frame_of(cell, edge, phi, closed=closed))
+        pick = cell.points[rng.choice(len(cell.points), int(rng.integers(0 if i else 1, 7)), replace=False)]
+        starts.append(pick + rng.uniform(-0.4, 0.4, pick.shape))
+        insides.append(cell.inside if rng.integers(4) else None)
+    res = run_coverage(frames, starts, inside=insides, steps=40, tol=0.0, law=law)
+    want_p, want_s, want_d, want_c = stepwise_run(frames, starts, insides, steps=40, law=law)
+    np.testing.assert_array_equal(res.positions, want_p)
+    np.testing.assert_array_equal(res.s, want_s)
+    np.testing.assert_array_equal(res.delta, want_d)
+    np.testing.assert_array_equal(res.cell_cost, want_c)
+
+
+def test_run_with_a_bad_inside_is_refused():
+    cell, edge = corridor(20, 3)
+    f = frame_of(cell, edge)
+    one_answer = lambda x, y: np.ones(1, bool)   # noqa: E731 - right for the one robot's placement only
+    with pytest.raises(ValueError, match=r"inside must return a bool array of shape \(9,\)"):
+        run_coverage([f], [[[5.0, 1.5]]], inside=[one_answer], steps=2)
 
 
 @pytest.mark.parametrize(

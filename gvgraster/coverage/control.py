@@ -112,7 +112,21 @@ Complexity
 ----------
 After :func:`gvgraster.coverage.frenet.build_cell_frame`, a step and a cost evaluation
 each cost O(K log N) (binary searches into the sorted pixels) plus O(K) spline
-evaluations and nearest-sample queries; no step passes over the pixels.
+evaluations; no step passes over the pixels.
+
+:func:`coverage_step` and :func:`cell_cost` state a step and the cost in numpy,
+one cell at a time; their cost is mostly numpy's per-call overhead on small
+arrays. :func:`run_coverage` does the same for all cells' robots at once, in
+the compiled kernels of :mod:`gvgraster.coverage._control`, with the same
+operations in the same order (the curve evaluated as scipy's ``BSpline`` does,
+the sums from the same prefix sums), so that it gives the same states, positions
+and H to the last bit (``tests/test_control.py`` checks it). There, a region
+bound shared by two neighbours is located once, each binary search starts from
+the robot's answer of the step before, and the curve is evaluated once per
+distinct candidate ``s``. On the 4096 x 4096 floor plan of
+``tools/make_maps.py`` (23 cells, 1000 robots) a step takes 2.5 to 5 ms,
+depending on the machine's load, about 40 % of it in the 23 ``inside`` calls;
+cell by cell with :func:`coverage_step`, 30 to 55 ms.
 
 Shapes: K robots (in one cell, or in all cells for :func:`run_coverage`),
 N pixels, C cells, T steps taken.
@@ -127,6 +141,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gvgraster._validate import positive_number
+from gvgraster.coverage import _control
 from gvgraster.coverage.frenet import CellFrame
 
 __all__ = [
@@ -682,20 +697,51 @@ def _place_all(frames, starts, insides):
     return state, cell_of
 
 
-def _snapshot(frames, state, cell_of):
-    """(positions (K, 2), s (K,), delta (K,), cost of each cell (C,)) of a state."""
-    k = len(cell_of)
-    pos = np.zeros((k, 2))
-    s_all = np.zeros(k)
-    d_all = np.zeros(k)
-    costs = np.zeros(len(frames))
-    for i, (f, (s, d)) in enumerate(zip(frames, state)):
-        sel = cell_of == i
-        pos[sel] = positions(f, s, d)
-        s_all[sel] = s
-        d_all[sel] = d
-        costs[i] = cell_cost(f, s, d)
-    return pos, s_all, d_all, costs
+def _compiled_cells(frames, bounds, law):
+    """The frames as :class:`gvgraster.coverage._control.Cells` reads them."""
+    cells = []
+    for f in frames:
+        curve = f.curve
+        splines = [b for b in (curve.spline, curve._d1, curve._d2) if b is not None]
+        cells.append((f.closed, f.length, f.resolution, _TINY * f.mass, f.center, f.bin_width, f.s, f.eps_lo,
+                      f.eps_hi, curve.s_samples, curve.u_samples,
+                      [(b.t, b.c, b.k, b.extrapolate == "periodic") for b in splines],
+                      [getattr(f, name) for name in _control.CUMS]))
+    return _control.Cells(cells, bounds, law == "rewritten", _NORMAL_FRACTIONS, _TANGENT_FRACTIONS, _MIN_STRETCH,
+                          SLAB_HALF_WIDTH)
+
+
+def _steps(frames, state, cell_of, insides, *, gain, dt, law):
+    """Yield ``(positions (K, 2), s (K,), delta (K,), cost of each cell (C,))``
+    of the placed ``state``, then after every step, without end.
+
+    A step is :func:`coverage_step` in every cell, and the positions and
+    costs are those of :func:`positions` and :func:`cell_cost`, to the last
+    bit; but all the cells' robots are stepped at once, by the kernels of
+    :mod:`gvgraster.coverage._control`, which do the same operations, and
+    each ``inside`` is called once a step with all its cell's candidates.
+    """
+    checked = [_check_state(f, s, d) for f, (s, d) in zip(frames, state)]
+    s = np.concatenate([st for st, _ in checked] + [np.zeros(0)])
+    delta = np.concatenate([d for _, d in checked] + [np.zeros(0)])
+    bounds = np.searchsorted(cell_of, np.arange(len(frames) + 1))  # the robots are numbered by cell
+    cells = _compiled_cells(frames, bounds, law)
+    rows = np.arange(len(s))
+    while True:
+        pos, terms, speed = cells.regions(s, delta)
+        # cell_cost's sums, by numpy (pairwise), in the robots' order
+        costs = np.array([terms[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:])])
+        yield pos, s, delta, costs
+        cs, cd, xy, ok = cells.candidates(s, delta, speed**3, gain, dt)
+        for inside, a, b in zip(insides, bounds[:-1], bounds[1:]):
+            if inside is not None and b > a:
+                ok[a:b] &= _inside(inside, xy[a:b].reshape(-1, 2)).reshape(b - a, -1)
+        first = ok.argmax(axis=1)  # each robot's first candidate that passes, else it stays
+        take = ok[rows, first]
+        s = np.where(take, cs[rows, first], s)
+        delta = np.where(take, cd[rows, first], delta)
+        if not (np.isfinite(s).all() and np.isfinite(delta).all()):
+            raise ValueError("s and delta must be finite")  # as positions() would say of this state
 
 
 def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, gain: float = 0.1, dt: float = 1.0,
@@ -736,8 +782,12 @@ def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, ga
 
     Notes
     -----
-    Each step costs O(K log N) per cell. Cells do not interact. The same
-    inputs give identical outputs. Inputs are not modified.
+    Each step costs O(K log N) per cell. Cells do not interact. The steps,
+    positions and costs are those of :func:`coverage_step`, :func:`positions`
+    and :func:`cell_cost` in every cell, to the last bit, but compiled and
+    done for all cells at once (see Complexity in the module notes); each
+    ``inside`` is called once a step, with the ``9 K_i`` candidates of its
+    cell. The same inputs give identical outputs. Inputs are not modified.
 
     The stopping test looks at the motion, not at the targets: where
     ``k_g M dt`` is small (a light density, such as the paper's
@@ -774,16 +824,15 @@ def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, ga
 
     state, cell_of = _place_all(frames, starts, insides)
     k = len(cell_of)
-    pos, s_all, d_all, costs = _snapshot(frames, state, cell_of)
+    run = _steps(frames, state, cell_of, insides, gain=gain, dt=dt, law=law)
+    pos, s_all, d_all, costs = next(run)
     hist_p, hist_s, hist_d, hist_c = [pos], [s_all], [d_all], [costs]
     if progress is not None:
         progress(0, float(costs.sum()))
     converged = False
     taken = 0
     for t in range(1, steps + 1):
-        state = [coverage_step(f, s, d, gain=gain, dt=dt, inside=insides[i], law=law)
-                 for i, (f, (s, d)) in enumerate(zip(frames, state))]
-        pos, s_all, d_all, costs = _snapshot(frames, state, cell_of)
+        pos, s_all, d_all, costs = next(run)
         moved = np.hypot(*(pos - hist_p[-1]).T).max() if k else 0.0
         hist_p.append(pos)
         hist_s.append(s_all)

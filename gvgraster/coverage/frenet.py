@@ -670,8 +670,8 @@ def build_cell_frame(curve: ArrayLike, points: ArrayLike, phi: ArrayLike, *, clo
     s = crv.wrap(np.round(s / quantum) * quantum)
     order = np.argsort(s, kind="stable")
     center = pts.mean(axis=0)
-    (s, r, ph), cum = _frenet.frame_sums(order, s, r, np.ascontiguousarray(phi), np.ascontiguousarray(pts), *center,
-                                         area)
+    (s, r, ph), cum = _frenet.frame_sums(order, s, r, np.ascontiguousarray(phi), np.ascontiguousarray(pts),
+                                         center[0], center[1], area)
     width, eps_lo, eps_hi = _epsilon_bounds(s, r, crv.length, resolution, crv.closed)
     return CellFrame(
         curve=crv,
