@@ -38,6 +38,7 @@ SAMPLES = {
     "density": "x + 1", "density_image": "phi.png", "start": "start.csv", "seed": 3, "merge": False,
     "method": "paper", "rounds": 10, "law": "centroid", "polish": False, "coarse": False, "steps": 3, "gain": 0.2,
     "dt": 0.5, "max_speed": 2.0, "motion": "phases", "out": "elsewhere", "figures": True, "animate": "gif",
+    "trajectory": "parquet",
 }
 PATHS = ("density_image", "start", "out")
 
@@ -132,6 +133,7 @@ BAD = {
     "density": "x +", "density_image": "missing.png", "start": "missing.csv", "seed": -1, "merge": "yes",
     "method": "best", "rounds": 0, "law": "fast", "polish": 1, "coarse": "no", "steps": -3, "gain": 0.0,
     "dt": -1.0, "max_speed": 0.0, "motion": "teleport", "out": "", "figures": "no", "animate": "avi",
+    "trajectory": "json",
 }
 
 
