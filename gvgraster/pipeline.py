@@ -597,10 +597,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
     voronoi = settings["law"] == "voronoi"
     # on a second core (the kernels let go of the GIL), one thing at a time:
     # law voronoi's coarse graph while the robots are balanced and the
-    # polish's is built, the geodesic Lloyds' passes for J at their start,
-    # and J at the start and after the balancing, which nothing waits for
-    # but the end (seconds["J"] is that wait): beside the Frenet laws'
-    # coverage, and after law voronoi's, whose start's pass comes first
+    # polish's is built, the Frenet laws' frames beside this thread's, the
+    # geodesic Lloyds' passes for J at their start, and J at the start and
+    # after the balancing, which nothing waits for but the end (seconds["J"]
+    # is that wait): beside the Frenet laws' coverage, and after law
+    # voronoi's, whose start's pass comes first
     with _executor(threads) as pool:
         in_cells = None
         if voronoi and settings["coarse"]:
@@ -640,11 +641,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
                                             progress=report, executor=pool)
             J_passes = passes_for_J()
         else:
-            J_passes = passes_for_J()
             say("Frenet frames of the cells")
             frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1,
-                                                         drivable=cspace.drivable)
+                                                         drivable=cspace.drivable, executor=pool)
             seconds["frames"] = time.perf_counter() - t
+            J_passes = passes_for_J()
             t = time.perf_counter()
             coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"],
                                     steps=settings["steps"], inside=insides, progress=report, law=settings["law"])

@@ -18,6 +18,7 @@ Shapes: K robots; G cells; T steps; N covered pixels.
 from __future__ import annotations
 
 from collections.abc import Callable
+import threading
 from concurrent.futures import Executor
 
 import numpy as np
@@ -128,7 +129,7 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
 
 
 def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray, xy: np.ndarray,
-                cell_of: np.ndarray, *, drivable: np.ndarray | None = None
+                cell_of: np.ndarray, *, drivable: np.ndarray | None = None, executor: Executor | None = None
                 ) -> tuple[list[CellFrame], list[np.ndarray], list[Callable], np.ndarray]:
     """The Frenet frame of every merged cell and the robots in it, for
     :func:`gvgraster.coverage.control.run_coverage` (laws centroid and rewritten).
@@ -145,6 +146,9 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
         Positions, each in its cell ``cell_of`` (K,).
     drivable : (H, W) bool, optional
         Where robots may stand (default: the whole cell).
+    executor : concurrent.futures.Executor, optional
+        Where a second thread builds frames too (the kernels let go of the
+        GIL): the two take the cells largest first. The frames are the same.
 
     Returns
     -------
@@ -163,17 +167,42 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     flat_cells = cells.ravel().astype(np.uint16 if n_cells < 2**16 else np.int64)
     pixel_order = np.argsort(flat_cells, kind="stable")
     bounds = np.r_[0, np.cumsum(np.bincount(flat_cells, minlength=n_cells + 1))]  # cell c: bounds[c]:bounds[c + 1]
-    for cid in range(1, n_cells + 1):
+
+    def build(cid):
         pixels = pixel_order[bounds[cid]:bounds[cid + 1]]
         rr, cc = np.divmod(pixels, cells.shape[1])
         curve, closed = group_curve(gvg.graph, set(np.flatnonzero(group == cid).tolist()))
-        frames.append(build_cell_frame(curve, frame.centres(rr, cc), phi.ravel()[pixels], closed=closed,
-                                       resolution=frame.resolution, pixel_area=frame.pixel_area))
+        return build_cell_frame(curve, frame.centres(rr, cc), phi.ravel()[pixels], closed=closed,
+                                resolution=frame.resolution, pixel_area=frame.pixel_area)
+
+    built = _share(build, sorted(range(1, n_cells + 1), key=lambda c: bounds[c] - bounds[c + 1]), executor)
+    for cid in range(1, n_cells + 1):
+        frames.append(built[cid])
         mine = np.flatnonzero(cell_of == cid)
         order.extend(mine.tolist())
         starts.append(xy[mine])
         insides.append(_inside(frame, cells, cid, drivable))
     return frames, starts, insides, np.array(order, int)
+
+
+def _share(make, keys, executor):
+    """{key: make(key)} for ``keys``, taken in their order by this thread
+    and, given an ``executor``, by one of its threads too."""
+    todo, done, lock = list(reversed(keys)), {}, threading.Lock()
+
+    def take():
+        while True:
+            with lock:
+                if not todo:
+                    return
+                key = todo.pop()
+            done[key] = make(key)
+
+    helper = None if executor is None else executor.submit(take)
+    take()
+    if helper is not None:
+        helper.result()
+    return done
 
 
 def _inside(frame, cells, cell_id, drivable):
