@@ -379,9 +379,11 @@ def test_prepare_takes_the_start_as_an_array_and_reads_no_file(tmp_path):
     np.testing.assert_array_equal(given.xy0, [[20.5, 60.5], [100.5, 60.5]])
 
 
-def test_a_run_on_one_thread_gives_what_a_run_on_two_gives(monkeypatch):
+@pytest.mark.parametrize("law", ["voronoi", "centroid"])
+def test_a_run_on_one_thread_gives_what_a_run_on_two_gives(law, monkeypatch):
     """threads=1 (a sweep worker's core) makes in this thread what a second
-    thread makes otherwise: the in-cell coarse graph, J's passes, the polish's start."""
+    thread makes otherwise: the in-cell coarse graph, J's passes, the polish's
+    start, half of the Frenet frames."""
     import gvgraster.coverage.lloyd as lloyd
     from gvgraster.io.occupancy import read_map
     from gvgraster.pipeline import run_cover
@@ -389,7 +391,7 @@ def test_a_run_on_one_thread_gives_what_a_run_on_two_gives(monkeypatch):
     monkeypatch.setattr(lloyd, "COARSE_ABOVE", 0)  # coarse graphs on this small map too
     monkeypatch.setattr(lloyd, "COARSE_NODES", 16)
     occupancy = read_map(MAPS / "rooms_doors.png")
-    runs = [run_cover(occupancy, {"robots": 6, "seed": 2}, threads=n) for n in (1, 2)]
+    runs = [run_cover(occupancy, {"robots": 6, "seed": 2, "law": law}, threads=n) for n in (1, 2)]
     assert runs[0].J == runs[1].J and runs[0].polish.coarse > 0
     np.testing.assert_array_equal(runs[0].motion.xy, runs[1].motion.xy)
     np.testing.assert_array_equal(runs[0].coverage.cost, runs[1].coverage.cost)
