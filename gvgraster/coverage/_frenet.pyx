@@ -191,7 +191,7 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
     nearly the least) and opens only the runs that this bound cannot rule
     out."""
     cdef Py_ssize_t m = samples.shape[0], nq = q.shape[0], i, k, j, lo, hi, best, span, node, top
-    cdef Py_ssize_t levels = 0, n_nodes = 0, depth
+    cdef Py_ssize_t levels = 0, depth
     cdef double d2, best2, bound, reach, qx, qy, slack, width
     out = np.zeros(nq, np.int64)
     if m == 0 or nq == 0:
@@ -226,7 +226,8 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
                     bound = max(bound, sqrt(_to_segment2(samples[j, 0], samples[j, 1], samples[lo, 0],
                                                          samples[lo, 1], samples[hi, 0], samples[hi, 1])))
                 radius[offset[k] + node] = bound + slack
-    cdef long long[::1] stack = np.zeros(levels * _BRANCH + _BRANCH * 64, np.int64)  # (level, node) pairs, flat
+    # (level, node) pairs, flat: the root, then at most _BRANCH children a level
+    cdef long long[::1] stack = np.zeros(2 * (1 + levels * _BRANCH), np.int64)
     best = 0
     with nogil:
         for i in range(nq):
@@ -241,8 +242,11 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
                 top -= 2
                 depth, node = stack[top], stack[top + 1]
                 lo, hi = node * span_of[depth], min((node + 1) * span_of[depth], m) - 1
-                bound = reach + radius[offset[depth] + node]  # no sample of the run is nearer than best if
-                if _to_segment2(qx, qy, samples[lo, 0], samples[lo, 1], samples[hi, 0], samples[hi, 1]) > bound * bound:
+                # no sample of the run is nearer than the best so far if the
+                # point is farther than this from the run's segment
+                bound = reach + radius[offset[depth] + node]
+                if _to_segment2(qx, qy, samples[lo, 0], samples[lo, 1], samples[hi, 0], samples[hi, 1]) \
+                        > bound * bound:
                     continue
                 if depth == 0:
                     for j in range(lo, hi + 1):

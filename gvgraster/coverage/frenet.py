@@ -213,9 +213,9 @@ class Curve:
         points in raster order) is refined by one step along its tangent
         and Newton steps on ``(q - gamma(s)) . tau(s) = 0``, all kept
         between the neighbouring coarse samples (compiled, point by point,
-        on the spline's pieces). Points beyond an end of an open curve project onto
-        that end (``s = 0`` or ``s = L``); their ``r`` is then the normal
-        component of ``q - gamma(s)``. Cost O(Q log M).
+        on the spline's pieces). Points beyond an end of an open curve
+        project onto that end (``s = 0`` or ``s = L``); their ``r`` is then
+        the normal component of ``q - gamma(s)``. Cost O(Q log M).
         """
         q = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
         breaks, coef = self._pieces

@@ -17,8 +17,8 @@ Shapes: K robots; G cells; T steps; N covered pixels.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import threading
+from collections.abc import Callable
 from concurrent.futures import Executor
 
 import numpy as np
