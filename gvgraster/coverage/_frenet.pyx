@@ -15,7 +15,6 @@
 """
 
 from libc.float cimport DBL_MIN
-from libc.stdlib cimport free, malloc
 from libc.math cimport fmod, hypot, sqrt
 
 import numpy as np
@@ -262,10 +261,6 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
     return out
 
 
-cdef struct Pixel:
-    double s, r, phi, x, y
-
-
 def frame_sums(const long long[::1] order, const double[::1] s, const double[::1] r, const double[::1] phi,
                const double[:, ::1] points, double cx, double cy, double area):
     """What :func:`gvgraster.coverage.frenet.build_cell_frame` keeps of a cell's
@@ -274,9 +269,7 @@ def frame_sums(const long long[::1] order, const double[::1] s, const double[::1
     ``m``, ``m s``, ``m s s``, ``m x``, ``m x s``, ``m y``, ``m y s``,
     ``m (x x + y y)``, ``m r``, ``m r s`` and ``m r r``, where ``m = phi
     area`` and (x, y) is the point less (cx, cy): each product and sum
-    rounded as numpy's would be (``np.cumsum`` adds in order). The pixels
-    are first packed in their own order, so that reading them in ``order``
-    costs one cache line a pixel, not five."""
+    rounded as numpy's would be (``np.cumsum`` adds in order)."""
     cdef Py_ssize_t n = order.shape[0], i, k, q
     out = np.empty((3, n)), np.empty((11, n + 1))
     cdef double[:, ::1] sorted_ = out[0]
@@ -286,41 +279,31 @@ def frame_sums(const long long[::1] order, const double[::1] s, const double[::1
     cdef double* out_s = &sorted_[0, 0]
     cdef double* out_r = &sorted_[1, 0]
     cdef double* out_phi = &sorted_[2, 0]
-    cdef Pixel* pixel = <Pixel*>malloc(max(n, 1) * sizeof(Pixel))
-    cdef Pixel* p
-    if pixel == NULL:
-        raise MemoryError()
     for q in range(11):
         row[q] = &cum[q, 0]
-    try:
-        with nogil:
-            for k in range(n):
-                pixel[k].s, pixel[k].r, pixel[k].phi = s[k], r[k], phi[k]
-                pixel[k].x, pixel[k].y = points[k, 0] - cx, points[k, 1] - cy
-            for q in range(11):
-                row[q][0] = 0.0
-            for i in range(n):
-                p = &pixel[order[i]]
-                si, ri, x, y = p.s, p.r, p.x, p.y
-                m = p.phi * area
-                out_s[i], out_r[i], out_phi[i] = si, ri, p.phi
-                v[0] = m
-                v[1] = m * si
-                v[2] = v[1] * si
-                v[3] = m * x
-                v[4] = v[3] * si
-                v[5] = m * y
-                v[6] = v[5] * si
-                v[7] = m * (x * x + y * y)
-                v[8] = m * ri
-                v[9] = v[8] * si
-                v[10] = v[8] * ri
-                if i == 0:  # as np.cumsum has it: the value itself (a -0.0 stays -0.0)
-                    for q in range(11):
-                        row[q][1] = v[q]
-                else:
-                    for q in range(11):
-                        row[q][i + 1] = row[q][i] + v[q]
-    finally:
-        free(pixel)
+    with nogil:
+        for q in range(11):
+            row[q][0] = 0.0
+        for i in range(n):
+            k = order[i]
+            si, ri, x, y = s[k], r[k], points[k, 0] - cx, points[k, 1] - cy
+            m = phi[k] * area
+            out_s[i], out_r[i], out_phi[i] = si, ri, phi[k]
+            v[0] = m
+            v[1] = m * si
+            v[2] = v[1] * si
+            v[3] = m * x
+            v[4] = v[3] * si
+            v[5] = m * y
+            v[6] = v[5] * si
+            v[7] = m * (x * x + y * y)
+            v[8] = m * ri
+            v[9] = v[8] * si
+            v[10] = v[8] * ri
+            if i == 0:  # as np.cumsum has it: the value itself (a -0.0 stays -0.0)
+                for q in range(11):
+                    row[q][1] = v[q]
+            else:
+                for q in range(11):
+                    row[q][i + 1] = row[q][i] + v[q]
     return out
