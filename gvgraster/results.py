@@ -141,7 +141,7 @@ def _motion_json(run):
     what the rows hold (:func:`gvgraster.coverage.motion.measure`)."""
     settings, scene, gvg = run.settings, run.scene, run.gvg
     measured = measure(run.motion, frame=gvg.frame, free=run.map_gvg.occupancy.free, clearance=scene.cspace.clearance,
-                       max_speed=settings["max_speed"], dt=settings["dt"])
+                       dt=settings["dt"])
     return {"mode": settings["motion"], "robot_radius": settings["robot_radius"],
             "max_speed": settings["max_speed"], "dt": settings["dt"], **measured,
             "entries": [{"robot": k, "start": _xy(points[0]), "entry": _xy(points[-1])}

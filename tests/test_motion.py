@@ -108,7 +108,7 @@ def test_what_the_rows_measure():
     drive.step([(0, np.array([[1.5, 2.5], [8.5, 2.5]])), (1, np.array([[8.5, 5.5], [8.5, 3.5]]))], "x")
     m = drive.motion()
     got = measure(m, frame=frame, free=free, clearance=lambda r, c: np.minimum(np.abs(c - 5), 9.0) * 1.0,
-                  max_speed=1.0, dt=1.0)
+                  dt=1.0)
     assert got["distance"]["total"] == pytest.approx(9.0) and got["distance"]["per_robot"] == pytest.approx([7, 2])
     assert got["through_walls"] == 2  # robot 0's moves of one pixel from x 1.5 to 8.5 that meet column 5
     assert got["clearance_min"] == 0.0 and got["makespan"] == pytest.approx(7.0)
@@ -181,7 +181,7 @@ def random_motion(rng, k):
 @given(seed=st.integers(0, 2**32 - 1), k=st.integers(2, 30), dt=st.sampled_from([0.01, 0.3, 1.0, 20.0]))
 def test_the_closest_approach_is_the_least_of_brute_force(seed, k, dt):
     m = random_motion(np.random.default_rng(seed), k)
-    got = _closest_approach(m, 1.0, dt)
+    got = _closest_approach(m, dt)
     check_closest_approach(m, got)
     i, j = got["robots"]
     same = [(a, b) for a, b in itertools.combinations(range(k), 2)
@@ -202,7 +202,7 @@ def test_the_closest_approach_of_robots_driving_close_together():
     drive.step([(r, np.array([start[r], goal[r]])) for r in range(64)] + [(64, np.array([[20, -5], [100, 160]]))],
                "go")
     m = drive.motion()
-    check_closest_approach(m, _closest_approach(m, 1.0, 0.5))
+    check_closest_approach(m, _closest_approach(m, 0.5))
 
 
 def test_the_closest_approach_by_hand():
@@ -213,15 +213,15 @@ def test_the_closest_approach_by_hand():
     rows = [(0, 0, 10, 10), (0, 1, 0, 0), (4, 1, 4, 0), (0, 2, 3, 1), (1, 2, 3, 1), (3, 2, 1, 1),
             (0, 3, -5, 0), (0, 4, -5, 1.5)]
     for dt in (0.1, 1.0, 10.0):
-        got = _closest_approach(motion_of(rows, 5), 1.0, dt)
+        got = _closest_approach(motion_of(rows, 5), dt)
         assert got["robots"] == [1, 2]
         assert got["distance"] == pytest.approx(1.0, abs=1e-12) and got["t"] == pytest.approx(2.0, abs=1e-12)
     # robot 4 a whole 1 from robot 3: a tie at distance 1, which goes to the smaller pair, at its first time
     rows[-1] = (0, 4, -5, 1)
-    assert _closest_approach(motion_of(rows, 5), 1.0, 1.0) == {"distance": 1.0, "robots": [1, 2], "t": 2.0}
+    assert _closest_approach(motion_of(rows, 5), 1.0) == {"distance": 1.0, "robots": [1, 2], "t": 2.0}
     rows[-1] = (0, 4, -5, 0)
-    assert _closest_approach(motion_of(rows, 5), 1.0, 1.0) == {"distance": 0.0, "robots": [3, 4], "t": 0.0}
+    assert _closest_approach(motion_of(rows, 5), 1.0) == {"distance": 0.0, "robots": [3, 4], "t": 0.0}
     # nobody moves; one robot
-    assert _closest_approach(motion_of([(0, 0, 0, 0), (0, 1, 3, 4), (0, 2, 9, 9)], 3), 1.0, 1.0) == \
+    assert _closest_approach(motion_of([(0, 0, 0, 0), (0, 1, 3, 4), (0, 2, 9, 9)], 3), 1.0) == \
         {"distance": 5.0, "robots": [0, 1], "t": 0.0}
-    assert _closest_approach(motion_of([(0, 0, 0, 0), (2, 0, 1, 1)], 1), 1.0, 1.0) is None
+    assert _closest_approach(motion_of([(0, 0, 0, 0), (2, 0, 1, 1)], 1), 1.0) is None

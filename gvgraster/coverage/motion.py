@@ -370,7 +370,7 @@ def through_walls(frame: Frame, free: np.ndarray, a: np.ndarray, b: np.ndarray, 
     return int(np.unique(move[blocked]).size)
 
 
-def _closest_approach(motion: Motion, max_speed: float, dt: float) -> dict | None:
+def _closest_approach(motion: Motion, dt: float) -> dict | None:
     """The least distance between two robots' centres over the whole motion.
 
     Positions are linear in time between a robot's rows, and still after its
@@ -385,7 +385,7 @@ def _closest_approach(motion: Motion, max_speed: float, dt: float) -> dict | Non
     closed form. The windows start ``makespan / 64`` long (or ``dt``, if
     longer) and are halved, down to ``dt``, while they hold many more
     pairs' times than rows (robots driving close together). The boxes come
-    from the rows themselves: ``max_speed`` is not needed.
+    from the rows themselves, not from a top speed.
 
     Returns
     -------
@@ -489,7 +489,7 @@ def summary(motion: Motion, *, frame: Frame, free: np.ndarray) -> dict:
             "makespan": motion.makespan, "through_walls": through_walls(frame, free, a, b)}
 
 
-def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, max_speed: float, dt: float) -> dict:
+def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, dt: float) -> dict:
     """run.json's ``motion`` block, measured from the rows.
 
     Parameters
@@ -501,7 +501,8 @@ def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, max_sp
     clearance : callable
         ``clearance(rows, cols)``: the clearance (world units) of pixels of
         the image.
-    max_speed, dt : float
+    dt : float
+        The time step: the shortest window of the closest approach's search.
 
     Returns
     -------
@@ -521,7 +522,7 @@ def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, max_sp
             "makespan": motion.makespan, "clearance_min": low,
             "through_walls": through_walls(frame, free, a, b),
             "longest_move": float(length.max(initial=0.0)),
-            "closest_approach": _closest_approach(motion, max_speed, dt)}
+            "closest_approach": _closest_approach(motion, dt)}
 
 
 def _r(value):
