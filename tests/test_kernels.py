@@ -197,8 +197,10 @@ def test_split_with_sides_cuts_no_corner_of_another_label():
 def test_routes_are_shortest_paths_of_steps_and_stop_at_their_goal(seed):
     """grid_route against the tests' own Dijkstra: the distance of every target
     settled (the same floats), a path of the grid's steps from the source whose
-    length is that distance, every unsettled target no nearer than the bound;
-    and the records left clean (a whole pass afterwards is a first pass's)."""
+    length is that distance, every target no nearer than its lower bound (its
+    distance where settled, inf exactly where unreachable); the aimed pass's
+    paths and distances the same as the whole pass's; and the records left
+    clean (a whole pass afterwards is a first pass's)."""
     rng = np.random.default_rng(seed)
     covered = random_hole_map(rng, shape=(50, 70), holes=3, gap=5)[0] & (rng.random((50, 70)) > 0.15)
     grid = Grid.from_mask(covered, resolution=0.5)
@@ -208,12 +210,17 @@ def test_routes_are_shortest_paths_of_steps_and_stop_at_their_goal(seed):
         targets = rng.choice(grid.n, 7, replace=False)
         until = int(rng.integers(-1, 7))
         want = geodesic_distances(covered, [divmod(int(grid.pixels[source]), width)], 0.5)[0].ravel()[grid.pixels]
-        dist, bound, paths = grid.routes(source, targets, until=until)
+        dist, low, paths = grid.routes(source, targets, until=until)
         settled = np.isfinite(dist)
         np.testing.assert_array_equal(dist[settled], want[targets][settled])
         needed = settled if until < 0 else np.arange(7) == until
         assert settled[needed & np.isfinite(want[targets])].all()
-        assert (want[targets][~settled] >= bound - 1e-12).all()
+        np.testing.assert_array_equal(low[settled], dist[settled])
+        assert (want[targets] >= low).all()
+        np.testing.assert_array_equal(np.isinf(low), np.isinf(want[targets]))
+        whole = grid.routes(source, targets)
+        for j in np.flatnonzero(settled):
+            assert whole[0][j] == dist[j] and np.array_equal(whole[2][j], paths[j])
         for j in np.flatnonzero(settled):
             rr, cc = np.divmod(grid.pixels[paths[j]], width)
             assert paths[j][0] == source and paths[j][-1] == targets[j]
@@ -222,6 +229,70 @@ def test_routes_are_shortest_paths_of_steps_and_stop_at_their_goal(seed):
             assert np.hypot(np.diff(rr), np.diff(cc)).sum() * 0.5 == pytest.approx(dist[j], abs=1e-9)
         assert not any(p is not None for p in np.array(paths, dtype=object)[~settled])
     np.testing.assert_array_equal(grid.nearest([0])[0], Grid.from_mask(covered, resolution=0.5).nearest([0])[0])
+
+
+@pytest.mark.parametrize("resolution, split", [(1.0, False), (0.05, False), (0.5, True)])
+def test_an_aimed_route_is_the_whole_pass_route(resolution, split):
+    """The A* pass (until >= 0) settles, for every target it settles, the
+    whole Dijkstra pass's float and path, bit for bit: on open floors, where
+    equal paths abound and the estimate is exact, and round holes, at a
+    resolution whose steps round, on a grid split in two (diagonals cut)."""
+    rng = np.random.default_rng(11)
+    covered = random_hole_map(rng, shape=(60, 90), holes=4, gap=6)[0]
+    covered[:, 40:43] &= rng.random((60, 3)) > 0.6  # a wall with random gaps
+    grid = Grid.from_mask(covered, resolution=resolution)
+    if split:
+        grid = grid.split(np.broadcast_to(np.arange(90) > 45, covered.shape), sides=True)
+    settled_others = 0
+    for _ in range(40):
+        source = int(rng.integers(grid.n))
+        targets = rng.choice(grid.n, 12, replace=False)
+        whole_dist, _, whole_paths = grid.routes(source, targets)
+        for until in range(12):
+            dist, low, paths = grid.routes(source, targets, until=until)
+            assert dist[until] == whole_dist[until]  # the same float, inf where unreachable
+            for j in np.flatnonzero(np.isfinite(dist)):
+                assert dist[j] == whole_dist[j] and np.array_equal(paths[j], whole_paths[j])
+            assert (low <= whole_dist).all()
+            settled_others += np.isfinite(dist).sum() - np.isfinite(dist[until])
+    assert settled_others > 0  # the passes settled more than their aim, and those were checked too
+
+
+def _one_bend(r0, c0, r1, c1, diagonal_first):
+    """The pixels of the octile path of one bend from (r0, c0) to (r1, c1)."""
+    dr, dc = r1 - r0, c1 - c0
+    diagonal, short = (np.sign(dr), np.sign(dc)), min(abs(dr), abs(dc))
+    straight = (np.sign(dr), 0) if abs(dr) > abs(dc) else (0, np.sign(dc))
+    runs = [(diagonal, short), (straight, max(abs(dr), abs(dc)) - short)]
+    pixels = [(r0, c0)]
+    for (sr, sc), n in runs if diagonal_first else runs[::-1]:
+        for _ in range(n):
+            pixels.append((pixels[-1][0] + sr, pixels[-1][1] + sc))
+    return pixels
+
+
+def test_bends_are_the_shortest_paths_of_one_bend_the_steps_allow():
+    """bends against the tests' own steps: a pair is given a bend exactly where
+    a path of one bend (diagonal run first, else straight first, built here
+    pixel by pixel) takes only steps of the grid, and bend_path is that path,
+    as long as the tests' Dijkstra's distance."""
+    rng = np.random.default_rng(5)
+    covered = random_hole_map(rng, shape=(40, 60), holes=3, gap=5)[0] & (rng.random((40, 60)) > 0.02)
+    grid = Grid.from_mask(covered, resolution=0.5)
+    sources, targets = rng.integers(grid.n, size=400), rng.integers(grid.n, size=400)
+    which = grid.bends(sources, targets)
+    assert set(np.unique(which)) == {0, 1, 2}
+    for s, t, w in zip(sources, targets, which):
+        (r0, r1), (c0, c1) = np.divmod(grid.pixels[[s, t]], 60)
+        allowed = [all((b[0], b[1]) in {(r, c) for r, c, _ in steps_of(covered, *a)} for a, b in zip(p[:-1], p[1:]))
+                   for p in (_one_bend(r0, c0, r1, c1, True), _one_bend(r0, c0, r1, c1, False))]
+        assert w == (1 if allowed[0] else 2 if allowed[1] else 0)
+        if w:
+            path = grid.bend_path(int(s), int(t), int(w))
+            rr, cc = np.divmod(grid.pixels[path], 60)
+            assert list(zip(rr, cc)) == _one_bend(r0, c0, r1, c1, w == 1)
+            want = geodesic_distances(covered, [(r0, c0)], 0.5)[0][r1, c1]
+            assert np.hypot(np.diff(rr), np.diff(cc)).sum() * 0.5 == pytest.approx(want, abs=1e-9)
 
 
 def test_routes_refuse_bad_nodes():

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import linear_sum_assignment
 
 from gvgraster.coverage.cspace import configuration_space
 from gvgraster.coverage.geodesic import Grid
 from gvgraster.coverage.motion import (Drive, Motion, _closest_approach, assign_goals, corners, legs_between,
                                        measure, paths_geojson)
 from gvgraster.frame import Frame
-from references import geodesic_distances, random_hole_map
+from references import geodesic_distances, random_hole_map, steps_of
 
 
 def test_corners_keep_the_ends_and_the_turns():
@@ -65,6 +66,38 @@ def test_the_assignment_is_the_least_total_geodesic_length(seed):
         assert path[0] == starts[i] and path[-1] == goals[goal[i]]
         rr, cc = np.divmod(grid.pixels[path], width)
         assert np.hypot(np.diff(rr), np.diff(cc)).sum() == pytest.approx(dist[i, goal[i]], abs=1e-9)
+
+
+@pytest.mark.parametrize("landmark_after", [1, 10 ** 9])
+def test_many_robots_across_walls_get_the_least_total_length(monkeypatch, landmark_after):
+    """60 robots in rooms of a floor plan, with and without the landmarks'
+    bounds: the total is the optimum of scipy's assignment on the tests' own
+    distance matrix, and every path is a path of grid steps of its pair's
+    length."""
+    import gvgraster.coverage.motion as motion
+
+    monkeypatch.setattr(motion, "LANDMARK_AFTER", landmark_after)
+    covered = np.ones((48, 64), bool)
+    covered[16, :] = covered[32, :] = covered[:, 30] = False  # six rooms
+    covered[16, 10:13] = covered[16, 50:53] = covered[32, 20:23] = covered[32, 40:43] = True  # and their doors
+    covered[6:9, 30] = covered[38:41, 30] = True
+    grid = Grid.from_mask(covered, resolution=0.05)
+    rng = np.random.default_rng(2)
+    k = 60
+    starts, goals = rng.choice(grid.n, k, replace=False), rng.choice(grid.n, k, replace=False)
+    width = covered.shape[1]
+    dist = np.array([geodesic_distances(covered, [divmod(int(grid.pixels[s]), width)], 0.05)[0].ravel()
+                     [grid.pixels[goals]] for s in starts])
+    rows, cols = linear_sum_assignment(dist)
+    goal, paths = assign_goals(grid, starts, goals)
+    assert sorted(goal.tolist()) == list(range(k))
+    assert dist[np.arange(k), goal].sum() == pytest.approx(dist[rows, cols].sum(), rel=1e-9)
+    for i, path in enumerate(paths):
+        rr, cc = np.divmod(grid.pixels[path], width)
+        assert path[0] == starts[i] and path[-1] == goals[goal[i]]
+        for r0, c0, r1, c1 in zip(rr[:-1], cc[:-1], rr[1:], cc[1:]):
+            assert (r1, c1) in {(a, b) for a, b, _ in steps_of(covered, r0, c0)}
+        assert np.hypot(np.diff(rr), np.diff(cc)).sum() * 0.05 == pytest.approx(dist[i, goal[i]], abs=1e-9)
 
 
 def test_the_assignment_keeps_to_each_part():

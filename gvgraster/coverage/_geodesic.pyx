@@ -343,10 +343,11 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     return _dijkstra_grid(&g, n, sources, <Place*>&records[0], clean, dist, owner)
 
 
-cdef inline void _log_reach(Pass* s, Bucket* touched, Py_ssize_t item, double d) noexcept nogil:
+cdef inline void _log_reach(Pass* s, Bucket* touched, Py_ssize_t item, double d, double key) noexcept nogil:
     """:func:`_reach` for :func:`grid_route`, whose records carry flags in
-    ``settled`` (bit 0 settled, bit 1 a target) and whose places first
-    reached are logged in ``touched``, to be cleaned at the end."""
+    ``settled`` (bit 0 settled, bit 1 a target), whose places first reached
+    are logged in ``touched``, to be cleaned at the end, and whose queue is
+    ordered by ``key`` (the distance plus the aim's estimate)."""
     cdef Place* p = &s.at[item]
     if p.settled & 1:
         return
@@ -355,8 +356,26 @@ cdef inline void _log_reach(Pass* s, Bucket* touched, Py_ssize_t item, double d)
             s.failed |= _push(touched, <int>item)
         p.dist = d
         p.owner = 0
-        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(key * s.per_bucket) & s.mask], <int>item)
         s.queued += 1
+
+
+# grid_route's aim at its goal keeps this share of the grid's own distance
+# (below) as its estimate: every step then raises the key by at least
+# AIM_SLACK times its length, more than a bucket.
+cdef double AIM_SLACK = 1.0 / 256.0
+
+
+cdef inline double _octile(const PixelGrid* g, Py_ssize_t row, Py_ssize_t col, Py_ssize_t goal_row,
+                           Py_ssize_t goal_col) noexcept nogil:
+    """The grid's distance from (row, col) to the goal's place with no pixel
+    left out: a lower bound of every route's, which a step changes by no
+    more than its own length."""
+    cdef Py_ssize_t dr = row - goal_row if row > goal_row else goal_row - row
+    cdef Py_ssize_t dc = col - goal_col if col > goal_col else goal_col - col
+    if dr < dc:
+        dr, dc = dc, dr
+    return (dr - dc) * g.length[0] + dc * g.length[1]
 
 
 cdef Py_ssize_t _walk_back(const PixelGrid* g, const Place* at, Py_ssize_t here, Bucket* path) noexcept nogil:
@@ -392,9 +411,10 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
                double resolution, long long source, const long long[::1] targets, long long until,
                unsigned char[::1] records, bint clean):
     """Shortest paths on a pixel grid (see the module notes) from the node
-    ``source`` to the nodes ``targets`` (M,), by one Dijkstra pass that
-    stops once the target ``until`` (an index into ``targets``; -1: every
-    target) is settled, at the end of its bucket.
+    ``source`` to the nodes ``targets`` (M,): with ``until`` -1, by one
+    Dijkstra pass that stops once every target is settled; else by one A*
+    pass that aims at the target ``until`` (an index into ``targets``) and
+    stops once it is settled, at the end of its bucket.
 
     ``records`` are as :func:`nearest_grid` takes them (``clean``, or set
     here); they are left clean, and only the places the pass reached are
@@ -404,36 +424,60 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
     -------
     dist : (M,) float
         The distance of every target settled, ``inf`` for the others.
-    bound : float
-        No unsettled target is nearer than this (``inf``: none can be reached).
+    low : (M,) float
+        A lower bound of every target's distance: ``dist`` where settled,
+        ``inf`` where no route reaches it.
     paths : list of (P,) int64 or None
         The nodes of a shortest path from ``source`` to every settled
         target, both included (of equal paths, the one that takes the
         first step of the module notes' order at every node, walking back
         from the target).
+
+    Notes
+    -----
+    The A* pass orders its queue by ``d + (1 - AIM_SLACK) h``, with ``h``
+    the distance to the aim on the grid without walls (octile). That
+    estimate never exceeds the rest of a route and a step changes it by at
+    most its own length, so a step raises the key by at least ``AIM_SLACK``
+    times its length: with buckets just narrower than that, a place is
+    taken after every neighbour that is nearer the source by the step
+    between them, as in Dijkstra's pass. Every settled place then holds the
+    same float as Dijkstra's, and the walk back from a settled target, which
+    visits only such neighbours, the same path: the aim changes only which
+    places are settled, the places whose key is below the goal's bucket's
+    end ``L`` (a place's key is its distance at the aim). An unsettled target
+    ``t`` is no nearer than ``L - (1 - AIM_SLACK) h(t)``.
     """
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
-    cdef Py_ssize_t m = targets.shape[0], i, j, here, current = 0, distinct = 0, found = 0, size, count
+    cdef Py_ssize_t m = targets.shape[0], i, j, here, current, distinct = 0, found = 0, size, count
     if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):
         raise ValueError(f"records must be {node.shape[0] * node.shape[1] * sizeof(Place)} bytes")
     if not (0 <= source < pixels.shape[0]) or (m and not (0 <= np.min(targets) and np.max(targets) < pixels.shape[0])):
         raise ValueError(f"source and targets must be nodes 0..{pixels.shape[0] - 1}")
     if not -1 <= until < m:
         raise ValueError(f"until must be -1 or an index into the {m} targets")
-    cdef Pass s = _open_pass(g.node_rows * g.stride, g.length[0], g.length[1], <Place*>&records[0], not clean)
+    cdef Py_ssize_t until_place = _place(&g, targets[until]) if until >= 0 else -1
+    # the aim's share of the estimate, and the bucket width's share of the shortest step
+    cdef double aim = 1.0 - AIM_SLACK if until >= 0 else 0.0
+    cdef double share = AIM_SLACK if until >= 0 else 1.0
+    cdef Py_ssize_t goal_row = until_place // g.stride, goal_col = until_place % g.stride
+    cdef Py_ssize_t row, col
+    cdef Pass s = _open_pass(g.node_rows * g.stride, share * g.length[0], (1.0 + aim) * g.length[1],
+                             <Place*>&records[0], not clean)
     cdef Bucket touched
     cdef Bucket walk
     touched.nodes = walk.nodes = NULL
     touched.size = touched.capacity = walk.size = walk.capacity = 0
-    cdef Py_ssize_t until_place = _place(&g, targets[until]) if until >= 0 else -1
     cdef bint stop = False
     cdef unsigned int bits
     cdef int k
-    cdef double du, bound = INFINITY
+    cdef double du, key, level = INFINITY
     cdef Bucket* b
     cdef Place* p
     dist_ = np.full(m, np.inf)
     cdef double[::1] dist = dist_
+    low_ = np.full(m, np.inf)
+    cdef double[::1] low = low_
     ends_ = np.full(m, -1, np.int64)  # the place of each settled target
     cdef long long[::1] ends = ends_
     cdef long long[::1] path
@@ -447,7 +491,12 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
                     s.failed |= _push(&touched, <int>here)
             here = _place(&g, source)
             s.failed |= _push(&touched, <int>here)
-            _source(&s, here, 0)
+            key = aim * _octile(&g, here // g.stride, here % g.stride, goal_row, goal_col) if until >= 0 else 0.0
+            current = <Py_ssize_t>(key * s.per_bucket)
+            s.at[here].dist = 0.0
+            s.at[here].owner = 0
+            s.failed |= _push(&s.buckets[current & s.mask], <int>here)
+            s.queued += 1
             while s.queued > 0 and not s.failed:
                 b = &s.buckets[current & s.mask]
                 i = 0
@@ -462,21 +511,34 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
                         found += 1
                         stop = stop or here == until_place or (until_place < 0 and found == distinct)
                     bits, du = g.mask[here], p.dist
-                    for k in range(8):
-                        if bits >> k & 1:
-                            _log_reach(&s, &touched, here + g.offset[k], du + g.length[k >= 4])
+                    if until < 0:
+                        for k in range(8):
+                            if bits >> k & 1:
+                                key = du + g.length[k >= 4]
+                                _log_reach(&s, &touched, here + g.offset[k], key, key)
+                    else:
+                        row, col = here // g.stride, here % g.stride
+                        for k in range(8):
+                            if bits >> k & 1:
+                                key = du + g.length[k >= 4]
+                                _log_reach(&s, &touched, here + g.offset[k], key,
+                                           key + aim * _octile(&g, row + DR[k], col + DC[k], goal_row, goal_col))
                 s.queued -= b.size
                 b.size = 0
                 current += 1
                 if stop:
-                    bound = current / s.per_bucket  # every place nearer is settled
+                    # every place of a key below this is settled (less a margin for its rounding)
+                    level = current / s.per_bucket * (1.0 - 1e-12)
                     break
             if not s.failed:
                 for j in range(m):
                     here = _place(&g, targets[j])
                     if s.at[here].settled & 1:
-                        dist[j] = s.at[here].dist
+                        dist[j] = low[j] = s.at[here].dist
                         ends[j] = here
+                    elif level < INFINITY:
+                        low[j] = max(0.0, level - aim * _octile(&g, here // g.stride, here % g.stride,
+                                                                 goal_row, goal_col))
         paths = [None] * m
         for j in range(m):
             if ends[j] < 0 or s.failed:
@@ -504,7 +566,63 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
         _close_pass(&s)
     if s.failed:
         raise MemoryError()
-    return dist_, bound, paths
+    return dist_, low_, paths
+
+
+cdef inline int _step_of(int dr, int dc) noexcept nogil:
+    """The step (module notes' order) of the unit move (dr, dc) != (0, 0)."""
+    cdef int k
+    for k in range(8):
+        if DR[k] == dr and DC[k] == dc:
+            return k
+    return -1
+
+
+cdef inline bint _run_clear(const PixelGrid* g, Py_ssize_t* here, int k, Py_ssize_t count) noexcept nogil:
+    """Whether ``count`` steps ``k`` from ``here`` are all allowed (``here``
+    moved on to where they end)."""
+    cdef Py_ssize_t i
+    for i in range(count):
+        if not g.mask[here[0]] >> k & 1:
+            return False
+        here[0] += g.offset[k]
+    return True
+
+
+def octile_bends(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,
+                 const long long[::1] sources, const long long[::1] targets):
+    """Which of the two shortest paths of one bend from every node of
+    ``sources`` (M,) to the node of ``targets`` (M,) the grid's steps allow,
+    where the grid without walls has them (no other is shorter): (M,) int8,
+    1 where the diagonal run first and then the straight one, else 2 where
+    the straight run first, else 0."""
+    cdef PixelGrid g = _pixel_grid(node, mask, pixels, 1.0)
+    cdef Py_ssize_t m = sources.shape[0], j, here, a, b, dr, dc
+    cdef int diagonal, straight
+    if targets.shape[0] != m:
+        raise ValueError("sources and targets must be of one length")
+    if m and not (0 <= min(np.min(sources), np.min(targets))
+                  and max(np.max(sources), np.max(targets)) < pixels.shape[0]):
+        raise ValueError(f"sources and targets must be nodes 0..{pixels.shape[0] - 1}")
+    which_ = np.zeros(m, np.int8)
+    cdef signed char[::1] which = which_
+    with nogil:
+        for j in range(m):
+            dr = pixels[targets[j]] // g.width - pixels[sources[j]] // g.width
+            dc = pixels[targets[j]] % g.width - pixels[sources[j]] % g.width
+            a, b = (dr if dr > 0 else -dr), (dc if dc > 0 else -dc)
+            diagonal = _step_of((dr > 0) - (dr < 0), (dc > 0) - (dc < 0)) if a and b else 0
+            straight = _step_of((dr > 0) - (dr < 0), 0) if a > b else _step_of(0, (dc > 0) - (dc < 0))
+            if a < b:
+                a, b = b, a
+            here = _place(&g, sources[j])
+            if _run_clear(&g, &here, diagonal, b) and _run_clear(&g, &here, straight, a - b):
+                which[j] = 1
+                continue
+            here = _place(&g, sources[j])
+            if _run_clear(&g, &here, straight, a - b) and _run_clear(&g, &here, diagonal, b):
+                which[j] = 2
+    return which_
 
 
 def grid_steps(const int[:, ::1] node, const unsigned char[:, ::1] mask, const long long[::1] pixels,

@@ -236,33 +236,59 @@ class Grid:
             return _geodesic.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records,
                                           clean, dist, owner)
 
-    def routes(self, source: int, targets: ArrayLike, *, until: int = -1) -> tuple[np.ndarray, float, list]:
+    def routes(self, source: int, targets: ArrayLike, *, until: int = -1) -> tuple[np.ndarray, np.ndarray, list]:
         """Shortest paths from the node ``source`` to the nodes ``targets``
-        (M,), by one Dijkstra pass that stops once the target of index
-        ``until`` (-1: every target) is settled.
+        (M,): by one Dijkstra pass (``until`` -1, every target), or by one A*
+        pass that aims at the target of index ``until`` and stops once it is
+        settled.
 
         Returns
         -------
         dist : (M,) float
             The distance (world units) of every settled target, ``inf`` for
             the others.
-        bound : float
-            No unsettled target is nearer than this.
+        low : (M,) float
+            A lower bound of every target's distance: ``dist`` where
+            settled, ``inf`` where none of the grid's routes reaches it.
         paths : list of (P,) int64 or None
             The nodes of a shortest path from ``source`` to every settled
             target, both ends included; None for the others.
 
         Notes
         -----
-        The pass touches only the nodes nearer than the last target settled
-        (and their neighbours), so that a short route costs little on a large
-        grid.
+        The pass touches only the places it reaches, so that a short route
+        costs little on a large grid. The A* pass settles the same distances
+        and paths as Dijkstra's for the places it settles, which lie round the
+        shortest routes to its aim rather than in the whole disc of their
+        length (``_geodesic.grid_route``'s notes).
         """
         targets = _checked(targets, self.n)
         source = int(_checked([source], self.n)[0])
         with self.workspace.records(self.padded.size) as (records, clean):
             return _geodesic.grid_route(self.padded, self.mask, self.pixels, self.resolution, source, targets, until,
                                         records, clean)
+
+
+    def bends(self, sources: ArrayLike, targets: ArrayLike) -> np.ndarray:
+        """Which shortest path of one bend from every node of ``sources`` (M,)
+        to the node of ``targets`` (M,) the grid's steps allow: (M,) int8, 1
+        where the diagonal run first and then the straight one, else 2 where
+        the straight run first, else 0. Either is as long as the grid without
+        walls allows (octile): no route of the grid is shorter."""
+        sources, targets = _checked(sources, self.n), _checked(targets, self.n)
+        return _geodesic.octile_bends(self.padded, self.mask, self.pixels, sources, targets)
+
+    def bend_path(self, source: int, target: int, which: int) -> np.ndarray:
+        """The nodes (P,) of the path of one bend from ``source`` to ``target``
+        that :meth:`bends` calls ``which`` (1 or 2), both ends included."""
+        (r0, r1), (c0, c1) = np.divmod(self.pixels[[source, target]], self.shape[1])
+        long, short = max(abs(r1 - r0), abs(c1 - c0)), min(abs(r1 - r0), abs(c1 - c0))
+        diagonal = np.array([np.sign(r1 - r0), np.sign(c1 - c0)])
+        straight = diagonal * ([1, 0] if abs(r1 - r0) > abs(c1 - c0) else [0, 1])
+        runs = [(diagonal, short), (straight, long - short)][::1 if which == 1 else -1]
+        steps = np.concatenate([np.zeros((1, 2), np.int64)] + [np.repeat(step[None], n, axis=0) for step, n in runs])
+        rc = np.array([r0, c0]) + np.cumsum(steps, axis=0)
+        return self.node[rc[:, 0] * self.shape[1] + rc[:, 1]]
 
 
 def _checked(sources, n):

@@ -297,15 +297,26 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
 
     Notes
     -----
-    ``scipy.optimize.linear_sum_assignment`` on a matrix that holds the exact
+    ``scipy.optimize.linear_sum_assignment`` on a matrix that holds the
     geodesic distance where it is known and a lower bound elsewhere: at
-    first the octile distance (the grid's without walls); each pass from a
-    start to a goal the matching uses but does not know settles every goal
-    nearer than that one, and bounds the others from below by its radius.
-    When the matching uses known distances only, it is optimal for the exact
+    first the octile distance (the grid's without walls). Of every pair that
+    the matching uses but does not know, the path of one bend
+    (:meth:`Grid.bends`) gives the distance where the steps allow it (the
+    octile one); else an A* pass that aims at that goal (:meth:`Grid.routes`)
+    settles it and the goals it passes, and raises the others' bounds. When
+    the matching uses known distances only, it is optimal for the exact
     matrix too: its cost is exact, and every other matching costs at least
-    its lower bound. Each pass stops at its goal, so that most cost a
-    fraction of a pass over the grid.
+    its lower bound. A known distance enters the matrix only where it
+    exceeds the bound by more than a relative 1e-9 (the matching is optimal
+    to that), so that rounding does not move the matching from one of equal
+    cost to the next and ask for their passes.
+
+    Where walls part many pairs (``LANDMARK_AFTER`` of one matching without
+    a bend), whole passes from ``LANDMARKS`` landmarks, the extreme covered
+    pixels along the two diagonals, raise every bound to the triangle
+    inequality's ``|d(L, goal) - d(L, start)|`` (ALT, Goldberg and Harrelson
+    2005): walls that the octile distance ignores then price the pairs
+    before a pass is made, and far fewer matchings and passes follow.
     """
     starts, goals = np.asarray(starts, np.int64), np.asarray(goals, np.int64)
     k = len(starts)
@@ -319,18 +330,51 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
         apart = np.asarray(parts[0])[:, None] != np.asarray(parts[1])[None]
         cost[apart], known[apart] = np.inf, True
     paths: dict = {}
+    landmarks = False
     while True:
         rows, cols = linear_sum_assignment(cost)
-        missing = [(i, j) for i, j in zip(rows, cols) if not known[i, j]]
-        if not missing:
+        missing = np.flatnonzero(~known[rows, cols])
+        if not missing.size:
             return cols.astype(np.int64), [paths[i, j] for i, j in zip(rows, cols)]
-        for i, j in missing:
-            dist, bound, found = grid.routes(int(starts[i]), goals, until=j)
-            settled = np.isfinite(dist)
-            cost[i, settled] = dist[settled]
-            cost[i, ~settled] = np.maximum(cost[i, ~settled], bound)
-            known[i, settled] = True
-            paths.update({(i, g): found[g] for g in np.flatnonzero(settled)})
+        bent = grid.bends(starts[rows[missing]], goals[cols[missing]])
+        if not landmarks and np.count_nonzero(bent == 0) >= LANDMARK_AFTER:
+            landmarks = True
+            raised = _landmark_bounds(grid, starts, goals) * (1 - 1e-12)
+            cost = np.where(~known & (raised > cost), raised, cost)
+            continue
+        for i, j, which in zip(rows[missing], cols[missing], bent):
+            if which:
+                known[i, j] = True
+                paths[i, j] = grid.bend_path(int(starts[i]), int(goals[j]), int(which))
+                continue
+            dist, low, found = grid.routes(int(starts[i]), goals, until=j)
+            cost[i] = np.where(low > cost[i] * (1 + 1e-9), low, cost[i])
+            for g in np.flatnonzero(np.isfinite(dist) & ~known[i]):
+                known[i, g], paths[i, g] = True, found[g]
+
+
+# assign_goals' landmarks: how many, and after how many pairs of one
+# matching that walls part (each landmark is one pass over the whole grid,
+# which costs about what ten passes of parted pairs cost on a 4096^2 floor plan).
+LANDMARKS = 4
+LANDMARK_AFTER = 16
+
+
+def _landmark_bounds(grid, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """(K, G) lower bounds of the distances from the nodes ``starts`` to the
+    nodes ``goals``: the greatest ``|d(L, goal) - d(L, start)|`` over the
+    landmarks L (0 where a landmark reaches only one of them)."""
+    rows, cols = np.divmod(grid.pixels, grid.shape[1])
+    picks = dict.fromkeys(int(np.argmax(v)) for v in (rows + cols, rows - cols, cols - rows, -rows - cols))
+    bound = np.zeros((len(starts), len(goals)))
+    for landmark in list(picks)[:LANDMARKS]:
+        with grid.workspace.arrays(grid.n) as out:  # memory of an earlier pass's, not new pages
+            dist = grid.nearest([landmark], out=out)[0]
+            ds, dg = dist[starts][:, None], dist[goals][None]
+        gap = np.abs(ds - dg)
+        gap[~(np.isfinite(ds) & np.isfinite(dg))] = 0.0
+        np.maximum(bound, gap, out=bound)
+    return bound
 
 
 def drive_to_goals(cspace: CSpace, starts: np.ndarray, goals: np.ndarray) -> list:
