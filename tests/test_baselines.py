@@ -131,22 +131,40 @@ def test_geodesic_lloyd_matches_an_independent_one_on_public_maps(path):
     assert coverage_cost(grid, phi.ravel()[grid.pixels], res.positions[-1])[0] == pytest.approx(res.cost[-1])
 
 
-def test_euclidean_regions_by_blocks_equal_the_nearest_robot():
+@pytest.mark.parametrize("k", [7, 100])
+def test_euclidean_regions_by_blocks_equal_the_nearest_robot(k):
+    """Against every robot's distance: the nearest robot of every pixel, by
+    blocks of every size; up to BRUTE_ROBOTS robots (the compiled loop) the
+    first of equals too, with robots doubled and robots a pixel centre is
+    exactly halfway between; the regions' masses and mass centres the same
+    floats as the sums made apart from the owners."""
     from scipy.spatial import cKDTree
 
-    from gvgraster.coverage.lloyd import _blocks, _euclidean_owner
+    from gvgraster.coverage.lloyd import BRUTE_ROBOTS, _blocks, _centres_of, _euclidean_regions
 
     rng = np.random.default_rng(5)
     covered = rng.random((83, 121)) > 0.3
     for r, origin in ((1.0, (0.0, 0.0)), (0.05, (-3.0, 2.0))):
         grid = Grid.from_mask(covered, resolution=r, origin=origin)
         centres = grid.centres()
-        robots = centres[rng.choice(grid.n, 7, replace=False)] + rng.uniform(-0.4, 0.4, (7, 2)) * r
+        robots = centres[rng.choice(grid.n, k, replace=False)] + rng.uniform(-0.4, 0.4, (k, 2)) * r
+        robots[1] = robots[0]  # equals
+        middle = centres[grid.n // 2]  # the centres above and below it are as near one as the other
+        robots[2], robots[3] = middle + [-2 * r, 0.3 * r], middle + [2 * r, 0.3 * r]
         d2 = ((centres[:, None, :] - robots[None]) ** 2).sum(axis=2)
+        if r == 1.0:
+            assert ((d2 == d2.min(axis=1, keepdims=True)).sum(axis=1) > 1).sum() > 10  # the ties are there
+        phi = rng.random(grid.n) * 10 ** rng.uniform(-3, 3, grid.n)  # sums whose order shows in the last bits
         for tile in (1, 4, 8, 16):
-            got = _euclidean_owner(_blocks(grid, tile), centres, robots)
+            got, mass, centre = _euclidean_regions(_blocks(grid, tile), centres, robots, phi)
             assert (d2[np.arange(grid.n), got] == d2.min(axis=1)).all()
-        assert (cKDTree(robots).query(centres)[1] == _euclidean_owner(_blocks(grid, 8), centres, robots)).mean() > 0.999
+            if k <= BRUTE_ROBOTS:
+                np.testing.assert_array_equal(got, d2.argmin(axis=1))
+            want_mass, want_centre = _centres_of(got, phi, centres, k)  # the same floats as the separate sums
+            np.testing.assert_array_equal(mass, want_mass)
+            np.testing.assert_array_equal(centre, want_centre)
+        got = _euclidean_regions(_blocks(grid, 8), centres, robots, phi)[0]
+        assert (cKDTree(robots).query(centres)[1] == got).mean() > 0.99
 
 
 def test_nearest_member_of_each_region_by_brute_force():

@@ -9,6 +9,9 @@
 :func:`nearest_members` and :func:`region_sums`
     Per group of nodes (a Lloyd region, a coarse piece): the node nearest a
     point, and the sums of mass and of its moments about the origin.
+:func:`euclidean_regions`
+    The Euclidean Lloyd's regions: the nearest robot of every node, by
+    blocks, and their sums.
 """
 
 import numpy as np
@@ -158,3 +161,69 @@ def region_sums(const long long[::1] owner, const double[::1] weight, const doub
                 sums[1, o] += w * points[u, 0]
                 sums[2, o] += w * points[u, 1]
     return sums_
+
+
+cdef inline Py_ssize_t _nearest_robot(double x, double y, const double[:, ::1] robots) noexcept nogil:
+    """The robot nearest (x, y) by squared distance, the first of equals."""
+    cdef Py_ssize_t k, best = 0
+    cdef double dx = x - robots[0, 0], dy = y - robots[0, 1], d, least = dx * dx + dy * dy
+    for k in range(1, robots.shape[0]):
+        dx, dy = x - robots[k, 0], y - robots[k, 1]
+        d = dx * dx + dy * dy
+        if d < least:
+            least, best = d, k
+    return best
+
+
+def euclidean_regions(const long long[::1] which, const double[:, :, ::1] corners, const double[:, ::1] points,
+                      const double[:, ::1] robots, const double[::1] weight):
+    """The Euclidean Lloyd's regions of the robots ``robots`` (K, 2), K > 0:
+    the robot nearest every point of ``points`` (N, 2) (the first of
+    equals), and :func:`region_sums` of ``weight`` (N,) over them, in one
+    pass. Every point lies in the block ``which`` (N,) whose four corners
+    are ``corners`` (B, 4, 2) and which holds no point outside their hull:
+    a block whose corners share their nearest robot gives it to all its
+    points (Voronoi regions are convex); the points of the others are asked
+    one by one.
+
+    Returns
+    -------
+    owner : (N,) int64
+    sums : (3, K) float
+        The masses and moments of the regions, the same floats as
+        :func:`region_sums` of ``owner``.
+    """
+    cdef Py_ssize_t b, i, j, n = points.shape[0], nb = corners.shape[0], k = robots.shape[0]
+    cdef long long first, o
+    cdef double w
+    if k == 0:
+        raise ValueError("there must be a robot")
+    if which.shape[0] != n or weight.shape[0] != n or corners.shape[1] != 4 or corners.shape[2] != 2 \
+            or points.shape[1] != 2:
+        raise ValueError("which (N,), weight (N,), corners (B, 4, 2) and points (N, 2) must go together")
+    if n and not (0 <= np.min(which) and np.max(which) < nb):
+        raise ValueError(f"which must be blocks 0..{nb - 1}")
+    block_ = np.empty(nb, np.int64)  # the corners' robot, or -1
+    owner_ = np.empty(n, np.int64)
+    sums_ = np.zeros((3, k))
+    cdef long long[::1] block = block_
+    cdef long long[::1] owner = owner_
+    cdef double[:, ::1] sums = sums_
+    with nogil:
+        for b in range(nb):
+            first = _nearest_robot(corners[b, 0, 0], corners[b, 0, 1], robots)
+            for j in range(1, 4):
+                if _nearest_robot(corners[b, j, 0], corners[b, j, 1], robots) != first:
+                    first = -1
+                    break
+            block[b] = first
+        for i in range(n):
+            o = block[which[i]]
+            if o < 0:
+                o = _nearest_robot(points[i, 0], points[i, 1], robots)
+            owner[i] = o
+            w = weight[i]
+            sums[0, o] += w
+            sums[1, o] += w * points[i, 0]
+            sums[2, o] += w * points[i, 1]
+    return owner_, sums_

@@ -133,7 +133,13 @@ def _centres_of(owner, weight, points, k):
     every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) (None:
     1 each) and ``points`` (N, 2), where its mass lies."""
     weight = None if weight is None else np.ascontiguousarray(weight, float)
-    mass, *moment = _lloyd.region_sums(np.ascontiguousarray(owner, np.int64), weight, np.asarray(points, float), k)
+    return _mass_centres(_lloyd.region_sums(np.ascontiguousarray(owner, np.int64), weight, np.asarray(points, float), k))
+
+
+def _mass_centres(sums):
+    """Mass and mass centre (K, 2) of regions from their (3, K) sums of mass
+    and of its moments (``_lloyd.region_sums``)."""
+    mass, *moment = sums
     safe = np.where(mass > 0, mass, 1.0)
     return mass, np.stack([m / safe for m in moment], axis=1)
 
@@ -423,23 +429,36 @@ def _blocks(grid, tile):
     return which, corners.reshape(-1, 4, 2)
 
 
-def _euclidean_owner(blocks, centres, robots):
-    """(N,) index of the Euclidean-nearest robot of every node.
+#: Up to this many robots, :func:`_euclidean_regions` compares every robot's
+#: distance in a compiled loop; above, it asks a k-d tree.
+BRUTE_ROBOTS = 64
+
+
+def _euclidean_regions(blocks, centres, robots, phi):
+    """The Euclidean Lloyd's regions: (N,) index of the Euclidean-nearest
+    robot of every node, and :func:`_centres_of` them (mass, mass centre).
 
     Voronoi regions are convex, so the pixels of a block (:func:`_blocks`)
     whose four corner pixel centres share their nearest robot all have it:
     only the other blocks (along the regions' boundaries) are asked pixel by
-    pixel. With N pixels in blocks of side b, a step asks the k-d tree of
-    the robots about ``4 N / b^2`` corners and the boundary pixels, not N.
+    pixel. With N pixels in blocks of side b, a step asks about ``4 N / b^2``
+    corners and the boundary pixels, not N: every robot's distance in
+    ``_lloyd.euclidean_regions`` (the first of equals), which sums the
+    regions in the same pass, or above ``BRUTE_ROBOTS`` robots the k-d tree
+    of the robots.
     """
     which, corners = blocks
-    tree = cKDTree(robots)
-    near = tree.query(corners.reshape(-1, 2), workers=-1)[1].reshape(-1, 4)
-    same = (near == near[:, :1]).all(axis=1)
-    owner = near[which, 0]
-    ask = ~same[which]
-    owner[ask] = tree.query(centres[ask], workers=-1)[1]
-    return owner
+    robots = np.ascontiguousarray(robots, float)
+    if not 0 < len(robots) <= BRUTE_ROBOTS:
+        tree = cKDTree(robots)
+        near = tree.query(corners.reshape(-1, 2), workers=-1)[1].reshape(-1, 4)
+        same = (near == near[:, :1]).all(axis=1)
+        owner = near[which, 0]
+        ask = ~same[which]
+        owner[ask] = tree.query(centres[ask], workers=-1)[1]
+        return (owner, *_centres_of(owner, phi, centres, len(robots)))
+    owner, sums = _lloyd.euclidean_regions(which, corners, centres, robots, np.ascontiguousarray(phi, float))
+    return (owner, *_mass_centres(sums))
 
 
 def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: float | None = None,
@@ -477,8 +496,7 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
     history = [xy]
     converged = False
     for t in range(1, steps + 1):
-        owner = _euclidean_owner(blocks, centres, xy)
-        mass, centre = _centres_of(owner, phi, centres, k)
+        owner, mass, centre = _euclidean_regions(blocks, centres, xy, phi)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
         nearest = _nearest_member(grid.nodes_of, owner, centres, centre)
