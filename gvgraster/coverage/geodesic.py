@@ -268,7 +268,6 @@ class Grid:
             return _geodesic.grid_route(self.padded, self.mask, self.pixels, self.resolution, source, targets, until,
                                         records, clean)
 
-
     def bends(self, sources: ArrayLike, targets: ArrayLike) -> np.ndarray:
         """Which shortest path of one bend from every node of ``sources`` (M,)
         to the node of ``targets`` (M,) the grid's steps allow: (M,) int8, 1
