@@ -449,7 +449,7 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
     ``t`` is no nearer than ``L - (1 - AIM_SLACK) h(t)``.
     """
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
-    cdef Py_ssize_t m = targets.shape[0], i, j, here, current, distinct = 0, found = 0, size, count
+    cdef Py_ssize_t m = targets.shape[0], i, j, here, current, distinct = 0, found = 0, count
     if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):
         raise ValueError(f"records must be {node.shape[0] * node.shape[1] * sizeof(Place)} bytes")
     if not (0 <= source < pixels.shape[0]) or (m and not (0 <= np.min(targets) and np.max(targets) < pixels.shape[0])):
