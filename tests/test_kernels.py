@@ -465,6 +465,25 @@ def test_nearest_samples_is_the_nearest(shape):
     np.testing.assert_array_equal(got, brute_nearest(samples, q))
 
 
+@pytest.mark.parametrize("points", ["few", "line", "same", "far", "ties"])
+def test_nearest_samples_of_tiles_and_one_by_one(points):
+    """Under 256 points are looked up one by one; more are dealt into tiles,
+    which have no area when the points lie on a line or on one point."""
+    rng = np.random.default_rng(11)
+    x = np.linspace(0, 200, 201)
+    samples = np.ascontiguousarray(np.c_[x, 30 * np.sin(x / 15)])
+    q = {"few": rng.uniform(-50, 250, (200, 2)),
+         "line": np.c_[np.linspace(-40, 240, 3000), np.full(3000, 7.5)],
+         "same": np.repeat([[60.5, 12.0]], 500, axis=0),
+         "far": rng.uniform(-5000, 5000, (3000, 2)),
+         # pixel centres between integer samples: equal distances everywhere
+         "ties": np.c_[np.tile(np.arange(-20, 20) + 0.5, 40), np.repeat(np.arange(40.0), 40)]}[points]
+    if points == "ties":
+        samples = np.ascontiguousarray(np.c_[np.arange(-30.0, 30.0), np.zeros(60)])
+    got = _frenet.nearest_samples(samples, np.ascontiguousarray(q))
+    np.testing.assert_array_equal(got, brute_nearest(samples, q))
+
+
 def test_nearest_samples_breaks_ties_by_the_first():
     samples = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0], [2.0, 0.0]])
     q = np.array([[1.0, 5.0], [3.0, -1.0], [2.0, 3.0], [5.0, 0.0], [1.0, 5.0]])

@@ -172,26 +172,115 @@ cdef inline double _to_segment2(double px, double py, double ax, double ay, doub
 
 cdef enum:
     _BRANCH = 8  # samples of a leaf, and children of a node of the hierarchy
+    _TILE = 8  # a tile's side, in spacings of the points (see nearest_samples)
+    _ONE_BY_ONE = 256  # fewer points than this are looked up one by one
+
+
+cdef struct Runs:  # the hierarchy of capsules over a curve's samples (see nearest_samples)
+    const double* xy  # (m, 2) the samples
+    Py_ssize_t m, levels
+    const long long* span  # (levels,) samples of a run at each level
+    const long long* offset  # (levels + 1,) the first run of each level in radius
+    const double* radius  # every run's capsule radius
+    long long* stack  # (level, run) pairs still to open
+
+
+cdef inline bint _ruled_out(const Runs* h, Py_ssize_t depth, Py_ssize_t node, double qx, double qy,
+                            double reach) noexcept nogil:
+    """Whether no sample of run ``node`` of level ``depth`` is within ``reach`` of q."""
+    cdef Py_ssize_t lo = node * h.span[depth], hi = min((node + 1) * h.span[depth], h.m) - 1
+    cdef double bound = reach + h.radius[h.offset[depth] + node]
+    return _to_segment2(qx, qy, h.xy[2 * lo], h.xy[2 * lo + 1], h.xy[2 * hi], h.xy[2 * hi + 1]) > bound * bound
+
+
+cdef inline Py_ssize_t _push_children(const Runs* h, Py_ssize_t depth, Py_ssize_t node, Py_ssize_t top) noexcept nogil:
+    """Push the runs of level ``depth - 1`` inside run ``node`` (the last first,
+    so that they are opened in order); the new top of the stack."""
+    cdef Py_ssize_t lo = node * h.span[depth], hi = min((node + 1) * h.span[depth], h.m) - 1, k
+    for k in range(min(_BRANCH, (hi - lo) // h.span[depth - 1] + 1) - 1, -1, -1):
+        h.stack[top], h.stack[top + 1] = depth - 1, node * _BRANCH + k
+        top += 2
+    return top
+
+
+cdef inline Py_ssize_t _push_roots(const Runs* h) noexcept nogil:
+    cdef Py_ssize_t top = 0, node
+    for node in range(h.offset[h.levels] - h.offset[h.levels - 1] - 1, -1, -1):
+        h.stack[top], h.stack[top + 1] = h.levels - 1, node
+        top += 2
+    return top
+
+
+cdef Py_ssize_t _nearest(const Runs* h, double qx, double qy, Py_ssize_t best) noexcept nogil:
+    """The nearest sample to q, the first of equally near ones; the search
+    starts from the sample ``best`` (the answer for a point near q)."""
+    cdef Py_ssize_t top = _push_roots(h), depth, node, j, lo, hi
+    cdef double best2 = (qx - h.xy[2 * best]) ** 2 + (qy - h.xy[2 * best + 1]) ** 2, d2
+    cdef double reach = sqrt(best2) * (1.0 + 1e-12)
+    while top:
+        top -= 2
+        depth, node = h.stack[top], h.stack[top + 1]
+        if _ruled_out(h, depth, node, qx, qy, reach):
+            continue
+        if depth:
+            top = _push_children(h, depth, node, top)
+            continue
+        lo, hi = node * _BRANCH, min((node + 1) * _BRANCH, h.m) - 1
+        for j in range(lo, hi + 1):
+            d2 = (qx - h.xy[2 * j]) ** 2 + (qy - h.xy[2 * j + 1]) ** 2
+            if d2 < best2 or (d2 == best2 and j < best):
+                best2, best = d2, j
+                reach = sqrt(best2) * (1.0 + 1e-12)
+    return best
+
+
+cdef Py_ssize_t _within(const Runs* h, double qx, double qy, double reach, long long* out) noexcept nogil:
+    """The samples within ``reach`` of q, in order, into ``out``; how many."""
+    cdef Py_ssize_t top = _push_roots(h), depth, node, j, lo, hi, n = 0
+    while top:
+        top -= 2
+        depth, node = h.stack[top], h.stack[top + 1]
+        if _ruled_out(h, depth, node, qx, qy, reach):
+            continue
+        if depth:
+            top = _push_children(h, depth, node, top)
+            continue
+        lo, hi = node * _BRANCH, min((node + 1) * _BRANCH, h.m) - 1
+        for j in range(lo, hi + 1):
+            if (qx - h.xy[2 * j]) ** 2 + (qy - h.xy[2 * j + 1]) ** 2 <= reach * reach:
+                out[n] = j
+                n += 1
+    return n
 
 
 def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
     """The index of the nearest of ``samples`` (M, 2), points in order
     along a curve, to every point of ``q`` (Q, 2); of equally near ones the
-    first: the exact nearest, like a k-d tree's, found faster for points of
-    a raster far from the curve.
+    first: the exact nearest, like a k-d tree's, found faster for the
+    pixels of a wide cell, far from its curve.
 
     The samples are grouped into runs of 8 consecutive ones, those into
     runs of 8 runs, and so on: every run is bounded by a capsule, the
     segment from its first to its last sample and the greatest distance of
     its samples from it, so that no sample of the run is nearer to a point
-    than the point's distance to the segment less that radius. A query
-    starts from the answer of the query before it (a neighbouring pixel,
-    when the points come in raster order, so that its distance is already
-    nearly the least) and opens only the runs that this bound cannot rule
-    out."""
-    cdef Py_ssize_t m = samples.shape[0], nq = q.shape[0], i, k, j, lo, hi, best, span, node, top
-    cdef Py_ssize_t levels = 0, depth
-    cdef double d2, best2, bound, reach, qx, qy, slack, width
+    than the point's distance to the segment less that radius; a search
+    opens only the runs that this bound cannot rule out.
+
+    The points are dealt into square tiles, about 8 of their spacings wide
+    (``sqrt(area of their bounding box / Q)``). A tile's candidates are the
+    samples that can be the nearest to a point of it: with k the nearest
+    sample to its centre c and h its half-diagonal, every point p of it has
+    ``d(p, nearest) <= d(p, k) <= d(c, k) + h``, so its nearest sample lies
+    within ``d(c, k) + 2 h`` of c; of those, a sample j stays if ``d(p, j)
+    <= d(p, k)`` somewhere in the tile (``d(p, j)^2 - d(p, k)^2`` is linear
+    in p: its least value is at a corner). A point then takes the nearest
+    of its tile's candidates (they are in order: the first of equally near
+    ones), with the distances the exact search compares; both tests keep a
+    margin for rounding, so the answer is the exact one. Fewer than 256
+    points are looked up one by one."""
+    cdef Py_ssize_t m = samples.shape[0], nq = q.shape[0], i, k, j, lo, hi, node, best, tile, n_near, n_cand
+    cdef Py_ssize_t levels, tx, ty, ntx, nty, first
+    cdef double bound, width, x0, y0, x1, y1, side, half, diag, cx, cy, kx, ky, reach, gap, tol, d2, best2
     out = np.zeros(nq, np.int64)
     if m == 0 or nq == 0:
         return out
@@ -215,7 +304,7 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
     width = 0.0
     for k in range(m):
         width = max(width, abs(samples[k, 0]), abs(samples[k, 1]))
-    slack = 1e-12 * max(width, 1.0)  # for the rounding of the distances
+    cdef double slack = 1e-12 * max(width, 1.0)  # for the rounding of the distances
     with nogil:
         for k in range(levels):
             for node in range(offset[k + 1] - offset[k]):
@@ -225,39 +314,69 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
                     bound = max(bound, sqrt(_to_segment2(samples[j, 0], samples[j, 1], samples[lo, 0],
                                                          samples[lo, 1], samples[hi, 0], samples[hi, 1])))
                 radius[offset[k] + node] = bound + slack
-    # (level, node) pairs, flat: the root, then at most _BRANCH children a level
-    cdef long long[::1] stack = np.zeros(2 * (1 + levels * _BRANCH), np.int64)
+    # (level, node) pairs, flat: the roots, then at most _BRANCH children a level
+    stack_ = np.zeros(2 * (offsets[levels] - offsets[levels - 1] + levels * _BRANCH), np.int64)
+    cdef long long[::1] stack = stack_
+    cdef Runs h
+    h.xy, h.m, h.levels, h.span, h.offset = &samples[0, 0], m, levels, &span_of[0], &offset[0]
+    h.radius, h.stack = &radius[0], &stack[0]
+
+    x0, y0 = np.min(q[:, 0]), np.min(q[:, 1])
+    x1, y1 = np.max(q[:, 0]), np.max(q[:, 1])
+    side = _TILE * sqrt((x1 - x0) * (y1 - y0) / nq)
+    if side == 0.0:
+        side = _TILE * max(x1 - x0, y1 - y0) / nq
+    if nq < _ONE_BY_ONE or not (side > 0.0 and sqrt(x1 - x0 + y1 - y0) < 1e150):
+        best = 0
+        with nogil:
+            for i in range(nq):
+                best = _nearest(&h, q[i, 0], q[i, 1], best)
+                found[i] = best
+        return out
+
+    # the points by tile, tiles in raster order
+    ntx, nty = int((x1 - x0) / side) + 1, int((y1 - y0) / side) + 1
+    tile_of = (np.minimum(((np.asarray(q[:, 1]) - y0) / side).astype(np.int64), nty - 1) * ntx
+               + np.minimum(((np.asarray(q[:, 0]) - x0) / side).astype(np.int64), ntx - 1))
+    by_tile_ = np.argsort(tile_of, kind="stable")
+    cdef long long[::1] by_tile = by_tile_
+    cdef long long[::1] tiles = tile_of[by_tile_]
+    near_ = np.empty(m, np.int64)
+    cand_ = np.empty(m, np.int64)
+    cdef long long[::1] near = near_
+    cdef long long[::1] cand = cand_
+    half = 0.5 * side * (1.0 + 1e-9) + slack  # the tile's half-width, widened for the rounding of its points'
+    diag = sqrt(2.0) * half
     best = 0
     with nogil:
-        for i in range(nq):
-            qx, qy = q[i, 0], q[i, 1]
-            best2 = (qx - samples[best, 0]) ** 2 + (qy - samples[best, 1]) ** 2
-            reach = sqrt(best2) * (1.0 + 1e-12)
-            top = 0
-            for node in range(offset[levels] - offset[levels - 1]):
-                stack[top], stack[top + 1] = levels - 1, node
-                top += 2
-            while top:
-                top -= 2
-                depth, node = stack[top], stack[top + 1]
-                lo, hi = node * span_of[depth], min((node + 1) * span_of[depth], m) - 1
-                # no sample of the run is nearer than the best so far if the
-                # point is farther than this from the run's segment
-                bound = reach + radius[offset[depth] + node]
-                if _to_segment2(qx, qy, samples[lo, 0], samples[lo, 1], samples[hi, 0], samples[hi, 1]) \
-                        > bound * bound:
-                    continue
-                if depth == 0:
-                    for j in range(lo, hi + 1):
-                        d2 = (qx - samples[j, 0]) ** 2 + (qy - samples[j, 1]) ** 2
-                        if d2 < best2 or (d2 == best2 and j < best):
-                            best2, best = d2, j
-                            reach = sqrt(best2) * (1.0 + 1e-12)
-                else:
-                    for k in range(min(_BRANCH, (hi - lo) // span_of[depth - 1] + 1) - 1, -1, -1):
-                        stack[top], stack[top + 1] = depth - 1, node * _BRANCH + k
-                        top += 2
-            found[i] = best
+        first = 0
+        while first < nq:
+            tile = tiles[first]
+            ty, tx = tile // ntx, tile % ntx
+            cx, cy = x0 + (tx + 0.5) * side, y0 + (ty + 0.5) * side
+            best = _nearest(&h, cx, cy, best)
+            kx, ky = samples[best, 0], samples[best, 1]
+            reach = (sqrt((cx - kx) ** 2 + (cy - ky) ** 2) + 2.0 * diag) * (1.0 + 1e-9) + slack
+            tol = 1e-9 * reach * reach + slack
+            n_near = _within(&h, cx, cy, reach, &near[0])
+            n_cand = 0
+            for k in range(n_near):
+                j = near[k]
+                gap = ((cx - samples[j, 0]) ** 2 + (cy - samples[j, 1]) ** 2 - (cx - kx) ** 2 - (cy - ky) ** 2
+                       - 2.0 * half * (abs(samples[j, 0] - kx) + abs(samples[j, 1] - ky)))
+                if gap <= tol:
+                    cand[n_cand] = j
+                    n_cand += 1
+            while first < nq and tiles[first] == tile:
+                i = by_tile[first]
+                j = cand[0]
+                best2 = (q[i, 0] - samples[j, 0]) ** 2 + (q[i, 1] - samples[j, 1]) ** 2
+                for k in range(1, n_cand):
+                    d2 = (q[i, 0] - samples[cand[k], 0]) ** 2 + (q[i, 1] - samples[cand[k], 1]) ** 2
+                    if d2 < best2:
+                        best2, j = d2, cand[k]
+                found[i] = j
+                first += 1
     return out
 
 
