@@ -22,6 +22,7 @@ from collections.abc import Callable
 from concurrent.futures import Executor
 
 import numpy as np
+from scipy import ndimage
 
 from gvgraster.coverage.control import CoverageResult
 from gvgraster.coverage.frenet import CellFrame, build_cell_frame
@@ -163,19 +164,20 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     frame = gvg.frame
     n_cells = int(group.max())
     frames, starts, insides, order = [], [], [], []
-    # a stable sort of 16-bit labels is numpy's radix sort: the same order, three times as fast
-    flat_cells = cells.ravel().astype(np.uint16 if n_cells < 2**16 else np.int64)
-    pixel_order = np.argsort(flat_cells, kind="stable")
-    bounds = np.r_[0, np.cumsum(np.bincount(flat_cells, minlength=n_cells + 1))]  # cell c: bounds[c]:bounds[c + 1]
+    boxes = ndimage.find_objects(cells, max_label=n_cells)
+    sizes = [0] + [0 if box is None else cells[box].size for box in boxes]  # to take the largest first
 
     def build(cid):
-        pixels = pixel_order[bounds[cid]:bounds[cid + 1]]
-        rr, cc = np.divmod(pixels, cells.shape[1])
+        box = boxes[cid - 1] or (slice(0, 0), slice(0, 0))  # the cell's pixels in raster order, in its box
+        rr, cc = np.nonzero(cells[box] == cid)
+        weights = phi[box][rr, cc]
+        rr += box[0].start
+        cc += box[1].start
         curve, closed = group_curve(gvg.graph, set(np.flatnonzero(group == cid).tolist()))
-        return build_cell_frame(curve, frame.centres(rr, cc), phi.ravel()[pixels], closed=closed,
+        return build_cell_frame(curve, frame.centres(rr, cc), weights, closed=closed,
                                 resolution=frame.resolution, pixel_area=frame.pixel_area)
 
-    built = _share(build, sorted(range(1, n_cells + 1), key=lambda c: bounds[c] - bounds[c + 1]), executor)
+    built = _share(build, sorted(range(1, n_cells + 1), key=lambda c: -sizes[c]), executor)
     for cid in range(1, n_cells + 1):
         frames.append(built[cid])
         mine = np.flatnonzero(cell_of == cid)
