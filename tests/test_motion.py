@@ -100,6 +100,23 @@ def test_many_robots_across_walls_get_the_least_total_length(monkeypatch, landma
         assert np.hypot(np.diff(rr), np.diff(cc)).sum() * 0.05 == pytest.approx(dist[i, goal[i]], abs=1e-9)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_the_landmarks_are_the_extremes_along_the_diagonals(seed):
+    from gvgraster.coverage.motion import _diagonal_extremes
+
+    rng = np.random.default_rng(seed)
+    covered = rng.random((23, 31)) < [0.05, 0.3, 0.7, 1.0][seed]  # sparse to full: ties on every diagonal
+    covered[rng.integers(23), rng.integers(31)] = True
+    grid = Grid.from_mask(covered)
+    rows, cols = np.nonzero(covered)  # the nodes, in order
+    want = []
+    for value in (rows + cols, rows - cols, cols - rows, -rows - cols):
+        node = int(np.flatnonzero(value == value.max())[0])
+        if node not in want:
+            want.append(node)
+    assert _diagonal_extremes(grid) == want
+
+
 def test_the_assignment_keeps_to_each_part():
     covered = np.zeros((10, 21), bool)
     covered[1:9, 1:10] = covered[1:9, 11:20] = True  # two rooms, no door

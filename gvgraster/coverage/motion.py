@@ -364,10 +364,8 @@ def _landmark_bounds(grid, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
     """(K, G) lower bounds of the distances from the nodes ``starts`` to the
     nodes ``goals``: the greatest ``|d(L, goal) - d(L, start)|`` over the
     landmarks L (0 where a landmark reaches only one of them)."""
-    rows, cols = np.divmod(grid.pixels, grid.shape[1])
-    picks = dict.fromkeys(int(np.argmax(v)) for v in (rows + cols, rows - cols, cols - rows, -rows - cols))
     bound = np.zeros((len(starts), len(goals)))
-    for landmark in list(picks)[:LANDMARKS]:
+    for landmark in _diagonal_extremes(grid)[:LANDMARKS]:
         with grid.workspace.arrays(grid.n) as out:  # memory of an earlier pass's, not new pages
             dist = grid.nearest([landmark], out=out)[0]
             ds, dg = dist[starts][:, None], dist[goals][None]
@@ -375,6 +373,19 @@ def _landmark_bounds(grid, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
         gap[~(np.isfinite(ds) & np.isfinite(dg))] = 0.0
         np.maximum(bound, gap, out=bound)
     return bound
+
+
+def _diagonal_extremes(grid) -> list:
+    """The nodes of ``grid`` of greatest row + col, row - col, col - row and
+    -row - col (of equal ones the first), without repeats: from every row's
+    first and last covered pixel."""
+    free = grid.node.reshape(grid.shape) >= 0
+    rows = np.flatnonzero(free.any(axis=1))
+    first = free[rows].argmax(axis=1)
+    last = grid.shape[1] - 1 - free[rows, ::-1].argmax(axis=1)
+    picks = [(rows + last, last), (rows - first, first), (last - rows, last), (-rows - first, first)]
+    at = [int(np.argmax(value)) for value, _ in picks]
+    return list(dict.fromkeys(int(grid.node[rows[i] * grid.shape[1] + col[i]]) for i, (_, col) in zip(at, picks)))
 
 
 def drive_to_goals(cspace: CSpace, starts: np.ndarray, goals: np.ndarray) -> list:
