@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from gvgraster.coverage.control import (
     LAWS,
     CoverageResult,
+    InLabel,
     cell_cost,
     coverage_step,
     place_robots,
@@ -22,6 +23,7 @@ from gvgraster.coverage.control import (
     run_coverage,
 )
 from gvgraster.coverage.frenet import build_cell_frame
+from gvgraster.frame import Frame
 
 
 # ---------------------------------------------------------------------------
@@ -538,6 +540,38 @@ def test_run_equals_the_per_cell_steps_to_the_last_bit(law, with_inside):
     loop = res.cell == 1                        # its robots' order along s turns
     assert not all(np.array_equal(np.argsort(res.s[0, loop]), np.argsort(st)) for st in res.s[:, loop])
     assert np.ptp(res.positions[:, res.cell == 4][:, 0], axis=0)[0] == 0.0   # no mass: stays
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_label_image_tests_are_the_cells_own(law):
+    """Two corridors side by side in one label image, with pixels robots
+    may not stand on: InLabel tests everywhere, and the run that tests all
+    cells' candidates at once, equal GridCell's tests and the per-cell steps."""
+    labels = np.zeros((9, 121), np.int64)
+    labels[:, :60], labels[:, 61:] = 1, 2
+    allowed = np.ones(labels.shape, bool)
+    allowed[6:, 20:24] = allowed[:2, 90:] = False
+    res, origin = 0.5, (-3.0, 2.0)
+    frame = Frame(labels.shape, res, origin)
+    cells = [GridCell((labels == c) & allowed, res, origin) for c in (1, 2)]
+    tests = [InLabel(frame, labels, c, allowed) for c in (1, 2)]
+    rng = np.random.default_rng(4)
+    xy = rng.uniform([-5.0, 0.0], [60.0, 8.0], (5000, 2))  # off the image too
+    for cell, test in zip(cells, tests):
+        np.testing.assert_array_equal(test(xy[:, 0], xy[:, 1]), cell.inside(xy[:, 0], xy[:, 1]))
+    frames = []
+    for c, cell in zip((1, 2), cells):
+        whole = GridCell(labels == c, res, origin)  # the frame covers the whole cell
+        x = np.unique(whole.points[:, 0])
+        frames.append(frame_of(whole, np.c_[x, np.full(x.size, origin[1] + 4.5 * res)],
+                               1.3 + np.sin(whole.points[:, 0])))
+    starts = [[[1.0, 3.0], [20.0, 5.5], [8.0, 4.0]], [[40.0, 3.0], [55.0, 5.0]]]
+    got = run_coverage(frames, starts, inside=tests, steps=40, tol=0.0, law=law)
+    want_p, *_, want_c = stepwise_run(frames, starts, [c.inside for c in cells], steps=40, law=law)
+    np.testing.assert_array_equal(got.positions, want_p)
+    np.testing.assert_array_equal(got.cell_cost, want_c)
+    p = got.positions.reshape(-1, 2)
+    assert allowed[frame.pixel_of(p)[:2]].all()
 
 
 def test_run_equals_the_per_cell_steps_with_gain_and_dt():

@@ -124,8 +124,9 @@ and H to the last bit (``tests/test_control.py`` checks it). There, a region
 bound shared by two neighbours is located once, each binary search starts from
 the robot's answer of the step before, and the curve is evaluated once per
 distinct candidate ``s``. On the 4096 x 4096 floor plan of
-``tools/make_maps.py`` (23 cells, 1000 robots) a step takes 2.5 to 5 ms,
-depending on the machine's load, about 40 % of it in the 23 ``inside`` calls;
+``tools/make_maps.py`` (23 cells, 1000 robots) a step takes 3 to 3.6 ms
+while J's passes run on the other core, 4.8 to 6.4 ms with an ``inside``
+call for each of the 23 cells instead of one test of all (:class:`InLabel`);
 cell by cell with :func:`coverage_step`, 30 to 55 ms.
 
 Shapes: K robots (in one cell, or in all cells for :func:`run_coverage`),
@@ -143,10 +144,12 @@ from numpy.typing import ArrayLike
 from gvgraster._validate import positive_number
 from gvgraster.coverage import _control
 from gvgraster.coverage.frenet import CellFrame
+from gvgraster.frame import Frame
 
 __all__ = [
     "SLAB_HALF_WIDTH",
     "CoverageResult",
+    "InLabel",
     "place_robots",
     "positions",
     "region_bounds",
@@ -359,6 +362,34 @@ def positions(frame, s, delta):
         return np.zeros((0, 2))
     xy, _, v, _ = frame.curve.evaluate(s)
     return xy + delta[:, None] * v
+
+
+@dataclass(frozen=True, eq=False)
+class InLabel:
+    """An ``inside`` test of a cell given by a label image: whether world
+    points lie on pixels of ``labels`` (H, W) equal to ``label`` (and
+    ``allowed`` (H, W), where given), in the image ``frame``.
+    :func:`run_coverage` tests the candidates of all cells whose tests share
+    one ``labels`` and ``allowed`` at once."""
+
+    frame: Frame
+    labels: np.ndarray
+    label: int
+    allowed: np.ndarray | None = None
+
+    def __call__(self, x, y):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return self.test(np.stack([x.ravel(), y.ravel()], axis=1), self.label).reshape(x.shape)
+
+    def test(self, xy, label):
+        """Whether the points ``xy`` (M, 2) lie on pixels labelled ``label``
+        (a scalar, or (M,)) (and allowed)."""
+        rows, cols, ok = self.frame.pixel_of(xy)
+        out = np.zeros(ok.shape, bool)
+        out[ok] = self.labels[rows[ok], cols[ok]] == (label if np.ndim(label) == 0 else label[ok])
+        if self.allowed is not None:
+            out[ok] &= self.allowed[rows[ok], cols[ok]]
+        return out
 
 
 def _inside(inside, xy):
@@ -727,13 +758,17 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
     bounds = np.searchsorted(cell_of, np.arange(len(frames) + 1))  # the robots are numbered by cell
     cells = _compiled_cells(frames, bounds, law)
     rows = np.arange(len(s))
+    one = _one_label_image(insides)  # then every robot's cell's label, and all candidates tested at once
+    labels = None if one is None else np.repeat([t.label for t in insides], np.diff(bounds))
     while True:
         pos, terms, speed = cells.regions(s, delta)
         # cell_cost's sums, by numpy (pairwise), in the robots' order
         costs = np.array([terms[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:])])
         yield pos, s, delta, costs
         cs, cd, xy, ok = cells.candidates(s, delta, speed**3, gain, dt)
-        for inside, a, b in zip(insides, bounds[:-1], bounds[1:]):
+        if one is not None:
+            ok &= one.test(xy.reshape(-1, 2), np.repeat(labels, ok.shape[1])).reshape(ok.shape)
+        for inside, a, b in zip(insides if one is None else [], bounds[:-1], bounds[1:]):
             if inside is not None and b > a:
                 ok[a:b] &= _inside(inside, xy[a:b].reshape(-1, 2)).reshape(b - a, -1)
         first = ok.argmax(axis=1)  # each robot's first candidate that passes, else it stays
@@ -742,6 +777,15 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
         delta = np.where(take, cd[rows, first], delta)
         if not (np.isfinite(s).all() and np.isfinite(delta).all()):
             raise ValueError("s and delta must be finite")  # as positions() would say of this state
+
+
+def _one_label_image(insides):
+    """The first of ``insides`` if all are :class:`InLabel` tests on one
+    label image (and one ``allowed``), else None."""
+    first = insides[0] if insides else None
+    same = all(isinstance(t, InLabel) and t.labels is first.labels and t.allowed is first.allowed
+               and t.frame == first.frame for t in insides)
+    return first if insides and same else None
 
 
 def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, gain: float = 0.1, dt: float = 1.0,
@@ -787,7 +831,8 @@ def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, ga
     and :func:`cell_cost` in every cell, to the last bit, but compiled and
     done for all cells at once (see Complexity in the module notes); each
     ``inside`` is called once a step, with the ``9 K_i`` candidates of its
-    cell. The same inputs give identical outputs. Inputs are not modified.
+    cell (or, where all are :class:`InLabel` tests on one label image, one
+    test takes all cells' candidates). The same inputs give identical outputs. Inputs are not modified.
 
     The stopping test looks at the motion, not at the targets: where
     ``k_g M dt`` is small (a light density, such as the paper's

@@ -24,7 +24,7 @@ from concurrent.futures import Executor
 import numpy as np
 from scipy import ndimage
 
-from gvgraster.coverage.control import CoverageResult
+from gvgraster.coverage.control import CoverageResult, InLabel
 from gvgraster.coverage.frenet import CellFrame, build_cell_frame
 from gvgraster.coverage.geodesic import Grid
 from gvgraster.coverage.lloyd import CoarseGraph, coarse_graph, geodesic_lloyd
@@ -156,7 +156,7 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     frames : list of gvgraster.coverage.frenet.CellFrame
     starts : list of (K_g, 2)
         The positions of every cell's robots.
-    insides : list of callable(x, y) -> bool
+    insides : list of gvgraster.coverage.control.InLabel
         Whether points are in the cell (and drivable).
     order : (K,) int
         The robot id of every column of the coverage, cell after cell.
@@ -183,7 +183,7 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
         mine = np.flatnonzero(cell_of == cid)
         order.extend(mine.tolist())
         starts.append(xy[mine])
-        insides.append(_inside(frame, cells, cid, drivable))
+        insides.append(InLabel(frame, cells, cid, drivable))
     return frames, starts, insides, np.array(order, int)
 
 
@@ -205,15 +205,3 @@ def _share(make, keys, executor):
     if helper is not None:
         helper.result()
     return done
-
-
-def _inside(frame, cells, cell_id, drivable):
-    def inside(x, y):
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        rows, cols, ok = frame.pixel_of(np.stack([x.ravel(), y.ravel()], axis=1))
-        out = np.zeros(ok.shape, bool)
-        out[ok] = cells[rows[ok], cols[ok]] == cell_id
-        if drivable is not None:
-            out[ok] &= drivable[rows[ok], cols[ok]]
-        return out.reshape(x.shape)
-    return inside
