@@ -655,7 +655,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         t = time.perf_counter()
         say(f"motion ({settings['motion']}): robots of radius {cspace.radius:g} at {settings['max_speed']:g} a unit "
             "of time")
-        motion = _motion(scene, settings, balance_legs, coverage.positions[:, np.argsort(order)], polish, final)
+        motion = _motion(scene, settings, balance_legs, coverage.positions[:, np.argsort(order)], polish, final, pool)
         seconds["motion"] = time.perf_counter() - t
         t = time.perf_counter()
         start, balanced = (future.result() for future in J_passes)
@@ -687,17 +687,18 @@ class _InThread(Executor):
         return future
 
 
-def _motion(scene, settings, balance_legs, coverage, polish, final):
+def _motion(scene, settings, balance_legs, coverage, polish, final, executor):
     """What the robots drive (see the module notes): from their starts onto
     the drivable pixels, then to the goals ``final`` (K, 2) by the assignment
     (motion "plan"), or ("phases") the transfers' routes round by round
     (``balance_legs``), every step of the ``coverage`` (T + 1, K, 2) (robots
     by id; its first configuration is where the robots are placed in their
-    cells) and of the ``polish`` (a LloydResult, or None)."""
+    cells) and of the ``polish`` (a LloydResult, or None); the plan's
+    passes also on the ``executor``'s thread."""
     drive = Drive(scene.xy0, settings["max_speed"], settings["dt"])
     drive.step(scene.entry_legs, "enter")
     if settings["motion"] == "plan":
-        drive.step(drive_to_goals(scene.cspace, scene.entry, final), "drive")
+        drive.step(drive_to_goals(scene.cspace, scene.entry, final, executor=executor), "drive")
         return drive.motion()
     for legs in balance_legs:  # the routes along the GVG, round by round
         drive.step(legs, "balance")

@@ -72,8 +72,10 @@ def test_the_assignment_is_the_least_total_geodesic_length(seed):
 def test_many_robots_across_walls_get_the_least_total_length(monkeypatch, landmark_after):
     """60 robots in rooms of a floor plan, with and without the landmarks'
     bounds: the total is the optimum of scipy's assignment on the tests' own
-    distance matrix, and every path is a path of grid steps of its pair's
-    length."""
+    distance matrix, every path is a path of grid steps of its pair's
+    length, and a second thread's passes give the same answer."""
+    from concurrent.futures import ThreadPoolExecutor
+
     import gvgraster.coverage.motion as motion
 
     monkeypatch.setattr(motion, "LANDMARK_AFTER", landmark_after)
@@ -90,6 +92,9 @@ def test_many_robots_across_walls_get_the_least_total_length(monkeypatch, landma
                      [grid.pixels[goals]] for s in starts])
     rows, cols = linear_sum_assignment(dist)
     goal, paths = assign_goals(grid, starts, goals)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        shared = assign_goals(grid, starts, goals, executor=pool)
+    assert np.array_equal(shared[0], goal) and all(np.array_equal(a, b) for a, b in zip(shared[1], paths))
     assert sorted(goal.tolist()) == list(range(k))
     assert dist[np.arange(k), goal].sum() == pytest.approx(dist[rows, cols].sum(), rel=1e-9)
     for i, path in enumerate(paths):

@@ -33,6 +33,7 @@ Shapes: K robots; R rows; P points of a leg; G goals.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -41,6 +42,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from gvgraster._raster import segments_clear
+from gvgraster._threads import share
 from gvgraster.coverage.cspace import CSpace
 from gvgraster.frame import Frame
 
@@ -273,8 +275,8 @@ def _dedupe(points, tol=0.0):
     return points[keep]
 
 
-def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | None = None
-                 ) -> tuple[np.ndarray, list]:
+def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | None = None,
+                 executor: Executor | None = None) -> tuple[np.ndarray, list]:
     """Robots matched to goals by the least total shortest-path length on
     ``grid`` (a :class:`gvgraster.coverage.geodesic.Grid`).
 
@@ -287,6 +289,11 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
         The connected part of the grid of every start and every goal, where
         the grid has several (a start reaches only the goals of its part);
         default one part.
+    executor : concurrent.futures.Executor, optional
+        Where a second thread makes passes too (the kernel lets go of the
+        GIL): the passes of one matching, and the landmarks', are
+        independent, and their results are taken in order, so the answer
+        is the same.
 
     Returns
     -------
@@ -339,15 +346,17 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
         bent = grid.bends(starts[rows[missing]], goals[cols[missing]])
         if not landmarks and np.count_nonzero(bent == 0) >= LANDMARK_AFTER:
             landmarks = True
-            raised = _landmark_bounds(grid, starts, goals) * (1 - 1e-12)
+            raised = _landmark_bounds(grid, starts, goals, executor) * (1 - 1e-12)
             cost = np.where(~known & (raised > cost), raised, cost)
             continue
+        walled = [(int(i), int(j)) for i, j, which in zip(rows[missing], cols[missing], bent) if not which]
+        passes = share(lambda pair: grid.routes(int(starts[pair[0]]), goals, until=pair[1]), walled, executor)
         for i, j, which in zip(rows[missing], cols[missing], bent):
             if which:
                 known[i, j] = True
                 paths[i, j] = grid.bend_path(int(starts[i]), int(goals[j]), int(which))
                 continue
-            dist, low, found = grid.routes(int(starts[i]), goals, until=j)
+            dist, low, found = passes[int(i), int(j)]  # one pass a row: no pass changes another's
             cost[i] = np.where(low > cost[i] * (1 + 1e-9), low, cost[i])
             for g in np.flatnonzero(np.isfinite(dist) & ~known[i]):
                 known[i, g], paths[i, g] = True, found[g]
@@ -360,15 +369,18 @@ LANDMARKS = 4
 LANDMARK_AFTER = 16
 
 
-def _landmark_bounds(grid, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+def _landmark_bounds(grid, starts: np.ndarray, goals: np.ndarray, executor: Executor | None = None) -> np.ndarray:
     """(K, G) lower bounds of the distances from the nodes ``starts`` to the
     nodes ``goals``: the greatest ``|d(L, goal) - d(L, start)|`` over the
     landmarks L (0 where a landmark reaches only one of them)."""
-    bound = np.zeros((len(starts), len(goals)))
-    for landmark in _diagonal_extremes(grid)[:LANDMARKS]:
+
+    def distances(landmark):
         with grid.workspace.arrays(grid.n) as out:  # memory of an earlier pass's, not new pages
             dist = grid.nearest([landmark], out=out)[0]
-            ds, dg = dist[starts][:, None], dist[goals][None]
+            return dist[starts][:, None], dist[goals][None]
+
+    bound = np.zeros((len(starts), len(goals)))
+    for ds, dg in share(distances, _diagonal_extremes(grid)[:LANDMARKS], executor).values():
         gap = np.abs(ds - dg)
         gap[~(np.isfinite(ds) & np.isfinite(dg))] = 0.0
         np.maximum(bound, gap, out=bound)
@@ -388,17 +400,20 @@ def _diagonal_extremes(grid) -> list:
     return list(dict.fromkeys(int(grid.node[rows[i] * grid.shape[1] + col[i]]) for i, (_, col) in zip(at, picks)))
 
 
-def drive_to_goals(cspace: CSpace, starts: np.ndarray, goals: np.ndarray) -> list:
+def drive_to_goals(cspace: CSpace, starts: np.ndarray, goals: np.ndarray, *, executor: Executor | None = None
+                   ) -> list:
     """The legs (robot, (P, 2) world points) of robots at the drivable points
     ``starts`` (K, 2) to the drivable points ``goals`` (K, 2), matched by
-    :func:`assign_goals`: shortest paths on the drivable grid, as their
-    corners, with the first and last pieces inside the ends' own pixels."""
+    :func:`assign_goals` (with its ``executor``): shortest paths on the
+    drivable grid, as their corners, with the first and last pieces inside
+    the ends' own pixels."""
     grid = cspace.grid
     a, b = grid.nodes_of(starts), grid.nodes_of(goals)
     if (a < 0).any() or (b < 0).any() or not (cspace.allowed[a].all() and cspace.allowed[b].all()):
         raise ValueError("a start or a goal is off the drivable pixels")
     goal, paths = assign_goals(grid, a, b, parts=None if cspace.parts is None
-                               else (cspace.parts.ravel()[grid.pixels[a]], cspace.parts.ravel()[grid.pixels[b]]))
+                               else (cspace.parts.ravel()[grid.pixels[a]], cspace.parts.ravel()[grid.pixels[b]]),
+                               executor=executor)
     return [(k, _dedupe(np.concatenate([starts[k:k + 1], _path_points(cspace, path), goals[g:g + 1]])))
             for k, (g, path) in enumerate(zip(goal, paths))]
 

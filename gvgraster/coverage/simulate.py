@@ -17,13 +17,13 @@ Shapes: K robots; G cells; T steps; N covered pixels.
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from concurrent.futures import Executor
 
 import numpy as np
 from scipy import ndimage
 
+from gvgraster._threads import share
 from gvgraster.coverage.control import CoverageResult, InLabel
 from gvgraster.coverage.frenet import CellFrame, build_cell_frame
 from gvgraster.coverage.geodesic import Grid
@@ -177,7 +177,7 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
         return build_cell_frame(curve, frame.centres(rr, cc), weights, closed=closed,
                                 resolution=frame.resolution, pixel_area=frame.pixel_area)
 
-    built = _share(build, sorted(range(1, n_cells + 1), key=lambda c: -sizes[c]), executor)
+    built = share(build, sorted(range(1, n_cells + 1), key=lambda c: -sizes[c]), executor)
     for cid in range(1, n_cells + 1):
         frames.append(built[cid])
         mine = np.flatnonzero(cell_of == cid)
@@ -185,23 +185,3 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
         starts.append(xy[mine])
         insides.append(InLabel(frame, cells, cid, drivable))
     return frames, starts, insides, np.array(order, int)
-
-
-def _share(make, keys, executor):
-    """{key: make(key)} for ``keys``, taken in their order by this thread
-    and, given an ``executor``, by one of its threads too."""
-    todo, done, lock = list(reversed(keys)), {}, threading.Lock()
-
-    def take():
-        while True:
-            with lock:
-                if not todo:
-                    return
-                key = todo.pop()
-            done[key] = make(key)
-
-    helper = None if executor is None else executor.submit(take)
-    take()
-    if helper is not None:
-        helper.result()
-    return done
