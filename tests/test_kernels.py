@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix, random as sparse_random
 from scipy.sparse.csgraph import connected_components
 
-from gvgraster.coverage import _frenet, _geodesic, _lloyd
+from gvgraster.coverage import _assign, _frenet, _geodesic, _lloyd
 from gvgraster.coverage.geodesic import Grid, nearest_sources
 from gvgraster.exceptions import MapError
 from gvgraster.gvg import _cells
@@ -509,3 +510,43 @@ def test_frame_sums_are_numpys():
         want = np.r_[0.0, np.cumsum(v)]
         np.testing.assert_array_equal(got, want)
         assert (np.signbit(got) == np.signbit(want)).all()
+
+
+# -- the plan's matching
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 60])
+@pytest.mark.parametrize("kind", ["uniform", "ties", "walls"])
+def test_matching_keeps_the_least_total_as_entries_rise(n, kind):
+    """Solve after solve, with entries rising in a few rows (and, once, one
+    falling): a perfect matching of scipy's least total, for uniform
+    costs, many equal ones, and entries of inf."""
+    rng = np.random.default_rng(n)
+    cost = rng.uniform(0, 10, (n, n))
+    if kind == "ties":
+        cost = np.round(cost / 3)
+    if kind == "walls":
+        cost[rng.random((n, n)) < 0.4] = np.inf
+        cost[np.arange(n), rng.permutation(n)] = rng.uniform(0, 10, n)  # a finite matching remains
+    matching = _assign.Matching(n)
+    for solve in range(8):
+        got = matching.solve(cost)
+        assert sorted(got.tolist()) == list(range(n))
+        rows, cols = linear_sum_assignment(cost)
+        assert cost[np.arange(n), got].sum() == pytest.approx(cost[rows, cols].sum(), rel=1e-12)
+        rise = rng.choice(n, max(1, n // 8), replace=False)
+        cost = cost.copy()
+        cost[rise] += rng.uniform(0, 4, (rise.size, n)) * (rng.random((rise.size, n)) < 0.6)
+        if solve == 5:
+            cost[rise[0], got[rise[0]]] -= 3.0  # a fall: the next solve starts afresh
+
+
+def test_matching_refuses_a_matrix_without_a_finite_matching():
+    cost = np.array([[1.0, np.inf, np.inf], [2.0, np.inf, np.inf], [1.0, 1.0, 1.0]])
+    matching = _assign.Matching(3)
+    with pytest.raises(ValueError, match="no matching of finite total"):
+        matching.solve(cost)
+    cost[1, 1] = 5.0
+    assert matching.solve(cost).tolist() == [0, 1, 2]
+    with pytest.raises(ValueError, match=r"must be \(3, 3\)"):
+        matching.solve(np.zeros((2, 3)))

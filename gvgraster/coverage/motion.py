@@ -25,8 +25,9 @@ Rows
     does not move in a step has no row in it.
 Plan, then drive
     :func:`assign_goals` matches robots to goals by the least total path
-    length: ``scipy.optimize.linear_sum_assignment`` on geodesic distances,
-    computed only where the matching needs them (see its notes).
+    length: least-cost matchings (shortest augmenting paths, as
+    ``scipy.optimize.linear_sum_assignment`` finds them) on geodesic
+    distances, computed only where the matching needs them (see its notes).
 
 Shapes: K robots; R rows; P points of a leg; G goals.
 """
@@ -38,11 +39,11 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from gvgraster._raster import segments_clear
 from gvgraster._threads import share
+from gvgraster.coverage._assign import Matching
 from gvgraster.coverage.cspace import CSpace
 from gvgraster.frame import Frame
 
@@ -304,8 +305,9 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
 
     Notes
     -----
-    ``scipy.optimize.linear_sum_assignment`` on a matrix that holds the
-    geodesic distance where it is known and a lower bound elsewhere: at
+    A least-cost matching (:class:`gvgraster.coverage._assign.Matching`,
+    the method of ``scipy.optimize.linear_sum_assignment``) on a matrix that
+    holds the geodesic distance where it is known and a lower bound elsewhere: at
     first the octile distance (the grid's without walls). Of every pair that
     the matching uses but does not know, the path of one bend
     (:meth:`Grid.bends`) gives the distance where the steps allow it (the
@@ -316,7 +318,9 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
     its lower bound. A known distance enters the matrix only where it
     exceeds the bound by more than a relative 1e-9 (the matching is optimal
     to that), so that rounding does not move the matching from one of equal
-    cost to the next and ask for their passes.
+    cost to the next and ask for their passes. The entries only rise, so
+    every matching after the first starts from the last one's dual prices
+    and re-matches only the rows whose matched entry rose.
 
     Where walls part many pairs (``LANDMARK_AFTER`` of one matching without
     a bend), whole passes from ``LANDMARKS`` landmarks, the extreme covered
@@ -338,11 +342,12 @@ def assign_goals(grid, starts: np.ndarray, goals: np.ndarray, *, parts: tuple | 
         cost[apart], known[apart] = np.inf, True
     paths: dict = {}
     landmarks = False
+    matching, rows = Matching(k), np.arange(k)  # the bounds only rise: each matching starts from the last one's prices
     while True:
-        rows, cols = linear_sum_assignment(cost)
+        cols = matching.solve(cost)
         missing = np.flatnonzero(~known[rows, cols])
         if not missing.size:
-            return cols.astype(np.int64), [paths[i, j] for i, j in zip(rows, cols)]
+            return cols, [paths[i, j] for i, j in zip(rows, cols)]
         bent = grid.bends(starts[rows[missing]], goals[cols[missing]])
         if not landmarks and np.count_nonzero(bent == 0) >= LANDMARK_AFTER:
             landmarks = True
