@@ -330,23 +330,31 @@ def trajectory_writer_seconds(folder):
     return seconds, same
 
 
-def bench_scale(size, repeat, tmp):
-    """The paper's controller with 1000 robots on a floor plan (see --scale)."""
+def bench_scale(size, repeat, tmp, against=None):
+    """The paper's controller with 1000 robots on a floor plan (see --scale),
+    and with ``against``, as that Python's gvgraster runs it."""
     path = tmp / f"floor{size}.png"
     cv2.imwrite(str(path), floor_plan(size))
     say(f"cover on the {size} x {size} floor plan, {' '.join(map(str, SCALE))}:")
-    results = medians({**references(path), "cover": partial(cover_process, path, SCALE)}, repeat, tmp)
+    commands = {**references(path), "cover": partial(cover_process, path, SCALE)}
+    if against:
+        commands["cover-against"] = partial(cover_process, path, SCALE, python=against)
+    results = medians(commands, repeat, tmp)
     show(results)
-    runs = sorted(tmp.glob("cover-*"))
-    seconds = [json.loads((out / "run.json").read_text())["seconds"] for out in runs]
-    frames = float(np.median([s["frames"] for s in seconds]))
-    step = float(np.median([s["coverage"] for s in seconds])) / 201
-    megabytes = (runs[-1] / "trajectory.csv").stat().st_size / 1e6
-    writer, same = trajectory_writer_seconds(runs[-1])
-    say(f"  ratio cover / edt = {results['cover'][0] / reference(results):5.2f}  (target <= 7)")
-    say(f"  frames {frames:.2f} s (target <= 5), a coverage step {1e3 * step:.2f} ms (target <= 5), "
-        f"trajectory.csv {megabytes:.1f} MB (target <= 30), written in {writer:.2f} s (target <= 1; "
-        f"{'the same bytes' if same else 'OTHER BYTES'})")
+    for name in ("cover", "cover-against") if against else ("cover",):
+        runs = sorted(tmp.glob(f"{name}-[0-9]*"))
+        seconds = [json.loads((out / "run.json").read_text())["seconds"] for out in runs]
+        frames = float(np.median([s["frames"] for s in seconds]))
+        step = float(np.median([s["coverage"] for s in seconds])) / 201
+        megabytes = (runs[-1] / "trajectory.csv").stat().st_size / 1e6
+        say(f"  {name}: ratio to edt = {results[name][0] / reference(results):5.2f}  (target <= 7)")
+        say(f"  {name}: frames {frames:.2f} s (target <= 5), a coverage step {1e3 * step:.2f} ms (target <= 5), "
+            f"motion {np.median([s['motion'] for s in seconds]):.2f} s, trajectory.csv {megabytes:.1f} MB "
+            "(target <= 30)")
+    writer, same = trajectory_writer_seconds(sorted(tmp.glob("cover-[0-9]*"))[-1])
+    say(f"  trajectory.csv written in {writer:.2f} s (target <= 1; {'the same bytes' if same else 'OTHER BYTES'})")
+    if against:
+        say(f"  ratio cover / cover-against = {results['cover'][0] / results['cover-against'][0]:5.2f}")
 
 
 def main(argv=None):
@@ -364,7 +372,7 @@ def main(argv=None):
     parser.add_argument("--hugepages", action="store_true",
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     parser.add_argument("--against", metavar="PYTHON",
-                        help="also time cover with this Python's gvgraster (another checkout's venv)")
+                        help="also time cover (and --scale) with this Python's gvgraster (another checkout's venv)")
     parser.add_argument("--doc", type=Path, metavar="PATH",
                         help=f"then write the printed tables, the command, date, cores and versions into the "
                         f"markdown file PATH between its {START} and {END} lines (e.g. docs/performance.md)")
@@ -397,7 +405,7 @@ def main(argv=None):
                 say(f"{size:5d}  {t * 1e6:8.3f}              {t / per_pixel[first]:5.2f}")
         if args.scale:
             (tmp / "scale").mkdir()
-            bench_scale(args.scale, args.repeat, tmp / "scale")
+            bench_scale(args.scale, args.repeat, tmp / "scale", args.against)
         ratios = {}
         for i, (path, extra) in enumerate(covers):
             say(f"cover {shown(path)} {' '.join(extra)}:")
