@@ -439,7 +439,11 @@ def through_walls(frame: Frame, free: np.ndarray, a: np.ndarray, b: np.ndarray, 
     that is not ``free`` (H, W) or leave the image: a point sampled every
     ``spacing`` pixels on the move (and its ends) lies there."""
     a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
-    rows, cols, inside, move = _samples(frame, a, b, spacing)
+    return _blocked_moves(free, *_samples(frame, a, b, spacing))
+
+
+def _blocked_moves(free, rows, cols, inside, move) -> int:
+    """How many moves have a sample (of :func:`_samples`) off ``free`` or off the image."""
     blocked = ~inside
     blocked[inside] = ~free[rows[inside], cols[inside]]
     return int(np.unique(move[blocked]).size)
@@ -590,12 +594,13 @@ def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, dt: fl
         robot).
     """
     a, b, length, per_robot = _moves(motion)
-    rows, cols, inside = _samples(frame, a, b, 0.1)[:3] if len(a) else frame.pixel_of(motion.first)
+    samples = _samples(frame, a, b, 0.1) if len(a) else (*frame.pixel_of(motion.first), np.zeros(0, np.int64))
+    rows, cols, inside, _ = samples
     low = float(clearance(rows, cols).min()) if inside.all() else 0.0
     return {"distance": {"total": float(length.sum()), "max": float(per_robot.max(initial=0.0)),
                          "per_robot": per_robot.tolist()},
             "makespan": motion.makespan, "clearance_min": low,
-            "through_walls": through_walls(frame, free, a, b),
+            "through_walls": _blocked_moves(free, *samples) if len(a) else 0,
             "longest_move": float(length.max(initial=0.0)),
             "closest_approach": _closest_approach(motion, dt)}
 
@@ -610,15 +615,18 @@ def paths_geojson(motion: Motion, goal_cells: np.ndarray, *, frame_id: str = "ma
     does not move), with ``properties`` ``robot``, ``frame``, ``length``,
     ``start``, ``goal`` and ``goal_cell`` (``goal_cells`` (K,), the cell
     under each robot's last position)."""
+    xy, robot = motion.xy[motion.by_robot], motion.robot[motion.by_robot]
+    keep = np.r_[True, (robot[1:] != robot[:-1]) | (xy[1:] != xy[:-1]).any(axis=1)]  # no consecutive repeats
+    xy, robot = xy[keep], robot[keep]
+    bounds = np.searchsorted(robot, np.arange(motion.robots + 1))
+    steps = np.hypot(*np.diff(xy, axis=0).T)  # steps[i]: from point i to i + 1
+    points = np.round(xy, 9).tolist()  # all at once: far faster than robot by robot
     features = []
-    for k in range(motion.robots):
-        _, xy = motion.rows_of(k)
-        xy = _dedupe(xy)
-        line = np.round(xy if len(xy) > 1 else np.repeat(xy, 2, axis=0), 9)
+    for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        line = points[a:b] if b - a > 1 else [points[a]] * 2
         features.append({"type": "Feature",
-                         "properties": {"robot": k, "frame": frame_id,
-                                        "length": _r(np.hypot(*np.diff(xy, axis=0).T).sum()),
-                                        "start": [_r(v) for v in xy[0]], "goal": [_r(v) for v in xy[-1]],
+                         "properties": {"robot": k, "frame": frame_id, "length": _r(steps[a:b - 1].sum()),
+                                        "start": [_r(v) for v in xy[a]], "goal": [_r(v) for v in xy[b - 1]],
                                         "goal_cell": int(goal_cells[k])},
-                         "geometry": {"type": "LineString", "coordinates": line.tolist()}})
+                         "geometry": {"type": "LineString", "coordinates": line}})
     return {"type": "FeatureCollection", "name": "paths", "features": features}
