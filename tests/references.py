@@ -307,3 +307,42 @@ def first_and_last(path):
     first = np.r_[0, np.flatnonzero(np.diff(robot)) + 1]
     last = np.r_[first[1:] - 1, len(robot) - 1]
     return xy[first], xy[last], cell[last]
+
+
+def ray_parents_by_arrays(idx, feat, sq, near, width):
+    """The retraction rays' parents of gvgraster.gvg.cells, stated in whole
+    arrays, round by round of f = 1, 1/2, ... (the reference for the
+    compiled kernel, which takes each pixel on its own); pixels without a
+    parent stay themselves (the steepest ascent comes after)."""
+    parent = idx.copy()
+    rows, cols = np.divmod(idx, width)
+    fr, fc = np.divmod(feat, width)
+    todo = np.arange(idx.size, dtype=idx.dtype)
+    vr, vc = rows - fr, cols - fc
+    sq_q = sq[idx]
+    d = np.sqrt(sq_q)
+    f = 1.0
+    while todo.size:
+        todo = todo[f * d[todo] >= 1.5]
+        if not todo.size:
+            break
+        t_r, t_c = vr[todo], vc[todo]
+        if f != 1.0:
+            t_r = np.rint(t_r * f).astype(np.int32)
+            t_c = np.rint(t_c * f).astype(np.int32)
+        p = idx[todo] + t_r * width + t_c
+        sq_p = sq[p]
+        ok = (near[p] == near[idx[todo]]) & (sq_p > sq_q[todo])
+        ok &= (vr[todo] + t_r) ** 2 + (vc[todo] + t_c) ** 2 <= (np.sqrt(sq_p) + 1.0) ** 2
+        parent[todo[ok]] = p[ok]
+        todo = todo[~ok]
+        f /= 2
+    rest = np.flatnonzero(parent == idx)
+    if rest.size:
+        ar, ac = np.abs(vr[rest]), np.abs(vc[rest])
+        step = (np.sign(vr[rest]) * (ar > np.tan(np.pi / 8) * ac)) * width + np.sign(vc[rest]) * (ac > np.tan(np.pi / 8) * ar)
+        q = idx[rest]
+        p = q + step.astype(np.int32)
+        ok = (near[p] >= 0) & (sq[p] > sq[q])
+        parent[rest[ok]] = p[ok]
+    return parent

@@ -4,7 +4,7 @@ import pytest
 
 from gvgraster.gvg.cells import cell_adjacency, cell_areas, gvg_cells
 from gvgraster.gvg.extract import extract_gvg
-from references import random_hole_map, read_free, retraction_labels
+from references import random_hole_map, ray_parents_by_arrays, read_free, retraction_labels
 
 BUNDLED = ["paper_four_holes", "corridor", "t_junction", "single_hole", "rooms_doors"]
 
@@ -135,3 +135,25 @@ def test_a_disconnected_strict_gvg_keeps_every_piece_unless_asked():
     assert gvg_cells(gvg)[30, 50] != gvg_cells(gvg)[270, 50]
     largest = extract_gvg(free)
     assert largest.n_edges == 1 and largest.graph.graph["removed"]["fragments"] == 1
+
+
+@pytest.mark.parametrize("name", ["rooms_doors", "paper_four_holes", "random"])
+def test_ray_parents_are_those_of_the_array_statement(monkeypatch, name):
+    """The compiled rays' parents equal the whole-array statement's, on the
+    pixels and arrays the cells really ask about."""
+    from gvgraster.gvg import _cells
+
+    asked = []
+    compiled = _cells.ray_parents
+
+    def recording(idx, feat, sq, near, width, tan):
+        got = compiled(idx, feat, sq, near, width, tan)
+        asked.append((idx, feat, sq, near, width, got.copy()))  # (the caller fills in the steepest ascents)
+        return got
+
+    monkeypatch.setattr(_cells, "ray_parents", recording)
+    free = random_hole_map(5, holes=6)[0] if name == "random" else read_free(name)
+    gvg_cells(extract_gvg(free))
+    assert asked and asked[0][0].size > 100
+    for idx, feat, sq, near, width, got in asked:
+        np.testing.assert_array_equal(got, ray_parents_by_arrays(idx, feat, sq, near, width))

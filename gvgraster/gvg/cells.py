@@ -186,40 +186,10 @@ def _ray_parents(idx, feat, sq, near, width):
     (N,) int32
         Flat index of each pixel's parent (itself where none exists).
     """
-    parent = idx.copy()
-    rows, cols = np.divmod(idx, width)
-    fr, fc = np.divmod(feat, width)
-    todo = np.arange(idx.size, dtype=idx.dtype)
-    vr, vc = rows - fr, cols - fc
-    sq_q = sq[idx]
-    d = np.sqrt(sq_q)
-    f = 1.0
-    while todo.size:
-        todo = todo[f * d[todo] >= 1.5]
-        if not todo.size:
-            break
-        t_r, t_c = vr[todo], vc[todo]
-        if f != 1.0:
-            t_r = np.rint(t_r * f).astype(np.int32)
-            t_c = np.rint(t_c * f).astype(np.int32)
-        p = idx[todo] + t_r * width + t_c
-        sq_p = sq[p]
-        ok = (near[p] == near[idx[todo]]) & (sq_p > sq_q[todo])
-        ok &= (vr[todo] + t_r) ** 2 + (vc[todo] + t_c) ** 2 <= (np.sqrt(sq_p) + 1.0) ** 2
-        parent[todo[ok]] = p[ok]
-        todo = todo[~ok]
-        f /= 2
-    rest = np.flatnonzero(parent == idx)
-    if rest.size:
-        ar, ac = np.abs(vr[rest]), np.abs(vc[rest])
-        step = (np.sign(vr[rest]) * (ar > _TAN_22_5 * ac)) * width + np.sign(vc[rest]) * (ac > _TAN_22_5 * ar)
-        q = idx[rest]
-        p = q + step.astype(np.int32)
-        ok = (near[p] >= 0) & (sq[p] > sq[q])
-        parent[rest[ok]] = p[ok]
-        bad = rest[~ok]
-        if bad.size:
-            parent[bad] = _steepest_ascent(idx[bad], sq, near, width)
+    parent = _cells.ray_parents(idx, feat, sq, near, width, _TAN_22_5)
+    bad = np.flatnonzero(parent == idx)
+    if bad.size:
+        parent[bad] = _steepest_ascent(idx[bad], sq, near, width)
     return parent
 
 
