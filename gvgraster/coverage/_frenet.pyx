@@ -211,12 +211,17 @@ cdef inline Py_ssize_t _push_roots(const Runs* h) noexcept nogil:
     return top
 
 
-cdef Py_ssize_t _nearest(const Runs* h, double qx, double qy, Py_ssize_t best) noexcept nogil:
-    """The nearest sample to q, the first of equally near ones; the search
-    starts from the sample ``best`` (the answer for a point near q)."""
-    cdef Py_ssize_t top = _push_roots(h), depth, node, j, lo, hi
-    cdef double best2 = (qx - h.xy[2 * best]) ** 2 + (qy - h.xy[2 * best + 1]) ** 2, d2
-    cdef double reach = sqrt(best2) * (1.0 + 1e-12)
+cdef Py_ssize_t _search(const Runs* h, double qx, double qy, Py_ssize_t best, double reach,
+                        long long* out) noexcept nogil:
+    """Without ``out``: the nearest sample to q, the first of equally near
+    ones, searched from the sample ``best`` (the answer for a point near q).
+    With ``out``: the samples within ``reach`` of q, in order, into
+    ``out``; how many."""
+    cdef Py_ssize_t top = _push_roots(h), depth, node, j, lo, hi, n = 0
+    cdef double best2 = 0.0, d2
+    if out == NULL:
+        best2 = (qx - h.xy[2 * best]) ** 2 + (qy - h.xy[2 * best + 1]) ** 2
+        reach = sqrt(best2) * (1.0 + 1e-12)
     while top:
         top -= 2
         depth, node = h.stack[top], h.stack[top + 1]
@@ -228,29 +233,14 @@ cdef Py_ssize_t _nearest(const Runs* h, double qx, double qy, Py_ssize_t best) n
         lo, hi = node * _BRANCH, min((node + 1) * _BRANCH, h.m) - 1
         for j in range(lo, hi + 1):
             d2 = (qx - h.xy[2 * j]) ** 2 + (qy - h.xy[2 * j + 1]) ** 2
-            if d2 < best2 or (d2 == best2 and j < best):
+            if out != NULL:
+                if d2 <= reach * reach:
+                    out[n] = j
+                    n += 1
+            elif d2 < best2 or (d2 == best2 and j < best):
                 best2, best = d2, j
                 reach = sqrt(best2) * (1.0 + 1e-12)
-    return best
-
-
-cdef Py_ssize_t _within(const Runs* h, double qx, double qy, double reach, long long* out) noexcept nogil:
-    """The samples within ``reach`` of q, in order, into ``out``; how many."""
-    cdef Py_ssize_t top = _push_roots(h), depth, node, j, lo, hi, n = 0
-    while top:
-        top -= 2
-        depth, node = h.stack[top], h.stack[top + 1]
-        if _ruled_out(h, depth, node, qx, qy, reach):
-            continue
-        if depth:
-            top = _push_children(h, depth, node, top)
-            continue
-        lo, hi = node * _BRANCH, min((node + 1) * _BRANCH, h.m) - 1
-        for j in range(lo, hi + 1):
-            if (qx - h.xy[2 * j]) ** 2 + (qy - h.xy[2 * j + 1]) ** 2 <= reach * reach:
-                out[n] = j
-                n += 1
-    return n
+    return best if out == NULL else n
 
 
 def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
@@ -330,7 +320,7 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
         best = 0
         with nogil:
             for i in range(nq):
-                best = _nearest(&h, q[i, 0], q[i, 1], best)
+                best = _search(&h, q[i, 0], q[i, 1], best, 0.0, NULL)
                 found[i] = best
         return out
 
@@ -354,11 +344,11 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
             tile = tiles[first]
             ty, tx = tile // ntx, tile % ntx
             cx, cy = x0 + (tx + 0.5) * side, y0 + (ty + 0.5) * side
-            best = _nearest(&h, cx, cy, best)
+            best = _search(&h, cx, cy, best, 0.0, NULL)
             kx, ky = samples[best, 0], samples[best, 1]
             reach = (sqrt((cx - kx) ** 2 + (cy - ky) ** 2) + 2.0 * diag) * (1.0 + 1e-9) + slack
             tol = 1e-9 * reach * reach + slack
-            n_near = _within(&h, cx, cy, reach, &near[0])
+            n_near = _search(&h, cx, cy, 0, reach, &near[0])
             n_cand = 0
             for k in range(n_near):
                 j = near[k]
