@@ -1,7 +1,7 @@
 """The package's layers and what its modules may know.
 
 Layers, lowest first: the core (frame, settings, exceptions, density,
-balance, merge and the raster helpers); ``gvgraster.io`` (reading) and
+balance, merge, the raster and thread helpers); ``gvgraster.io`` (reading) and
 ``gvgraster.gvg`` (the GVG and its cells), which know only the core and not
 each other; ``gvgraster.coverage``; the application (pipeline, compare,
 sweep, results, figures, cli). A module imports only from its own layer or
@@ -25,7 +25,7 @@ PACKAGE = Path(gvgraster.__file__).parent
 FLAG = re.compile(r"(?<![\w-])--[a-z][\w-]*")
 
 #: The layer of every module, by its name or its subpackage.
-CORE = ("exceptions", "frame", "settings", "density", "balance", "merge", "_raster", "_validate")
+CORE = ("exceptions", "frame", "settings", "density", "balance", "merge", "_raster", "_threads", "_validate")
 APPLICATION = ("pipeline", "compare", "sweep", "results", "figures", "cli", "__main__")
 LAYERS = {**dict.fromkeys(CORE, 0), "io": 1, "gvg": 1, "coverage": 2, **dict.fromkeys(APPLICATION, 3)}
 #: Packages of one layer that must not know each other.

@@ -131,7 +131,7 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
 
 def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray, xy: np.ndarray,
                 cell_of: np.ndarray, *, drivable: np.ndarray | None = None, executor: Executor | None = None
-                ) -> tuple[list[CellFrame], list[np.ndarray], list[Callable], np.ndarray]:
+                ) -> tuple[list[CellFrame], list[np.ndarray], list[InLabel], np.ndarray]:
     """The Frenet frame of every merged cell and the robots in it, for
     :func:`gvgraster.coverage.control.run_coverage` (laws centroid and rewritten).
 
