@@ -832,7 +832,8 @@ def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, ga
     done for all cells at once (see Complexity in the module notes); each
     ``inside`` is called once a step, with the ``9 K_i`` candidates of its
     cell (or, where all are :class:`InLabel` tests on one label image, one
-    test takes all cells' candidates). The same inputs give identical outputs. Inputs are not modified.
+    test takes all cells' candidates). The same inputs give identical
+    outputs. Inputs are not modified.
 
     The stopping test looks at the motion, not at the targets: where
     ``k_g M dt`` is small (a light density, such as the paper's
