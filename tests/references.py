@@ -340,7 +340,8 @@ def ray_parents_by_arrays(idx, feat, sq, near, width):
     rest = np.flatnonzero(parent == idx)
     if rest.size:
         ar, ac = np.abs(vr[rest]), np.abs(vc[rest])
-        step = (np.sign(vr[rest]) * (ar > np.tan(np.pi / 8) * ac)) * width + np.sign(vc[rest]) * (ac > np.tan(np.pi / 8) * ar)
+        tan = np.tan(np.pi / 8)
+        step = (np.sign(vr[rest]) * (ar > tan * ac)) * width + np.sign(vc[rest]) * (ac > tan * ar)
         q = idx[rest]
         p = q + step.astype(np.int32)
         ok = (near[p] >= 0) & (sq[p] > sq[q])

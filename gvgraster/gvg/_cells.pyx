@@ -72,7 +72,8 @@ def ray_parents(const index_t[::1] idx, const index_t[::1] feat, const int[::1] 
                 f /= 2
             if parent[i] == q:
                 ar, ac = fabs(<double>vr), fabs(<double>vc)
-                p = q + ((vr > 0) - (vr < 0)) * (ar > tan_22_5 * ac) * width + ((vc > 0) - (vc < 0)) * (ac > tan_22_5 * ar)
+                p = (q + ((vr > 0) - (vr < 0)) * (ar > tan_22_5 * ac) * width
+                     + ((vc > 0) - (vc < 0)) * (ac > tan_22_5 * ar))
                 if near[p] >= 0 and sq[p] > sq_q:
                     parent[i] = <index_t>p
     return parent_
