@@ -15,7 +15,7 @@
 """
 
 from libc.float cimport DBL_MIN
-from libc.math cimport fmod, hypot, sqrt
+from libc.math cimport fmod, hypot, isfinite, sqrt
 
 import numpy as np
 
@@ -316,7 +316,7 @@ def nearest_samples(const double[:, ::1] samples, const double[:, ::1] q):
     side = _TILE * sqrt((x1 - x0) * (y1 - y0) / nq)
     if side == 0.0:
         side = _TILE * max(x1 - x0, y1 - y0) / nq
-    if nq < _ONE_BY_ONE or not (side > 0.0 and sqrt(x1 - x0 + y1 - y0) < 1e150):
+    if nq < _ONE_BY_ONE or not (side > 0.0 and isfinite(side)):  # (no extent, or none that a float holds)
         best = 0
         with nogil:
             for i in range(nq):

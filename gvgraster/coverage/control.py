@@ -782,10 +782,11 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
 def _one_label_image(insides):
     """The first of ``insides`` if all are :class:`InLabel` tests on one
     label image (and one ``allowed``), else None."""
-    first = insides[0] if insides else None
-    same = all(isinstance(t, InLabel) and t.labels is first.labels and t.allowed is first.allowed
-               and t.frame == first.frame for t in insides)
-    return first if insides and same else None
+    if not insides or not all(isinstance(t, InLabel) for t in insides):
+        return None
+    first = insides[0]
+    same = all(t.labels is first.labels and t.allowed is first.allowed and t.frame == first.frame for t in insides)
+    return first if same else None
 
 
 def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, gain: float = 0.1, dt: float = 1.0,

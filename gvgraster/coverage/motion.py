@@ -594,13 +594,16 @@ def measure(motion: Motion, *, frame: Frame, free: np.ndarray, clearance, dt: fl
         robot).
     """
     a, b, length, per_robot = _moves(motion)
-    samples = _samples(frame, a, b, 0.1) if len(a) else (*frame.pixel_of(motion.first), np.zeros(0, np.int64))
-    rows, cols, inside, _ = samples
+    if len(a):
+        rows, cols, inside, move = _samples(frame, a, b, 0.1)
+        blocked = _blocked_moves(free, rows, cols, inside, move)
+    else:  # no move: the clearance where the robots stand
+        (rows, cols, inside), blocked = frame.pixel_of(motion.first), 0
     low = float(clearance(rows, cols).min()) if inside.all() else 0.0
     return {"distance": {"total": float(length.sum()), "max": float(per_robot.max(initial=0.0)),
                          "per_robot": per_robot.tolist()},
             "makespan": motion.makespan, "clearance_min": low,
-            "through_walls": _blocked_moves(free, *samples) if len(a) else 0,
+            "through_walls": blocked,
             "longest_move": float(length.max(initial=0.0)),
             "closest_approach": _closest_approach(motion, dt)}
 
