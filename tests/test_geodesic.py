@@ -158,20 +158,45 @@ def test_a_workspace_lends_each_thing_to_one_borrower_at_a_time_and_reuses_it():
     from gvgraster.coverage.geodesic import Workspace
 
     ws = Workspace()
-    with ws.records(10) as (first, clean):
-        assert not clean and first.size == 10 * RECORD_BYTES
+    with ws.records(10) as (first, clean):  # new records are zeros, the kernel's none reached
+        assert clean and first.size == 10 * RECORD_BYTES and not first.any()
         with ws.records(10) as (second, clean_too):  # lent at the same time: other memory
-            assert second is not first and not clean_too
+            assert second is not first and clean_too and not second.any()
     with ws.records(10) as (again, clean):
         assert clean and (again is first or again is second)
     with ws.arrays(7) as (dist, owner), ws.arrays(7) as (dist2, owner2):
         assert dist.shape == (7,) and owner.dtype == np.int64 and dist2 is not dist and owner2 is not owner
     with ws.arrays(7) as out, ws.arrays(8) as other:
         assert (out[0] is dist or out[0] is dist2) and other[0].shape == (8,)
-    with pytest.raises(RuntimeError), ws.records(5):  # the records of a pass that raised are not given back
+    with pytest.raises(RuntimeError), ws.records(5) as (dirty, _):  # a pass that raised: not given back
+        dirty[:] = 7
         raise RuntimeError
-    with ws.records(5) as (_, clean):
-        assert not clean
+    with ws.records(5) as (fresh, clean):
+        assert clean and fresh is not dirty and not fresh.any()
+
+
+def test_passes_leave_their_records_zero_and_take_any_bytes_when_told_they_are_not_clean():
+    """Clean records are zero bytes: after passes of both kernels, on a grid
+    and its split, the workspace lends zeros; and records of any bytes,
+    passed as not clean, give a clean pass's answer."""
+    from gvgraster.coverage import _geodesic
+
+    rng = np.random.default_rng(12)
+    covered = rng.random((40, 50)) > 0.2
+    grid = Grid.from_mask(covered)
+    split = grid.split(np.broadcast_to(np.arange(50) > 20, covered.shape), sides=True)
+    want = grid.nearest([0, 5])
+    split.nearest([3])
+    grid.routes(0, [7, 9, 11], until=1)
+    split.routes(2, [4, 8])
+    with grid.workspace.records(grid.padded.size) as (records, clean):
+        assert clean and not records.any()
+        records[:] = rng.integers(0, 256, records.size, dtype=np.uint8)
+        got = _geodesic.nearest_grid(grid.padded, grid.mask, grid.pixels, grid.resolution,
+                                     np.array([0, 5]), records, False)
+        assert not records.any()
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
 
 
 def test_coverage_cost_is_the_same_when_its_arrays_are_reused():

@@ -45,7 +45,8 @@ of lowest index.
 """
 
 from libc.math cimport INFINITY
-from libc.stdlib cimport calloc, free, malloc, realloc
+from libc.stdlib cimport calloc, free, realloc
+from libc.string cimport memset
 
 import numpy as np
 
@@ -122,9 +123,9 @@ cdef int _push(Bucket* b, int node) noexcept nogil:
     return 0
 
 
-cdef struct Place:
-    double dist
-    int owner
+cdef struct Place:  # all zero bytes: none reached yet
+    double dist  # where reached
+    int owner  # the source's index + 1 where reached, else 0
     unsigned char settled
 
 
@@ -142,17 +143,17 @@ cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place*
     """A pass of ``records`` records and its ring of buckets for steps of
     [shortest, longest]: the bucket width just below ``shortest``, and
     enough buckets that a step never wraps round to the bucket being read.
-    The records are ``at`` (NULL: allocated here); with ``initialise`` they
-    are set to none reached yet."""
+    The records are ``at`` (NULL: allocated here, none reached); with
+    ``initialise`` they are set to none reached yet."""
     cdef Pass s
-    cdef Py_ssize_t ring = 1, i
+    cdef Py_ssize_t ring = 1
     s.per_bucket = 1.0 / (shortest * SHRINK)
     while ring < <Py_ssize_t>(longest * s.per_bucket) + 2:
         ring *= 2
     s.mask = ring - 1
     s.queued = s.failed = 0
     s.owned = at == NULL
-    s.at = <Place*>malloc(max(records, 1) * sizeof(Place)) if s.owned else at
+    s.at = <Place*>calloc(max(records, 1), sizeof(Place)) if s.owned else at
     s.buckets = <Bucket*>calloc(ring, sizeof(Bucket))  # empty buckets
     if s.at == NULL or s.buckets == NULL:
         if s.owned:
@@ -160,11 +161,7 @@ cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place*
         free(s.buckets)
         raise MemoryError()
     if initialise:
-        with nogil:
-            for i in range(records):
-                s.at[i].dist = INFINITY
-                s.at[i].owner = -1
-                s.at[i].settled = 0
+        memset(s.at, 0, records * sizeof(Place))
     return s
 
 
@@ -180,19 +177,20 @@ cdef void _close_pass(Pass* s) noexcept nogil:
 cdef inline void _source(Pass* s, Py_ssize_t item, int index) noexcept nogil:
     """Start at record ``item``, the source ``index`` (a repeated source
     keeps its first index)."""
-    if s.at[item].owner == -1:
+    if s.at[item].owner == 0:
         s.at[item].dist = 0.0
-        s.at[item].owner = index
+        s.at[item].owner = index + 1
         s.failed |= _push(&s.buckets[0], <int>item)
         s.queued += 1
 
 
 cdef inline void _reach(Pass* s, Py_ssize_t item, double d, int o) noexcept nogil:
-    """Reach record ``item`` at distance ``d`` from source ``o``."""
+    """Reach record ``item`` at distance ``d`` from source ``o`` (its
+    index + 1)."""
     cdef Place* p = &s.at[item]
     if p.settled:
         return
-    if d < p.dist:
+    if p.owner == 0 or d < p.dist:
         p.dist = d
         p.owner = o
         s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
@@ -234,8 +232,8 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
                 current += 1
             if not s.failed:
                 for i in range(n):
-                    dist_out[i] = s.at[i].dist
-                    owner_out[i] = s.at[i].owner
+                    dist_out[i] = s.at[i].dist if s.at[i].owner else INFINITY
+                    owner_out[i] = s.at[i].owner - 1
     finally:
         _close_pass(&s)
     if s.failed:
@@ -294,10 +292,10 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
                 for u in range(n):  # only nodes' places are reached: the records are clean again after
                     here = _next_place(grid, u, &row)
                     p = &s.at[here]
-                    dist_out[u] = p.dist
-                    owner_out[u] = p.owner
-                    p.dist = INFINITY
-                    p.owner = -1
+                    dist_out[u] = p.dist if p.owner else INFINITY
+                    owner_out[u] = p.owner - 1
+                    p.dist = 0.0
+                    p.owner = 0
                     p.settled = 0
     finally:
         _close_pass(&s)
@@ -329,11 +327,12 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
                  dist=None, owner=None):
     """:func:`nearest` on a pixel grid (see the module notes), N > 0, with
     ``records`` for its state: ``RECORD_BYTES`` bytes for every place of the
-    padded image, as a previous pass on a grid of the same image left them
-    if ``clean``, else any bytes. A pass that returns leaves them clean; one
-    that raises, not. Reused from pass to pass, they are not faulted in
-    again (:class:`gvgraster.coverage.geodesic.Workspace`). The results go into ``dist`` (N,) float64 and ``owner``
-    (N,) int64 if given."""
+    padded image, clean (all zero bytes, as a previous pass on a grid of the
+    same image leaves them, or new zeros) if ``clean``, else any bytes. A
+    pass that returns leaves them clean; one that raises, not. Reused from
+    pass to pass, they are not faulted in again, and new zeros only where a
+    pass reaches (:class:`gvgraster.coverage.geodesic.Workspace`). The
+    results go into ``dist`` (N,) float64 and ``owner`` (N,) int64 if given."""
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
     cdef Py_ssize_t n = pixels.shape[0]
     if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):
@@ -351,11 +350,11 @@ cdef inline void _log_reach(Pass* s, Bucket* touched, Py_ssize_t item, double d,
     cdef Place* p = &s.at[item]
     if p.settled & 1:
         return
-    if d < p.dist:
-        if p.dist == INFINITY:
+    if p.owner == 0 or d < p.dist:
+        if p.owner == 0:
             s.failed |= _push(touched, <int>item)
         p.dist = d
-        p.owner = 0
+        p.owner = 1
         s.failed |= _push(&s.buckets[<Py_ssize_t>(key * s.per_bucket) & s.mask], <int>item)
         s.queued += 1
 
@@ -494,7 +493,7 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
             key = aim * _octile(&g, here // g.stride, here % g.stride, goal_row, goal_col) if until >= 0 else 0.0
             current = <Py_ssize_t>(key * s.per_bucket)
             s.at[here].dist = 0.0
-            s.at[here].owner = 0
+            s.at[here].owner = 1
             s.failed |= _push(&s.buckets[current & s.mask], <int>here)
             s.queued += 1
             while s.queued > 0 and not s.failed:
@@ -558,8 +557,8 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
         with nogil:
             for i in range(touched.size):  # clean again: only what the pass reached
                 p = &s.at[touched.nodes[i]]
-                p.dist = INFINITY
-                p.owner = -1
+                p.dist = 0.0
+                p.owner = 0
                 p.settled = 0
         free(touched.nodes)
         free(walk.nodes)

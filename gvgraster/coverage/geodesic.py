@@ -77,10 +77,11 @@ class Workspace:
     @contextmanager
     def records(self, size: int):
         """``(records, clean)``: the kernel's records of a padded image of
-        ``size`` places, and whether they are clean (a new set is not)."""
-        with self._lend(("records", size), lambda: np.empty(size * _geodesic.RECORD_BYTES, np.uint8)) as lent:
-            records, fresh = lent
-            yield records, not fresh
+        ``size`` places, and whether they are clean (always: a new set is
+        zeros, the kernel's none reached, which the system makes only for
+        the pages that a pass reaches)."""
+        with self._lend(("records", size), lambda: np.zeros(size * _geodesic.RECORD_BYTES, np.uint8)) as lent:
+            yield lent[0], True
 
     @contextmanager
     def arrays(self, n: int):
