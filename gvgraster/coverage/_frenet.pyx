@@ -66,6 +66,7 @@ cdef struct Spline:
     bint curved  # degree >= 2
     const double* s_samples  # the arc-length table
     const double* u_samples
+    const double* slopes  # (u[j + 1] - u[j]) / (s[j + 1] - s[j]) of its intervals
     Py_ssize_t samples
 
 
@@ -74,8 +75,9 @@ cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize
     """gamma(s), tau(s) and kappa(s) as :meth:`gvgraster.coverage.frenet.Curve.evaluate`
     gives them: s (in [0, L]) to the spline's u through the table (``np.interp``;
     on a loop too, u then lies in the spline's base period), then Horner on
-    the piece of u. ``hint`` and ``piece`` hold the last table
-    interval and piece of the point, where the search for the next starts."""
+    the piece of u (kappa where ``kappa`` is not NULL). ``hint`` and ``piece``
+    hold the last table interval and piece of the point, where the search
+    for the next starts."""
     cdef Py_ssize_t j = _seek(c.s_samples, c.samples, s, hint[0])
     cdef double u, du, speed
     cdef const double* a
@@ -91,8 +93,7 @@ cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize
     elif s == c.s_samples[j]:
         u = c.u_samples[j]
     else:
-        u = (c.u_samples[j + 1] - c.u_samples[j]) / (c.s_samples[j + 1] - c.s_samples[j]) * (s - c.s_samples[j]) \
-            + c.u_samples[j]
+        u = c.slopes[j] * (s - c.s_samples[j]) + c.u_samples[j]
     j = _seek(c.breaks, c.pieces + 1, u, piece[0])
     piece[0] = j
     du = u - c.breaks[j]
@@ -104,7 +105,8 @@ cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize
     speed = max(hypot(d1[0], d1[1]), DBL_MIN)
     point[0], point[1] = v[0], v[1]
     tangent[0], tangent[1] = d1[0] / speed, d1[1] / speed
-    kappa[0] = (d1[1] * d2[0] - d1[0] * d2[1]) / (speed * speed * speed) if c.curved else 0.0
+    if kappa != NULL:
+        kappa[0] = (d1[1] * d2[0] - d1[0] * d2[1]) / (speed * speed * speed) if c.curved else 0.0
 
 
 def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint closed, bint curved, double length,
@@ -124,6 +126,11 @@ def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint 
     c.breaks, c.coef, c.pieces, c.curved = &breaks[0], &coef[0, 0, 0], coef.shape[0], curved
     c.s_samples, c.u_samples, c.samples = &s_samples[0], &u_samples[0], s_samples.shape[0]
     cdef Py_ssize_t nq = q.shape[0], nc = coarse.shape[0], i, j, at, piece = 0
+    slopes_ = np.empty(c.samples)
+    cdef double[::1] slopes = slopes_
+    for j in range(c.samples - 1):  # the divisions of np.interp's, made once
+        slopes[j] = (u_samples[j + 1] - u_samples[j]) / (s_samples[j + 1] - s_samples[j])
+    c.slopes = &slopes[0]
     cdef int step
     s_ = np.empty(nq)
     r_ = np.empty(nq)
@@ -156,7 +163,7 @@ def frenet_project(const double[::1] breaks, const double[:, :, ::1] coef, bint 
                     break
                 x = moved
             s_out[i] = _wrap(start + x, length, closed)
-            _frame_at(&c, s_out[i], &at, &piece, point, tangent, &kappa)
+            _frame_at(&c, s_out[i], &at, &piece, point, tangent, NULL)
             r_out[i] = (q[i, 0] - point[0]) * tangent[1] - (q[i, 1] - point[1]) * tangent[0]
     return s_, r_
 
