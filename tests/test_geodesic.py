@@ -158,45 +158,59 @@ def test_a_workspace_lends_each_thing_to_one_borrower_at_a_time_and_reuses_it():
     from gvgraster.coverage.geodesic import Workspace
 
     ws = Workspace()
-    with ws.records(10) as (first, clean):  # new records are zeros, the kernel's none reached
-        assert clean and first.size == 10 * RECORD_BYTES and not first.any()
+    with ws.records(10) as (first, clean):
+        assert not clean and first.size == 10 * RECORD_BYTES
         with ws.records(10) as (second, clean_too):  # lent at the same time: other memory
-            assert second is not first and clean_too and not second.any()
+            assert second is not first and not clean_too
     with ws.records(10) as (again, clean):
         assert clean and (again is first or again is second)
     with ws.arrays(7) as (dist, owner), ws.arrays(7) as (dist2, owner2):
         assert dist.shape == (7,) and owner.dtype == np.int64 and dist2 is not dist and owner2 is not owner
     with ws.arrays(7) as out, ws.arrays(8) as other:
         assert (out[0] is dist or out[0] is dist2) and other[0].shape == (8,)
-    with pytest.raises(RuntimeError), ws.records(5) as (dirty, _):  # a pass that raised: not given back
-        dirty[:] = 7
+    with pytest.raises(RuntimeError), ws.records(5):  # the records of a pass that raised are not given back
         raise RuntimeError
-    with ws.records(5) as (fresh, clean):
-        assert clean and fresh is not dirty and not fresh.any()
+    with ws.records(5) as (_, clean):
+        assert not clean
 
 
-def test_passes_leave_their_records_zero_and_take_any_bytes_when_told_they_are_not_clean():
-    """Clean records are zero bytes: after passes of both kernels, on a grid
-    and its split, the workspace lends zeros; and records of any bytes,
-    passed as not clean, give a clean pass's answer."""
+@pytest.mark.parametrize("kernel", ["nearest_grid", "grid_route"])
+def test_a_pass_touches_only_the_records_of_the_nodes_places(kernel):
+    """Records of random bytes, passed as not clean, give a new grid's
+    answer; the pass leaves the nodes' records zero (its fields: none
+    reached) and every other byte as it was, so that the pages of places
+    off the grid are never faulted in; and the next pass, told they are
+    clean, gives the same answer again."""
     from gvgraster.coverage import _geodesic
 
     rng = np.random.default_rng(12)
-    covered = rng.random((40, 50)) > 0.2
+    covered = np.zeros((40, 50), bool)
+    covered[5:30, 8:41] = rng.random((25, 33)) > 0.2
     grid = Grid.from_mask(covered)
-    split = grid.split(np.broadcast_to(np.arange(50) > 20, covered.shape), sides=True)
-    want = grid.nearest([0, 5])
-    split.nearest([3])
-    grid.routes(0, [7, 9, 11], until=1)
-    split.routes(2, [4, 8])
-    with grid.workspace.records(grid.padded.size) as (records, clean):
-        assert clean and not records.any()
-        records[:] = rng.integers(0, 256, records.size, dtype=np.uint8)
-        got = _geodesic.nearest_grid(grid.padded, grid.mask, grid.pixels, grid.resolution,
-                                     np.array([0, 5]), records, False)
-        assert not records.any()
-    for g, w in zip(got, want):
-        np.testing.assert_array_equal(g, w)
+    places = np.flatnonzero(grid.padded.ravel() >= 0)
+    if kernel == "nearest_grid":
+        want = Grid.from_mask(covered).nearest([0, 5])
+        run = lambda records, clean: _geodesic.nearest_grid(  # noqa: E731
+            grid.padded, grid.mask, grid.pixels, grid.resolution, np.array([0, 5]), records, clean)
+    else:
+        want = Grid.from_mask(covered).routes(0, [7, 9, 11])
+        run = lambda records, clean: _geodesic.grid_route(  # noqa: E731
+            grid.padded, grid.mask, grid.pixels, grid.resolution, 0, np.array([7, 9, 11]), -1, records, clean)
+    records = rng.integers(0, 256, grid.padded.size * _geodesic.RECORD_BYTES, dtype=np.uint8)
+    before = records.copy()
+    for clean in (False, True):
+        got = run(records, clean)
+        for g, w in zip(got, want):
+            if isinstance(w, list):
+                assert all(np.array_equal(a, b) for a, b in zip(g, w))
+            else:
+                np.testing.assert_array_equal(g, w)
+        fields = records.reshape(-1, _geodesic.RECORD_BYTES)[:, :13]  # dist, owner, settled
+        assert not fields[places].any()
+        off = np.ones(grid.padded.size, bool)
+        off[places] = False
+        np.testing.assert_array_equal(records.reshape(-1, _geodesic.RECORD_BYTES)[off],
+                                      before.reshape(-1, _geodesic.RECORD_BYTES)[off])
 
 
 def test_coverage_cost_is_the_same_when_its_arrays_are_reused():

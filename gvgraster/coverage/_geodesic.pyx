@@ -123,7 +123,7 @@ cdef int _push(Bucket* b, int node) noexcept nogil:
     return 0
 
 
-cdef struct Place:  # all zero bytes: none reached yet
+cdef struct Place:  # zero bytes: none reached yet
     double dist  # where reached
     int owner  # the source's index + 1 where reached, else 0
     unsigned char settled
@@ -139,12 +139,11 @@ cdef struct Pass:
     int failed
 
 
-cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place* at, bint initialise) except *:
+cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place* at) except *:
     """A pass of ``records`` records and its ring of buckets for steps of
     [shortest, longest]: the bucket width just below ``shortest``, and
     enough buckets that a step never wraps round to the bucket being read.
-    The records are ``at`` (NULL: allocated here, none reached); with
-    ``initialise`` they are set to none reached yet."""
+    The records are ``at``, or (NULL) allocated here, none reached."""
     cdef Pass s
     cdef Py_ssize_t ring = 1
     s.per_bucket = 1.0 / (shortest * SHRINK)
@@ -160,9 +159,16 @@ cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place*
             free(s.at)
         free(s.buckets)
         raise MemoryError()
-    if initialise:
-        memset(s.at, 0, records * sizeof(Place))
     return s
+
+
+cdef void _clear_nodes(const PixelGrid* grid, Py_ssize_t n, Place* at) noexcept nogil:
+    """Set the records of the ``n`` nodes' places to none reached, in
+    order: the only places a pass on the grid reads (its steps join nodes),
+    so that the others' pages are never touched."""
+    cdef Py_ssize_t u, row = 0
+    for u in range(n):
+        memset(&at[_next_place(grid, u, &row)], 0, sizeof(Place))
 
 
 cdef void _close_pass(Pass* s) noexcept nogil:
@@ -206,7 +212,7 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     owner_ = np.empty(n, np.int64)
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Pass s = _open_pass(n, shortest, longest, NULL, True)
+    cdef Pass s = _open_pass(n, shortest, longest, NULL)
     cdef Py_ssize_t i, e, current = 0
     cdef int u, o
     cdef double du
@@ -254,7 +260,7 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     owner_ = np.empty(n, np.int64) if owner_ is None else owner_
     cdef double[::1] dist_out = dist_
     cdef long long[::1] owner_out = owner_
-    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.length[0], grid.length[1], records, not clean)
+    cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.length[0], grid.length[1], records)
     cdef Py_ssize_t i, j, current = 0, here, there, u, row = 0
     cdef int k, o
     cdef unsigned int bits
@@ -263,6 +269,8 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     cdef Place* p
     try:
         with nogil:
+            if not clean:
+                _clear_nodes(grid, n, s.at)
             for i in range(sources.shape[0]):
                 _source(&s, _place(grid, sources[i]), <int>i)
             while s.queued > 0 and not s.failed:
@@ -327,12 +335,14 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
                  dist=None, owner=None):
     """:func:`nearest` on a pixel grid (see the module notes), N > 0, with
     ``records`` for its state: ``RECORD_BYTES`` bytes for every place of the
-    padded image, clean (all zero bytes, as a previous pass on a grid of the
-    same image leaves them, or new zeros) if ``clean``, else any bytes. A
-    pass that returns leaves them clean; one that raises, not. Reused from
-    pass to pass, they are not faulted in again, and new zeros only where a
-    pass reaches (:class:`gvgraster.coverage.geodesic.Workspace`). The
-    results go into ``dist`` (N,) float64 and ``owner`` (N,) int64 if given."""
+    padded image, clean (the nodes' records zero bytes, as a previous pass
+    on a grid of the same nodes leaves them) if ``clean``, else any bytes:
+    then the nodes' records are set first, and no other place is ever read
+    or written, so that the pages of places off the grid are never faulted
+    in. A pass that returns leaves them clean; one that raises, not. Reused
+    from pass to pass, they are not faulted in again
+    (:class:`gvgraster.coverage.geodesic.Workspace`). The results go into
+    ``dist`` (N,) float64 and ``owner`` (N,) int64 if given."""
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
     cdef Py_ssize_t n = pixels.shape[0]
     if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):
@@ -462,7 +472,7 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
     cdef Py_ssize_t goal_row = until_place // g.stride, goal_col = until_place % g.stride
     cdef Py_ssize_t row, col
     cdef Pass s = _open_pass(g.node_rows * g.stride, share * g.length[0], (1.0 + aim) * g.length[1],
-                             <Place*>&records[0], not clean)
+                             <Place*>&records[0])
     cdef Bucket touched
     cdef Bucket walk
     touched.nodes = walk.nodes = NULL
@@ -482,6 +492,8 @@ def grid_route(const int[:, ::1] node, const unsigned char[:, ::1] mask, const l
     cdef long long[::1] path
     try:
         with nogil:
+            if not clean:
+                _clear_nodes(&g, pixels.shape[0], s.at)
             for j in range(m):  # flag the targets (a place once)
                 here = _place(&g, targets[j])
                 if not s.at[here].settled & 2:

@@ -52,7 +52,8 @@ class Workspace:
     state records of a padded image (left clean by every pass that returns)
     and the (dist, owner) arrays of a pass whose results are used up at once.
 
-    A grid and its splits share one (:attr:`Grid.workspace`). Lending is
+    A grid and its splits, which have the same nodes, share one
+    (:attr:`Grid.workspace`). Lending is
     thread-safe: passes at the same time get different memory, and a
     workspace holds at most as many of each as were lent at once. What is
     lent is the borrower's until the ``with`` block ends.
@@ -77,11 +78,13 @@ class Workspace:
     @contextmanager
     def records(self, size: int):
         """``(records, clean)``: the kernel's records of a padded image of
-        ``size`` places, and whether they are clean (always: a new set is
-        zeros, the kernel's none reached, which the system makes only for
-        the pages that a pass reaches)."""
-        with self._lend(("records", size), lambda: np.zeros(size * _geodesic.RECORD_BYTES, np.uint8)) as lent:
-            yield lent[0], True
+        ``size`` places, and whether they are clean (a new set is not: its
+        first pass sets the records of the nodes' places, the only ones a
+        pass touches, so that the pages of places off the grid are never
+        faulted in)."""
+        with self._lend(("records", size), lambda: np.empty(size * _geodesic.RECORD_BYTES, np.uint8)) as lent:
+            records, fresh = lent
+            yield records, not fresh
 
     @contextmanager
     def arrays(self, n: int):
