@@ -45,7 +45,7 @@ of lowest index.
 """
 
 from libc.math cimport INFINITY
-from libc.stdlib cimport calloc, free, realloc
+from libc.stdlib cimport calloc, free, malloc, realloc
 from libc.string cimport memset
 
 import numpy as np
@@ -152,13 +152,15 @@ cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place*
     s.mask = ring - 1
     s.queued = s.failed = 0
     s.owned = at == NULL
-    s.at = <Place*>calloc(max(records, 1), sizeof(Place)) if s.owned else at
+    s.at = <Place*>malloc(max(records, 1) * sizeof(Place)) if s.owned else at
     s.buckets = <Bucket*>calloc(ring, sizeof(Bucket))  # empty buckets
     if s.at == NULL or s.buckets == NULL:
         if s.owned:
             free(s.at)
         free(s.buckets)
         raise MemoryError()
+    if s.owned:  # (set here, in order: fresh pages faulted in by the pass itself cost more)
+        memset(s.at, 0, max(records, 1) * sizeof(Place))
     return s
 
 
