@@ -159,8 +159,9 @@ cdef Pass _open_pass(Py_ssize_t records, double shortest, double longest, Place*
             free(s.at)
         free(s.buckets)
         raise MemoryError()
-    if s.owned:  # (set here, in order: fresh pages faulted in by the pass itself cost more)
-        memset(s.at, 0, max(records, 1) * sizeof(Place))
+    if s.owned:  # set here, in order: fresh pages faulted in by the pass itself cost more
+        with nogil:
+            memset(s.at, 0, max(records, 1) * sizeof(Place))
     return s
 
 
