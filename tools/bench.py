@@ -8,6 +8,7 @@
     python tools/bench.py --sizes "" --cover MAP --against OTHER/bin/python   # cover against another version
     python tools/bench.py --sizes 1024,2048,4096 --skip-naive --cover MAP --doc docs/performance.md   # regenerate it
     python tools/bench.py --sizes "" --scale 4096 --repeat 3   # the paper's controller, 1000 robots, a floor plan
+    python tools/bench.py --sizes "" --cover MAP --mirrored 8192 --repeat 3   # cover's memory at 8192^2
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -47,6 +48,12 @@ process against the EDT (target <= 7), run.json's ``seconds.frames``
 trajectory.csv's size (target <= 30 MB) and the time its writer takes for
 the same rows in this process (target <= 1 s), checked to give the run's
 file byte for byte.
+
+``--mirrored SIZE`` times ``gvgraster cover --no-figures`` on the floor
+plan of SIZE / 2 mirrored into four closed copies (SIZE x SIZE pixels, one
+copy covered), interleaved with the EDT process on it, and prints its peak
+memory (target <= 4.5 GB at 8192) and its time per covered pixel against
+that of the first ``--cover`` map (target <= 1.2x that on 100by100_20).
 
 ``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
 the map's free pixels from 1, 20 and 200 random sources: scipy's
@@ -357,6 +364,38 @@ def bench_scale(size, repeat, tmp, against=None):
         say(f"  ratio cover / cover-against = {results['cover'][0] / results['cover-against'][0]:5.2f}")
 
 
+def mirrored_floor_plan(size):
+    """tools/make_maps.py's floor plan of ``size`` / 2 and its three mirror
+    images, side by side: four closed copies."""
+    quarter = floor_plan(size // 2)
+    return np.block([[quarter, quarter[:, ::-1]], [quarter[::-1], quarter[::-1, ::-1]]])
+
+
+def seconds_per_covered_pixel(results, tmp, name="cover"):
+    """The median seconds of ``name`` over the pixels its last run covered
+    (cells.png > 0)."""
+    last = sorted(tmp.glob(f"{name}-[0-9]*"))[-1]
+    covered = np.count_nonzero(cv2.imread(str(last / "cells.png"), cv2.IMREAD_UNCHANGED))
+    return results[name][0] / covered, covered
+
+
+def bench_mirrored(size, repeat, tmp, per_pixel_of=None):
+    """cover on the mirrored floor plan (see --mirrored); its time per
+    covered pixel against ``per_pixel_of`` (seconds, map) if given."""
+    path = tmp / f"mirrored{size}.png"
+    cv2.imwrite(str(path), mirrored_floor_plan(size))
+    say(f"cover on the {size // 2} x {size // 2} floor plan mirrored into {size} x {size}:")
+    results = medians({**references(path), "cover": partial(cover_process, path, [])}, repeat, tmp)
+    show(results)
+    per_pixel, covered = seconds_per_covered_pixel(results, tmp)
+    say(f"  cover: peak {results['cover'][2] / 1024:.2f} GB (target <= 4.5 GB at 8192), "
+        f"ratio to edt = {results['cover'][0] / reference(results):5.2f}")
+    line = f"  cover: {1e9 * per_pixel:.0f} ns per covered pixel ({covered} covered)"
+    if per_pixel_of is not None:
+        line += f", {per_pixel / per_pixel_of[0]:.2f}x that on {shown(per_pixel_of[1])} (target <= 1.2)"
+    say(line)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="4096", help="comma-separated map sizes (default 4096)")
@@ -369,6 +408,9 @@ def main(argv=None):
     parser.add_argument("--kernel", type=Path, metavar="MAP", help="time one Dijkstra pass on this map")
     parser.add_argument("--scale", type=int, metavar="SIZE",
                         help="time the paper's controller with 1000 robots on a SIZE x SIZE floor plan")
+    parser.add_argument("--mirrored", type=int, metavar="SIZE",
+                        help="time cover on the SIZE / 2 floor plan mirrored into SIZE x SIZE: its peak memory and "
+                        "its time per covered pixel against the first --cover map's")
     parser.add_argument("--hugepages", action="store_true",
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     parser.add_argument("--against", metavar="PYTHON",
@@ -406,7 +448,7 @@ def main(argv=None):
         if args.scale:
             (tmp / "scale").mkdir()
             bench_scale(args.scale, args.repeat, tmp / "scale", args.against)
-        ratios = {}
+        ratios, per_pixel_of = {}, None
         for i, (path, extra) in enumerate(covers):
             say(f"cover {shown(path)} {' '.join(extra)}:")
             (tmp / f"cover{i}").mkdir()
@@ -418,6 +460,8 @@ def main(argv=None):
             results = medians(commands, args.repeat, tmp / f"cover{i}")
             show(results)
             ratios[path] = results["cover"][0] / reference(results), results["cover"][0]
+            if per_pixel_of is None:
+                per_pixel_of = seconds_per_covered_pixel(results, tmp / f"cover{i}")[0], path
             say(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
                 "(target <= 5 on 100by100_20, <= 10 on every public map)")
             if args.against:
@@ -428,6 +472,9 @@ def main(argv=None):
                 f"{sum(r > 10 for r, _ in ratios.values())} above 10")
             for path, (ratio, seconds) in sorted(ratios.items(), key=lambda item: -item[1][0]):
                 say(f"  {ratio:6.2f}  {seconds:7.2f} s  {shown(path)}")
+        if args.mirrored:
+            (tmp / "mirrored").mkdir()
+            bench_mirrored(args.mirrored, args.repeat, tmp / "mirrored", per_pixel_of)
     if args.doc:
         write_doc(args.doc, command_line(argv, args), PRINTED)
         print(f"wrote {args.doc}")
