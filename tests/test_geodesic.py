@@ -188,14 +188,15 @@ def test_a_pass_touches_only_the_records_of_the_nodes_places(kernel):
     covered[5:30, 8:41] = rng.random((25, 33)) > 0.2
     grid = Grid.from_mask(covered)
     places = np.flatnonzero(grid.padded.ravel() >= 0)
-    if kernel == "nearest_grid":
-        want = Grid.from_mask(covered).nearest([0, 5])
-        run = lambda records, clean: _geodesic.nearest_grid(  # noqa: E731
-            grid.padded, grid.mask, grid.pixels, grid.resolution, np.array([0, 5]), records, clean)
-    else:
-        want = Grid.from_mask(covered).routes(0, [7, 9, 11])
-        run = lambda records, clean: _geodesic.grid_route(  # noqa: E731
-            grid.padded, grid.mask, grid.pixels, grid.resolution, 0, np.array([7, 9, 11]), -1, records, clean)
+    sources, targets = np.array([0, 5]), np.array([7, 9, 11])
+
+    def run(records, clean):
+        if kernel == "nearest_grid":
+            return _geodesic.nearest_grid(grid.padded, grid.mask, grid.pixels, 1.0, sources, records, clean)
+        return _geodesic.grid_route(grid.padded, grid.mask, grid.pixels, 1.0, 0, targets, -1, records, clean)
+
+    new = Grid.from_mask(covered)
+    want = new.nearest(sources) if kernel == "nearest_grid" else new.routes(0, targets)
     records = rng.integers(0, 256, grid.padded.size * _geodesic.RECORD_BYTES, dtype=np.uint8)
     before = records.copy()
     for clean in (False, True):
