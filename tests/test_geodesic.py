@@ -198,7 +198,9 @@ def test_a_pass_touches_only_the_records_of_the_nodes_places(kernel):
     new = Grid.from_mask(covered)
     want = new.nearest(sources) if kernel == "nearest_grid" else new.routes(0, targets)
     records = rng.integers(0, 256, grid.padded.size * _geodesic.RECORD_BYTES, dtype=np.uint8)
-    before = records.copy()
+    by_place, before = records.reshape(-1, _geodesic.RECORD_BYTES), records.reshape(-1, _geodesic.RECORD_BYTES).copy()
+    off = np.ones(grid.padded.size, bool)
+    off[places] = False
     for clean in (False, True):
         got = run(records, clean)
         for g, w in zip(got, want):
@@ -206,12 +208,8 @@ def test_a_pass_touches_only_the_records_of_the_nodes_places(kernel):
                 assert all(np.array_equal(a, b) for a, b in zip(g, w))
             else:
                 np.testing.assert_array_equal(g, w)
-        fields = records.reshape(-1, _geodesic.RECORD_BYTES)[:, :13]  # dist, owner, settled
-        assert not fields[places].any()
-        off = np.ones(grid.padded.size, bool)
-        off[places] = False
-        np.testing.assert_array_equal(records.reshape(-1, _geodesic.RECORD_BYTES)[off],
-                                      before.reshape(-1, _geodesic.RECORD_BYTES)[off])
+        assert not by_place[places, :13].any()  # dist, owner, settled: none reached
+        np.testing.assert_array_equal(by_place[off], before[off])
 
 
 def test_coverage_cost_is_the_same_when_its_arrays_are_reused():

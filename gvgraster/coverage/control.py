@@ -768,9 +768,10 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
         cs, cd, xy, ok = cells.candidates(s, delta, speed**3, gain, dt)
         if one is not None:
             ok &= one.test(xy.reshape(-1, 2), np.repeat(labels, ok.shape[1])).reshape(ok.shape)
-        for inside, a, b in zip(insides if one is None else [], bounds[:-1], bounds[1:]):
-            if inside is not None and b > a:
-                ok[a:b] &= _inside(inside, xy[a:b].reshape(-1, 2)).reshape(b - a, -1)
+        else:
+            for inside, a, b in zip(insides, bounds[:-1], bounds[1:]):
+                if inside is not None and b > a:
+                    ok[a:b] &= _inside(inside, xy[a:b].reshape(-1, 2)).reshape(b - a, -1)
         first = ok.argmax(axis=1)  # each robot's first candidate that passes, else it stays
         take = ok[rows, first]
         s = np.where(take, cs[rows, first], s)
