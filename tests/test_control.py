@@ -542,36 +542,67 @@ def test_run_equals_the_per_cell_steps_to_the_last_bit(law, with_inside):
     assert np.ptp(res.positions[:, res.cell == 4][:, 0], axis=0)[0] == 0.0   # no mass: stays
 
 
-@pytest.mark.parametrize("law", LAWS)
-def test_label_image_tests_are_the_cells_own(law):
-    """Two corridors side by side in one label image, with pixels robots
-    may not stand on: InLabel tests everywhere, and the run that tests all
-    cells' candidates at once, equal GridCell's tests and the per-cell steps."""
+def _two_corridors():
+    """Two corridors side by side in one label image, with pixels robots may
+    not stand on: (labels, allowed, the image's resolution and origin, the
+    cells as GridCells, their frames and starts)."""
     labels = np.zeros((9, 121), np.int64)
     labels[:, :60], labels[:, 61:] = 1, 2
     allowed = np.ones(labels.shape, bool)
     allowed[6:, 20:24] = allowed[:2, 90:] = False
     res, origin = 0.5, (-3.0, 2.0)
-    frame = Frame(labels.shape, res, origin)
     cells = [GridCell((labels == c) & allowed, res, origin) for c in (1, 2)]
-    tests = [InLabel(frame, labels, c, allowed) for c in (1, 2)]
-    rng = np.random.default_rng(4)
-    xy = rng.uniform([-5.0, 0.0], [60.0, 8.0], (5000, 2))  # off the image too
-    for cell, test in zip(cells, tests):
-        np.testing.assert_array_equal(test(xy[:, 0], xy[:, 1]), cell.inside(xy[:, 0], xy[:, 1]))
     frames = []
-    for c, cell in zip((1, 2), cells):
+    for c in (1, 2):
         whole = GridCell(labels == c, res, origin)  # the frame covers the whole cell
         x = np.unique(whole.points[:, 0])
         frames.append(frame_of(whole, np.c_[x, np.full(x.size, origin[1] + 4.5 * res)],
                                1.3 + np.sin(whole.points[:, 0])))
     starts = [[[1.0, 3.0], [20.0, 5.5], [8.0, 4.0]], [[40.0, 3.0], [55.0, 5.0]]]
+    return labels, allowed, res, origin, cells, frames, starts
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_label_image_tests_are_the_cells_own(law):
+    """InLabel tests everywhere, and the run that tests all cells'
+    candidates at once in the kernel, equal GridCell's tests and the
+    per-cell steps."""
+    labels, allowed, res, origin, cells, frames, starts = _two_corridors()
+    frame = Frame(labels.shape, res, origin)
+    tests = [InLabel(frame, labels, c, allowed) for c in (1, 2)]
+    rng = np.random.default_rng(4)
+    xy = rng.uniform([-5.0, 0.0], [60.0, 8.0], (5000, 2))  # off the image too
+    for cell, test in zip(cells, tests):
+        np.testing.assert_array_equal(test(xy[:, 0], xy[:, 1]), cell.inside(xy[:, 0], xy[:, 1]))
     got = run_coverage(frames, starts, inside=tests, steps=40, tol=0.0, law=law)
     want_p, *_, want_c = stepwise_run(frames, starts, [c.inside for c in cells], steps=40, law=law)
     np.testing.assert_array_equal(got.positions, want_p)
     np.testing.assert_array_equal(got.cell_cost, want_c)
     p = got.positions.reshape(-1, 2)
     assert allowed[frame.pixel_of(p)[:2]].all()
+
+
+@pytest.mark.parametrize("dtype", [np.int32, np.int64])
+@pytest.mark.parametrize("yaw", [0.0, 0.01, -0.03])
+def test_the_kernels_label_test_is_frame_pixel_of(yaw, dtype):
+    """On a turned label image too (a little, so that the cells still lie
+    on it), of either integer type the kernel reads, the run whose kernel
+    tests the candidates on the label image equals the run that calls the
+    same InLabel tests as plain callables (Frame.pixel_of in numpy); and
+    the tests matter: without them the run differs."""
+    labels, _, res, origin, cells, frames, _ = _two_corridors()
+    labels = labels.astype(dtype)
+    rng = np.random.default_rng(8)
+    allowed = rng.random(labels.shape) > 0.3  # pixel edges everywhere: a candidate near one often
+    starts = [cell.points[rng.choice(len(cell.points), 30, replace=False)] for cell in cells]
+    frame = Frame(labels.shape, res, origin, yaw)
+    tests = [InLabel(frame, labels, c, allowed) for c in (1, 2)]
+    kernel = run_coverage(frames, starts, inside=tests, steps=30, tol=0.0)
+    called = run_coverage(frames, starts, inside=[lambda x, y, t=t: t(x, y) for t in tests], steps=30, tol=0.0)
+    np.testing.assert_array_equal(kernel.positions, called.positions)
+    np.testing.assert_array_equal(kernel.cell_cost, called.cell_cost)
+    free = run_coverage(frames, starts, steps=30, tol=0.0)
+    assert not np.array_equal(free.positions, kernel.positions)
 
 
 def test_run_equals_the_per_cell_steps_with_gain_and_dt():

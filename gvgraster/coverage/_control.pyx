@@ -295,6 +295,37 @@ MASS_PAIR[:] = [M, MS]
 SLAB_PAIRS[:] = [M, MS, MR, MRS]
 
 
+cdef struct PixelTest:
+    const int* labels32  # (H, W), the labels as int32, or NULL and
+    const long long* labels64  # as int64
+    const unsigned char* allowed  # (H, W), or NULL: every pixel
+    Py_ssize_t height, width
+    double x0, y0, res, cos_yaw, sin_yaw
+    bint turned
+
+
+cdef inline bint _on_label(const PixelTest* t, double x, double y, long long label) noexcept nogil:
+    """Whether the world point (x, y) lies on a pixel of ``label`` (and
+    allowed): the pixel of :meth:`gvgraster.frame.Frame.pixel_of`, by
+    :func:`gvgraster.frame.world_to_pixel`'s operations in their order."""
+    cdef double dx, dy, rows, cols
+    cdef Py_ssize_t at
+    if t.turned:  # frame._turn by minus the yaw
+        dx, dy = x - t.x0, y - t.y0
+        x = t.x0 + t.cos_yaw * dx - t.sin_yaw * dy
+        y = t.y0 + t.sin_yaw * dx + t.cos_yaw * dy
+    # world_to_pixel's cols and rows, then pixel_of's floor(. + 0.5): in
+    # floating point the - 0.5 + 0.5 is not nothing
+    cols = floor((x - t.x0) / t.res - 0.5 + 0.5)
+    rows = floor((t.height - 0.5) - (y - t.y0) / t.res + 0.5)
+    if not (0.0 <= rows < t.height and 0.0 <= cols < t.width):  # false for a NaN too
+        return False
+    at = <Py_ssize_t>rows * t.width + <Py_ssize_t>cols
+    if (t.labels32[at] if t.labels32 != NULL else t.labels64[at]) != label:
+        return False
+    return t.allowed == NULL or t.allowed[at] != 0
+
+
 cdef struct Edge:
     # a bound x of regions: x itself located for the sums over pixels
     # (cell_cost), x + w/2 and x - w/2 for the spread masses (_smoothed),
@@ -565,6 +596,88 @@ cdef class Cells:
                         w[W_M2] = upper.f[2] - lower.f[2]
         return pos_, cost_, speed_
 
+    cdef Py_ssize_t _try(self, const Cell* c, Py_ssize_t j, double sj, double dj, double speed_cubed, double gain,
+                         double dt, const PixelTest* test, long long label, double* cs_out, double* cd_out,
+                         double* xy_out, unsigned char* ok_out) noexcept nogil:
+        """Robot ``j``'s candidates (:meth:`candidates`) in order into
+        ``cs_out``, ``cd_out``, ``xy_out`` (x, y) and ``ok_out`` (the law's
+        check): without a ``test`` (NULL) all nine, and -1; with one, up to
+        the first that is ok and that ``test`` puts on a pixel of ``label``,
+        and its index (-1 where none is)."""
+        cdef double mass, cx = 0.0, cy = 0.0, kappa, ux, uy, f, s_t, d_t, step_s, step_d, cs, cd
+        cdef double now = 0.0, s_new, width, m_slab, px, py, prev, speed, knum, lo, hi
+        cdef double xy[2]
+        cdef double tau[2]
+        cdef bint has, check
+        cdef Edge lower, upper
+        cdef Py_ssize_t curve[4]
+        cdef Py_ssize_t q, bin
+        cdef Py_ssize_t* hint = &self.hints[j, 0]
+        cdef const double* w = &self.work[j, 0]
+        mass = w[W_MASS]
+        has = mass > c.tiny
+        if self.rewritten:
+            # _targets_rewritten: the s-centroid, then the normal
+            # centroid of the slab at the new s
+            s_t = w[W_M1] / mass if has else sj
+            if not c.closed:
+                s_t = _min(_max(s_t, 0.0), c.length)
+            step_s = _min(1.0, gain * _max(mass, 0.0) * dt) * (s_t - sj)
+            width = self.slab * c.res
+            s_new = _wrap(c, sj + step_s)
+            lo, hi = s_new - width, s_new + width
+            if not c.closed:
+                lo = -INFINITY if lo <= 0.0 else lo
+                hi = INFINITY if hi >= c.length else hi
+            _find(c, lo, &SLAB_PAIRS[0], 2, False, False, &hint[H_SLAB], &lower)
+            _find(c, hi, &SLAB_PAIRS[0], 2, False, False, &hint[H_SLAB + 2], &upper)
+            _sums(c, &SLAB_PAIRS[0], 2, False, &lower)
+            _sums(c, &SLAB_PAIRS[0], 2, False, &upper)
+            m_slab = upper.f[0] - lower.f[0]
+            d_t = (upper.f[1] - lower.f[1]) / m_slab if m_slab > c.tiny else dj
+            step_d = _min(1.0, gain * (_max(m_slab, 0.0) / (2.0 * width)) * dt) * (d_t - dj)
+            check = False
+        else:
+            # _targets_centroid: the pull u = C - p toward the mass
+            # centre, split in the Frenet frame at the robot
+            px, py = w[W_PX], w[W_PY]
+            cx = w[W_M1] / (mass if has else 1.0) + c.cx
+            cy = w[W_M2] / (mass if has else 1.0) + c.cy
+            ux, uy = cx - px, cy - py
+            kappa = w[W_KNUM] / speed_cubed if c.curved else 0.0
+            s_t = sj + (ux * w[W_TX] + uy * w[W_TY]) / _max(1.0 - dj * kappa, self.min_stretch)
+            s_t = _min(_max(s_t, w[W_LO]), w[W_HI])
+            if not c.closed:
+                s_t = _min(_max(s_t, 0.0), c.length)
+            if not has:
+                s_t = sj
+            d_t = dj + (ux * w[W_TY] + uy * -w[W_TX]) if has else dj  # u . v, v = (tau_y, -tau_x)
+            f = _min(1.0, gain * _max(mass, 0.0) * dt)
+            step_s = f * (s_t - sj)
+            step_d = f * (d_t - dj)
+            # law (5) must not take the robot farther from C
+            check = has
+            now = (px - cx) * (px - cx) + (py - cy) * (py - cy)
+        # the candidates: shorter normal, then tangential steps;
+        # the curve is evaluated once per distinct s
+        for q in range(4):
+            curve[q] = hint[H_CURVE + q]
+        prev, xy[0], xy[1], tau[0], tau[1] = sj, w[W_GX], w[W_GY], w[W_TX], w[W_TY]
+        for q in range(NCAND):
+            cs = _wrap(c, sj + self.tangent[q] * step_s)
+            bin = min(max(<Py_ssize_t> (cs / c.bin_width), 0), c.nb - 1)  # CellFrame.eps_at
+            cd = _min(_max(dj + self.normal[q] * step_d, c.eps_lo[bin]), c.eps_hi[bin])
+            if not cs == prev:
+                _frame(c, cs, curve, False, xy, tau, &speed, &knum)
+                prev = cs
+            px = xy[0] + cd * tau[1]
+            py = xy[1] + cd * -tau[0]
+            cs_out[q], cd_out[q], xy_out[2 * q], xy_out[2 * q + 1] = cs, cd, px, py
+            ok_out[q] = not (check and (px - cx) * (px - cx) + (py - cy) * (py - cy) > now * (1.0 + 1e-12))
+            if test != NULL and ok_out[q] and _on_label(test, px, py, label):
+                return q
+        return -1
+
     def candidates(self, const double[::1] s, const double[::1] delta, const double[::1] speed_cubed, double gain,
                    double dt):
         """The nine candidate states of every robot (after :meth:`regions`
@@ -588,94 +701,82 @@ cdef class Cells:
             the region's mass centre than the robot is (True where the region
             has no mass, and under law "rewritten").
         """
-        cdef Py_ssize_t k = self.k, ci, j, q, bin
-        cdef const Cell* c
-        cdef double sj, dj, mass, cx = 0.0, cy = 0.0, kappa, ux, uy, f, s_t, d_t, step_s, step_d, cs, cd
-        cdef double now = 0.0, s_new, width, m_slab, px, py, prev, speed, knum, lo, hi
-        cdef double xy[2]
-        cdef double tau[2]
-        cdef bint has, check
-        cdef Edge lower, upper
-        cdef Py_ssize_t curve[4]
-        cdef Py_ssize_t* hint
-        cdef const double* w
+        cdef Py_ssize_t k = self.k, ci, j
         if s.shape[0] != k or delta.shape[0] != k or speed_cubed.shape[0] != k:
             raise ValueError("s, delta and speed_cubed must have shape (K,)")
         cs_ = np.empty((k, NCAND))
         cd_ = np.empty((k, NCAND))
         xy_ = np.empty((k, NCAND, 2))
-        ok_ = np.ones((k, NCAND), dtype=bool)
+        ok_ = np.empty((k, NCAND), dtype=bool)
         cdef double[:, ::1] cs_out = cs_
         cdef double[:, ::1] cd_out = cd_
         cdef double[:, :, ::1] xy_out = xy_
         cdef unsigned char[:, ::1] ok = ok_.view(np.uint8)
         with nogil:
             for ci in range(self.n_cells):
-                c = &self.cells[ci]
                 for j in range(self.bounds[ci], self.bounds[ci + 1]):
-                    sj, dj = s[j], delta[j]
-                    hint = &self.hints[j, 0]
-                    w = &self.work[j, 0]
-                    mass = w[W_MASS]
-                    has = mass > c.tiny
-                    if self.rewritten:
-                        # _targets_rewritten: the s-centroid, then the normal
-                        # centroid of the slab at the new s
-                        s_t = w[W_M1] / mass if has else sj
-                        if not c.closed:
-                            s_t = _min(_max(s_t, 0.0), c.length)
-                        step_s = _min(1.0, gain * _max(mass, 0.0) * dt) * (s_t - sj)
-                        width = self.slab * c.res
-                        s_new = _wrap(c, sj + step_s)
-                        lo, hi = s_new - width, s_new + width
-                        if not c.closed:
-                            lo = -INFINITY if lo <= 0.0 else lo
-                            hi = INFINITY if hi >= c.length else hi
-                        _find(c, lo, &SLAB_PAIRS[0], 2, False, False, &hint[H_SLAB], &lower)
-                        _find(c, hi, &SLAB_PAIRS[0], 2, False, False, &hint[H_SLAB + 2], &upper)
-                        _sums(c, &SLAB_PAIRS[0], 2, False, &lower)
-                        _sums(c, &SLAB_PAIRS[0], 2, False, &upper)
-                        m_slab = upper.f[0] - lower.f[0]
-                        d_t = (upper.f[1] - lower.f[1]) / m_slab if m_slab > c.tiny else dj
-                        step_d = _min(1.0, gain * (_max(m_slab, 0.0) / (2.0 * width)) * dt) * (d_t - dj)
-                        check = False
-                    else:
-                        # _targets_centroid: the pull u = C - p toward the mass
-                        # centre, split in the Frenet frame at the robot
-                        px, py = w[W_PX], w[W_PY]
-                        cx = w[W_M1] / (mass if has else 1.0) + c.cx
-                        cy = w[W_M2] / (mass if has else 1.0) + c.cy
-                        ux, uy = cx - px, cy - py
-                        kappa = w[W_KNUM] / speed_cubed[j] if c.curved else 0.0
-                        s_t = sj + (ux * w[W_TX] + uy * w[W_TY]) / _max(1.0 - dj * kappa, self.min_stretch)
-                        s_t = _min(_max(s_t, w[W_LO]), w[W_HI])
-                        if not c.closed:
-                            s_t = _min(_max(s_t, 0.0), c.length)
-                        if not has:
-                            s_t = sj
-                        d_t = dj + (ux * w[W_TY] + uy * -w[W_TX]) if has else dj  # u . v, v = (tau_y, -tau_x)
-                        f = _min(1.0, gain * _max(mass, 0.0) * dt)
-                        step_s = f * (s_t - sj)
-                        step_d = f * (d_t - dj)
-                        # law (5) must not take the robot farther from C
-                        check = has
-                        now = (px - cx) * (px - cx) + (py - cy) * (py - cy)
-                    # the candidates: shorter normal, then tangential steps;
-                    # the curve is evaluated once per distinct s
-                    for q in range(4):
-                        curve[q] = hint[H_CURVE + q]
-                    prev, xy[0], xy[1], tau[0], tau[1] = sj, w[W_GX], w[W_GY], w[W_TX], w[W_TY]
-                    for q in range(NCAND):
-                        cs = _wrap(c, sj + self.tangent[q] * step_s)
-                        bin = min(max(<Py_ssize_t> (cs / c.bin_width), 0), c.nb - 1)  # CellFrame.eps_at
-                        cd = _min(_max(dj + self.normal[q] * step_d, c.eps_lo[bin]), c.eps_hi[bin])
-                        if not cs == prev:
-                            _frame(c, cs, curve, False, xy, tau, &speed, &knum)
-                            prev = cs
-                        cs_out[j, q], cd_out[j, q] = cs, cd
-                        px = xy[0] + cd * tau[1]
-                        py = xy[1] + cd * -tau[0]
-                        xy_out[j, q, 0], xy_out[j, q, 1] = px, py
-                        if check and (px - cx) * (px - cx) + (py - cy) * (py - cy) > now * (1.0 + 1e-12):
-                            ok[j, q] = 0
+                    self._try(&self.cells[ci], j, s[j], delta[j], speed_cubed[j], gain, dt, NULL, 0, &cs_out[j, 0],
+                              &cd_out[j, 0], &xy_out[j, 0, 0], &ok[j, 0])
         return cs_, cd_, xy_, ok_
+
+    def step(self, const double[::1] s, const double[::1] delta, const double[::1] speed_cubed, double gain,
+             double dt, labels, const long long[::1] label, allowed, tuple frame):
+        """The state after one step (after :meth:`regions` at ``s``,
+        ``delta``): every robot at the first of its :meth:`candidates` that
+        is ok and whose point lies on a pixel of ``labels`` (H, W) int (read
+        as they are if int32) equal to its ``label`` (K,) (and ``allowed``
+        (H, W) bool, unless None), else
+        where it is. The same as testing all nine with
+        :class:`gvgraster.coverage.control.InLabel` and taking the first
+        that passes, but a robot's later candidates are not made.
+
+        ``frame`` is ``(x0, y0, resolution, cos, sin)``: the image's origin,
+        its pixel size, and the cosine and sine of minus its yaw, so that a
+        point's pixel is :meth:`gvgraster.frame.Frame.pixel_of`'s, by the
+        same operations.
+
+        Returns
+        -------
+        s, delta : ndarray, shape (K,)
+        """
+        cdef Py_ssize_t k = self.k, ci, j, q
+        if s.shape[0] != k or delta.shape[0] != k or speed_cubed.shape[0] != k or label.shape[0] != k:
+            raise ValueError("s, delta, speed_cubed and label must have shape (K,)")
+        cdef PixelTest test
+        cdef const unsigned char[:, ::1] allowed_view
+        cdef const int[:, ::1] labels32
+        cdef const long long[:, ::1] labels64
+        labels = np.asarray(labels)
+        if labels.ndim != 2:
+            raise ValueError("labels must be an (H, W) image")
+        test.labels32 = test.labels64 = NULL
+        if labels.dtype == np.int32:
+            labels32 = np.ascontiguousarray(labels)
+            test.labels32 = &labels32[0, 0]
+        else:
+            labels64 = np.ascontiguousarray(labels, dtype=np.int64)
+            test.labels64 = &labels64[0, 0]
+        test.height, test.width, test.allowed = labels.shape[0], labels.shape[1], NULL
+        if allowed is not None:
+            allowed_view = np.ascontiguousarray(allowed, dtype=bool).view(np.uint8)
+            if allowed_view.shape[0] != labels.shape[0] or allowed_view.shape[1] != labels.shape[1]:
+                raise ValueError("allowed must have the shape of labels")
+            test.allowed = &allowed_view[0, 0]
+        test.x0, test.y0, test.res, test.cos_yaw, test.sin_yaw = frame
+        test.turned = not (test.cos_yaw == 1.0 and test.sin_yaw == 0.0)
+        s_ = np.array(s, dtype=np.float64)
+        delta_ = np.array(delta, dtype=np.float64)
+        cdef double[::1] s_new = s_
+        cdef double[::1] d_new = delta_
+        cdef double cs[NCAND]
+        cdef double cd[NCAND]
+        cdef double xy[2 * NCAND]
+        cdef unsigned char ok[NCAND]
+        with nogil:
+            for ci in range(self.n_cells):
+                for j in range(self.bounds[ci], self.bounds[ci + 1]):
+                    q = self._try(&self.cells[ci], j, s[j], delta[j], speed_cubed[j], gain, dt, &test, label[j],
+                                  cs, cd, xy, ok)
+                    if q >= 0:
+                        s_new[j], d_new[j] = cs[q], cd[q]
+        return s_, delta_

@@ -123,11 +123,15 @@ the sums from the same prefix sums), so that it gives the same states, positions
 and H to the last bit (``tests/test_control.py`` checks it). There, a region
 bound shared by two neighbours is located once, each binary search starts from
 the robot's answer of the step before, and the curve is evaluated once per
-distinct candidate ``s``. On the 4096 x 4096 floor plan of
-``tools/make_maps.py`` (23 cells, 1000 robots) a step takes 3 to 3.6 ms
-while J's passes run on the other core, 4.8 to 6.4 ms with an ``inside``
-call for each of the 23 cells instead of one test of all (:class:`InLabel`);
-cell by cell with :func:`coverage_step`, 30 to 55 ms.
+distinct candidate ``s``. Where every cell's ``inside`` is an
+:class:`InLabel` test on one label image, the kernel also tests a robot's
+candidates on it, in turn, and makes none after the first that passes. On
+the 4096 x 4096 floor plan of ``tools/make_maps.py`` (23 cells, 1000
+robots) a step then takes about 2 ms while J's passes run on the other
+core (1 ms the regions and costs, 0.75 ms the candidates); 4.8 to 6.4 ms
+with an ``inside`` call for each of the 23 cells, which must be given all
+nine candidates of every robot; cell by cell with :func:`coverage_step`,
+30 to 55 ms.
 
 Shapes: K robots (in one cell, or in all cells for :func:`run_coverage`),
 N pixels, C cells, T steps taken.
@@ -135,6 +139,7 @@ N pixels, C cells, T steps taken.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -370,7 +375,7 @@ class InLabel:
     points lie on pixels of ``labels`` (H, W) equal to ``label`` (and
     ``allowed`` (H, W), where given), in the image ``frame``.
     :func:`run_coverage` tests the candidates of all cells whose tests share
-    one ``labels`` and ``allowed`` at once."""
+    one ``labels`` and ``allowed`` in its kernel, by the same operations."""
 
     frame: Frame
     labels: np.ndarray
@@ -750,7 +755,9 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
     costs are those of :func:`positions` and :func:`cell_cost`, to the last
     bit; but all the cells' robots are stepped at once, by the kernels of
     :mod:`gvgraster.coverage._control`, which do the same operations, and
-    each ``inside`` is called once a step with all its cell's candidates.
+    each ``inside`` is called once a step with all its cell's candidates
+    (or, where all are :class:`InLabel` tests on one label image, the kernel
+    tests the candidates, each robot's up to the first that passes).
     """
     checked = [_check_state(f, s, d) for f, (s, d) in zip(frames, state)]
     s = np.concatenate([st for st, _ in checked] + [np.zeros(0)])
@@ -758,24 +765,28 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
     bounds = np.searchsorted(cell_of, np.arange(len(frames) + 1))  # the robots are numbered by cell
     cells = _compiled_cells(frames, bounds, law)
     rows = np.arange(len(s))
-    one = _one_label_image(insides)  # then every robot's cell's label, and all candidates tested at once
-    labels = None if one is None else np.repeat([t.label for t in insides], np.diff(bounds))
+    one = _one_label_image(insides)  # then every robot's cell's label, and the candidates tested in the kernel
+    if one is not None:
+        labels = np.repeat(np.array([t.label for t in insides], np.int64), np.diff(bounds))
+        (x0, y0), yaw = one.frame.origin, one.frame.yaw
+        turn = (1.0, 0.0) if yaw == 0.0 else (math.cos(-yaw), math.sin(-yaw))  # frame._turn's, by minus the yaw
+        frame = (float(x0), float(y0), float(one.frame.resolution), *turn)
     while True:
         pos, terms, speed = cells.regions(s, delta)
         # cell_cost's sums, by numpy (pairwise), in the robots' order
         costs = np.array([terms[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:])])
         yield pos, s, delta, costs
-        cs, cd, xy, ok = cells.candidates(s, delta, speed**3, gain, dt)
-        if one is not None:
-            ok &= one.test(xy.reshape(-1, 2), np.repeat(labels, ok.shape[1])).reshape(ok.shape)
+        if one is not None:  # each robot's first candidate that passes, else it stays
+            s, delta = cells.step(s, delta, speed**3, gain, dt, one.labels, labels, one.allowed, frame)
         else:
+            cs, cd, xy, ok = cells.candidates(s, delta, speed**3, gain, dt)
             for inside, a, b in zip(insides, bounds[:-1], bounds[1:]):
                 if inside is not None and b > a:
                     ok[a:b] &= _inside(inside, xy[a:b].reshape(-1, 2)).reshape(b - a, -1)
-        first = ok.argmax(axis=1)  # each robot's first candidate that passes, else it stays
-        take = ok[rows, first]
-        s = np.where(take, cs[rows, first], s)
-        delta = np.where(take, cd[rows, first], delta)
+            first = ok.argmax(axis=1)
+            take = ok[rows, first]
+            s = np.where(take, cs[rows, first], s)
+            delta = np.where(take, cd[rows, first], delta)
         if not (np.isfinite(s).all() and np.isfinite(delta).all()):
             raise ValueError("s and delta must be finite")  # as positions() would say of this state
 
@@ -833,9 +844,9 @@ def run_coverage(frames: Sequence[CellFrame], starts: Sequence[ArrayLike], *, ga
     and :func:`cell_cost` in every cell, to the last bit, but compiled and
     done for all cells at once (see Complexity in the module notes); each
     ``inside`` is called once a step, with the ``9 K_i`` candidates of its
-    cell (or, where all are :class:`InLabel` tests on one label image, one
-    test takes all cells' candidates). The same inputs give identical
-    outputs. Inputs are not modified.
+    cell (or, where all are :class:`InLabel` tests on one label image, the
+    kernel tests them, up to each robot's first that passes). The same
+    inputs give identical outputs. Inputs are not modified.
 
     The stopping test looks at the motion, not at the targets: where
     ``k_g M dt`` is small (a light density, such as the paper's
