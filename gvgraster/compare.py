@@ -46,7 +46,7 @@ from gvgraster.coverage.geodesic import coverage_cost
 from gvgraster.coverage.lloyd import lloyd
 from gvgraster.coverage.motion import Drive, drive_steps, summary
 from gvgraster.io.occupancy import OccupancyMap
-from gvgraster.pipeline import Scene, prepare, run_cover, run_settings
+from gvgraster.pipeline import Scene, _executor, prepare, run_cover, run_settings
 
 __all__ = ["METHODS", "parse_methods", "compare", "Comparison", "MethodResult"]
 
@@ -101,7 +101,7 @@ class Comparison:
 
 def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, xy0: np.ndarray | None = None,
             phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
-            scene: Scene | None = None) -> Comparison:
+            scene: Scene | None = None, threads: int = 2) -> Comparison:
     """Run ``methods`` (names of :data:`METHODS`) from the same initial positions.
 
     Parameters
@@ -119,6 +119,12 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
     scene : Scene, optional
         What :func:`gvgraster.pipeline.prepare` made of the same map and
         settings; made here if not given.
+    threads : int
+        With 2 (or more), the Euclidean ``lloyd``, which needs nothing that
+        the other methods make, runs on a second thread beside them (its
+        kernels let go of the GIL), and each cover run may use a second
+        thread (:func:`gvgraster.pipeline.run_cover`); with 1, all in this
+        one. The rows are the same, ``seconds`` apart.
 
     Returns
     -------
@@ -130,14 +136,15 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
         scene = prepare(occupancy, settings, xy0=xy0, phi_image=phi_image, progress=say)
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
-    rows = []
-    for name in methods:
+    grid.centres()  # made here, once, before two threads read them
+
+    def one(name):
         say(f"method {name}")
         t = time.perf_counter()
         spec = METHODS[name]
         if spec is not None:  # a whole cover run, as `cover` makes it with these settings
-            run = run_cover(occupancy, {**settings, **spec}, scene=scene)
-            motion, steps, (j, unreached) = run.motion, run.steps, (run.J["final"], run.J["unreached_pixels"])
+            cover = run_cover(occupancy, {**settings, **spec}, scene=scene, threads=threads)
+            motion, steps, (j, unreached) = cover.motion, cover.steps, (cover.J["final"], cover.J["unreached_pixels"])
         else:
             drive = Drive(scene.xy0, settings["max_speed"], settings["dt"])
             if name == "lloyd":  # from the starts as they are, in straight jumps
@@ -152,6 +159,10 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
             motion, steps = drive.motion(), res.steps
         seconds = time.perf_counter() - t
         moved = summary(motion, frame=occupancy.frame, free=occupancy.free)
-        rows.append(MethodResult(name, start, float(j), int(steps), seconds, moved["through_walls"], motion.last,
-                                 int(unreached), moved["distance_total"], moved["distance_max"], moved["makespan"]))
+        return MethodResult(name, start, float(j), int(steps), seconds, moved["through_walls"], motion.last,
+                            int(unreached), moved["distance_total"], moved["distance_max"], moved["makespan"])
+
+    with _executor(threads) as pool:
+        beside = {name: pool.submit(one, name) for name in methods if name == "lloyd"}
+        rows = [beside[name].result() if name in beside else one(name) for name in methods]
     return Comparison(settings, scene, rows)

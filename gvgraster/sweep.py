@@ -269,7 +269,7 @@ def _baseline(task, settings):
 
     values = _settings_of(task, settings)
     occupancy, scene = _SCENES.prepare(task, values)
-    result = compare(occupancy, values, [task.baseline], scene=scene)
+    result = compare(occupancy, values, [task.baseline], scene=scene, threads=_threads())
     m = result.methods[0]
     return {"J_start": m.J_start, "J_final": m.J_final, "gvg_edges": int(result.scene.map_gvg.gvg.n_edges),
             "steps": m.steps}

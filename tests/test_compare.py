@@ -160,3 +160,20 @@ def test_compare_writes_beside_cover_by_default(tmp_path, monkeypatch):
                  "--no-figures", "--quiet"]) == 0
     folder = tmp_path / "gvgraster-out" / "t_junction-compare"
     assert sorted(p.name for p in folder.iterdir()) == ["compare.csv", "compare.json"]
+
+
+def test_the_euclidean_lloyd_beside_the_other_methods_changes_no_row():
+    """compare runs the Euclidean lloyd on a second thread beside the other
+    methods (threads 2): every row, the final positions too, is that of the
+    run that makes every method in turn in one thread, seconds apart."""
+    from gvgraster.compare import compare
+    from gvgraster.io.occupancy import read_map
+
+    settings, occupancy = {"robots": 6, "seed": 2, "steps": 60}, read_map(T_JUNCTION)
+    one, two = (compare(occupancy, settings, list(METHODS), threads=threads).methods for threads in (1, 2))
+    assert [row.name for row in two] == list(METHODS)
+    for a, b in zip(one, two):
+        a, b = vars(a).copy(), vars(b).copy()
+        np.testing.assert_array_equal(a.pop("final_positions"), b.pop("final_positions"))
+        a.pop("seconds"), b.pop("seconds")
+        assert a == b
