@@ -345,6 +345,9 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
             continue
         d2 = ((centres[nodes] - centroid[p]) ** 2).sum(axis=1)
         assert got[p] == nodes[np.flatnonzero(d2 == d2.min())[0]]
+    wanted = np.array([1, 0, 1, 1, 0, 0], np.uint8)  # the others get -1
+    np.testing.assert_array_equal(_lloyd.nearest_members(piece, centres, centroid, allowed, wanted),
+                                  np.where(wanted > 0, got, -1))
 
 
 def test_an_image_too_large_for_32_bit_places_is_refused():

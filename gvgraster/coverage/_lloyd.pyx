@@ -113,23 +113,27 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
 
 
 def nearest_members(const long long[::1] group, const double[:, ::1] points, const double[:, ::1] targets,
-                    const unsigned char[::1] allowed=None):
+                    const unsigned char[::1] allowed=None, const unsigned char[::1] wanted=None):
     """For every group, its node nearest the group's target point (the
     lowest of equals): ``group`` (N,) the group of every node (-1 for none),
     ``points`` (N, 2) the nodes' points, ``targets`` (M, 2) the groups'; with
     ``allowed`` (N,), only the nodes where it is not 0 count. A group
-    without such nodes gets -1."""
+    without such nodes gets -1, and with ``wanted`` (M,) so does every
+    group where it is 0 (their nodes' points are not read)."""
     cdef Py_ssize_t n = group.shape[0], m = targets.shape[0], u, g
+    if wanted is not None and wanted.shape[0] != m:
+        raise ValueError("wanted must hold a flag for each target")
     best_ = np.full(m, -1, np.int64)
     least_ = np.full(m, np.inf)
     cdef long long[::1] best = best_
     cdef double[::1] least = least_
     cdef double dx, dy, d2
     cdef const unsigned char* ok = &allowed[0] if allowed is not None and n else NULL
+    cdef const unsigned char* want = &wanted[0] if wanted is not None and m else NULL
     with nogil:
         for u in range(n):  # in node order, so that an equal distance keeps the lower node
             g = group[u]
-            if g < 0 or (ok != NULL and not ok[u]):
+            if g < 0 or (ok != NULL and not ok[u]) or (want != NULL and not want[g]):
                 continue
             dx = points[u, 0] - targets[g, 0]
             dy = points[u, 1] - targets[g, 1]
@@ -163,28 +167,29 @@ def region_sums(const long long[::1] owner, const double[::1] weight, const doub
     return sums_
 
 
-cdef inline Py_ssize_t _nearest_robot(double x, double y, const double[:, ::1] robots) noexcept nogil:
-    """The robot nearest (x, y) by squared distance, the first of equals."""
-    cdef Py_ssize_t k, best = 0
-    cdef double dx = x - robots[0, 0], dy = y - robots[0, 1], d, least = dx * dx + dy * dy
-    for k in range(1, robots.shape[0]):
-        dx, dy = x - robots[k, 0], y - robots[k, 1]
+cdef inline Py_ssize_t _nearest_robot(double x, double y, const double* robots, Py_ssize_t k) noexcept nogil:
+    """Of the ``k`` robots (x, y) at ``robots``, the one nearest (x, y) by
+    squared distance, the first of equals."""
+    cdef Py_ssize_t j, best = 0
+    cdef double dx = x - robots[0], dy = y - robots[1], d, least = dx * dx + dy * dy
+    for j in range(1, k):
+        dx, dy = x - robots[2 * j], y - robots[2 * j + 1]
         d = dx * dx + dy * dy
         if d < least:
-            least, best = d, k
+            least, best = d, j
     return best
 
 
-def euclidean_regions(const long long[::1] which, const double[:, :, ::1] corners, const double[:, ::1] points,
+def euclidean_regions(const int[::1] which, const double[:, :, ::1] corners, const double[:, ::1] points,
                       const double[:, ::1] robots, const double[::1] weight):
     """The Euclidean Lloyd's regions of the robots ``robots`` (K, 2), K > 0:
     the robot nearest every point of ``points`` (N, 2) (the first of
-    equals), and :func:`region_sums` of ``weight`` (N,) over them, in one
-    pass. Every point lies in the block ``which`` (N,) whose four corners
-    are ``corners`` (B, 4, 2) and which holds no point outside their hull:
-    a block whose corners share their nearest robot gives it to all its
-    points (Voronoi regions are convex); the points of the others are asked
-    one by one.
+    equals), and :func:`region_sums` of ``weight`` (N,) (None: 1 each) over
+    them, in one pass. Every point lies in the block ``which`` (N,) int32
+    whose four corners are ``corners`` (B, 4, 2) and which holds no point
+    outside their hull: a block whose corners share their nearest robot
+    gives it to all its points (Voronoi regions are convex); the points of
+    the others are asked one by one.
 
     Returns
     -------
@@ -194,36 +199,47 @@ def euclidean_regions(const long long[::1] which, const double[:, :, ::1] corner
         :func:`region_sums` of ``owner``.
     """
     cdef Py_ssize_t b, i, j, n = points.shape[0], nb = corners.shape[0], k = robots.shape[0]
-    cdef long long first, o
-    cdef double w
+    cdef long long first, o, current = -1
+    cdef double w, m = 0.0, mx = 0.0, my = 0.0
+    cdef bint unit = weight is None, bad = False
     if k == 0:
         raise ValueError("there must be a robot")
-    if which.shape[0] != n or weight.shape[0] != n or corners.shape[1] != 4 or corners.shape[2] != 2 \
-            or points.shape[1] != 2:
+    if which.shape[0] != n or (not unit and weight.shape[0] != n) or corners.shape[1] != 4 \
+            or corners.shape[2] != 2 or points.shape[1] != 2:
         raise ValueError("which (N,), weight (N,), corners (B, 4, 2) and points (N, 2) must go together")
-    if n and not (0 <= np.min(which) and np.max(which) < nb):
-        raise ValueError(f"which must be blocks 0..{nb - 1}")
     block_ = np.empty(nb, np.int64)  # the corners' robot, or -1
     owner_ = np.empty(n, np.int64)
     sums_ = np.zeros((3, k))
     cdef long long[::1] block = block_
     cdef long long[::1] owner = owner_
     cdef double[:, ::1] sums = sums_
+    cdef const double* at = &robots[0, 0]
     with nogil:
         for b in range(nb):
-            first = _nearest_robot(corners[b, 0, 0], corners[b, 0, 1], robots)
+            first = _nearest_robot(corners[b, 0, 0], corners[b, 0, 1], at, k)
             for j in range(1, 4):
-                if _nearest_robot(corners[b, j, 0], corners[b, j, 1], robots) != first:
+                if _nearest_robot(corners[b, j, 0], corners[b, j, 1], at, k) != first:
                     first = -1
                     break
             block[b] = first
         for i in range(n):
+            if not 0 <= which[i] < nb:
+                bad = True
+                break
             o = block[which[i]]
             if o < 0:
-                o = _nearest_robot(points[i, 0], points[i, 1], robots)
+                o = _nearest_robot(points[i, 0], points[i, 1], at, k)
             owner[i] = o
-            w = weight[i]
-            sums[0, o] += w
-            sums[1, o] += w * points[i, 0]
-            sums[2, o] += w * points[i, 1]
+            if o != current:  # the running sums of the region: in registers while its points follow
+                if current >= 0:
+                    sums[0, current], sums[1, current], sums[2, current] = m, mx, my
+                current, m, mx, my = o, sums[0, o], sums[1, o], sums[2, o]
+            w = 1.0 if unit else weight[i]
+            m += w
+            mx += w * points[i, 0]
+            my += w * points[i, 1]
+        if current >= 0:
+            sums[0, current], sums[1, current], sums[2, current] = m, mx, my
+    if bad:
+        raise ValueError(f"which must be blocks 0..{nb - 1}")
     return owner_, sums_

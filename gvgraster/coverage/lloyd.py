@@ -161,8 +161,9 @@ def _nearest_member(locate, owner, centres, centre, allowed=None):
         hit &= allowed[np.maximum(at, 0)] > 0
     out = np.where(hit, at, -1)
     fail = np.flatnonzero(out < 0)
-    if fail.size:  # one pass over the nodes, for all robots (ties to the lower node)
-        out[fail] = _lloyd.nearest_members(owner, centres, np.ascontiguousarray(centre, float), allowed)[fail]
+    if fail.size:  # one pass over the nodes, for those robots (ties to the lower node)
+        out[fail] = _lloyd.nearest_members(owner, centres, np.ascontiguousarray(centre, float), allowed,
+                                           (out < 0).view(np.uint8))[fail]
     return out
 
 
@@ -418,15 +419,16 @@ def _result(pixels, xy, history, costs, converged, coarse=0):
 
 
 def _blocks(grid, tile):
-    """The ``tile`` x ``tile`` block of every node, and the world positions
-    of every block's four corner pixel centres (n_blocks, 4, 2)."""
+    """The ``tile`` x ``tile`` block of every node (int32: a pass of the
+    regions reads it at every node), and the world positions of every
+    block's four corner pixel centres (n_blocks, 4, 2)."""
     rows, cols = np.divmod(grid.pixels, grid.shape[1])
     block = (rows // tile) * (-(-grid.shape[1] // tile)) + cols // tile  # numbered row by row
     _, first, which = np.unique(block, return_index=True, return_inverse=True)
     r0, c0 = rows[first] - rows[first] % tile, cols[first] - cols[first] % tile
     dr, dc = np.array([0, 0, tile - 1, tile - 1]), np.array([0, tile - 1, 0, tile - 1])
     corners = grid.frame.centres(r0[:, None] + dr, c0[:, None] + dc)
-    return which, corners.reshape(-1, 4, 2)
+    return which.astype(np.intc), corners.reshape(-1, 4, 2)
 
 
 #: Up to this many robots, :func:`_euclidean_regions` compares every robot's
@@ -436,7 +438,8 @@ BRUTE_ROBOTS = 64
 
 def _euclidean_regions(blocks, centres, robots, phi):
     """The Euclidean Lloyd's regions: (N,) index of the Euclidean-nearest
-    robot of every node, and :func:`_centres_of` them (mass, mass centre).
+    robot of every node, and :func:`_centres_of` them (mass, mass centre)
+    for the density ``phi`` (N,) (None: 1 each).
 
     Voronoi regions are convex, so the pixels of a block (:func:`_blocks`)
     whose four corner pixel centres share their nearest robot all have it:
@@ -457,7 +460,8 @@ def _euclidean_regions(blocks, centres, robots, phi):
         ask = ~same[which]
         owner[ask] = tree.query(centres[ask], workers=-1)[1]
         return (owner, *_centres_of(owner, phi, centres, len(robots)))
-    owner, sums = _lloyd.euclidean_regions(which, corners, centres, robots, np.ascontiguousarray(phi, float))
+    weight = None if phi is None else np.ascontiguousarray(phi, float)
+    owner, sums = _lloyd.euclidean_regions(which, corners, centres, robots, weight)
     return (owner, *_mass_centres(sums))
 
 
@@ -493,10 +497,11 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
     tol = 0.1 * grid.resolution if tol is None else float(tol)
     centres = grid.centres()
     blocks = _blocks(grid, TILE)
+    weight = None if (phi == 1.0).all() else phi  # a uniform density: the same sums, a pass that reads less
     history = [xy]
     converged = False
     for t in range(1, steps + 1):
-        owner, mass, centre = _euclidean_regions(blocks, centres, xy, phi)
+        owner, mass, centre = _euclidean_regions(blocks, centres, xy, weight)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
         nearest = _nearest_member(grid.nodes_of, owner, centres, centre)
