@@ -9,6 +9,7 @@
     python tools/bench.py --sizes 1024,2048,4096 --skip-naive --cover MAP --doc docs/performance.md   # regenerate it
     python tools/bench.py --sizes "" --scale 4096 --repeat 3   # the paper's controller, 1000 robots, a floor plan
     python tools/bench.py --sizes "" --cover MAP --mirrored 8192 --repeat 3   # cover's memory at 8192^2
+    python tools/bench.py --sizes "" --compare ../shared/maps-public/nav2/100by100_20.yaml   # compare's time
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -54,6 +55,11 @@ plan of SIZE / 2 mirrored into four closed copies (SIZE x SIZE pixels, one
 copy covered), interleaved with the EDT process on it, and prints its peak
 memory (target <= 4.5 GB at 8192) and its time per covered pixel against
 that of the first ``--cover`` map (target <= 1.2x that on 100by100_20).
+
+``--compare MAP`` times ``gvgraster compare MAP --no-figures`` with its
+default methods, interleaved with the EDT process on the map (target <= 15 s
+on 100by100_20); with ``--against``, also as that Python runs it, and says
+whether the two wrote the same compare.json, ``seconds`` apart.
 
 ``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
 the map's free pixels from 1, 20 and 200 random sources: scipy's
@@ -172,7 +178,7 @@ def write_doc(path, command, printed):
 
 def command_line(argv, args):
     """``python tools/bench.py`` and ``argv``, its paths as shown()."""
-    paths = {Path(p) for p in [*args.cover, args.public, args.kernel, args.doc] if p is not None}
+    paths = {Path(p) for p in [*args.cover, args.public, args.kernel, args.compare, args.doc] if p is not None}
     if args.against and "/" in args.against:  # a python on the PATH stays as it was named
         paths.add(Path(args.against))
     words = []
@@ -267,12 +273,35 @@ def bench_gvg(path, repeat, naive, hugepages, tmp):
     return results
 
 
-def cover_process(path, extra, out, python=None):
-    """``gvgraster cover``; as another ``python`` runs it, from a neutral
-    folder (so that this checkout's gvgraster/ does not shadow its own)."""
-    cover = ["-m", "gvgraster", "cover", str(Path(path).resolve()), "--out", str(out), "--no-figures", "--quiet",
+def cover_process(path, extra, out, python=None, command="cover"):
+    """``gvgraster cover`` (or another ``command``); as another ``python``
+    runs it, from a neutral folder (so that this checkout's gvgraster/ does
+    not shadow its own)."""
+    cover = ["-m", "gvgraster", command, str(Path(path).resolve()), "--out", str(out), "--no-figures", "--quiet",
              *map(str, extra)]
     return [sys.executable, *cover] if python is None else ["env", "-C", tempfile.gettempdir(), python, *cover]
+
+
+def bench_compare(path, repeat, tmp, against=None):
+    """``gvgraster compare`` with its default methods (see --compare), and
+    with ``against``, as that Python's gvgraster runs it: whether the two
+    give the same compare.json, ``seconds`` apart."""
+    say(f"compare {shown(path)}:")
+    commands = {**references(path), "compare": partial(cover_process, path, [], command="compare")}
+    if against:
+        commands["compare-against"] = partial(cover_process, path, [], python=against, command="compare")
+    results = medians(commands, repeat, tmp)
+    show(results)
+    say(f"  compare: {results['compare'][0]:.2f} s (target <= 15 on 100by100_20), "
+        f"ratio to edt = {results['compare'][0] / reference(results):5.2f}")
+    if against:
+        def table(name):
+            methods = json.loads((sorted(tmp.glob(f"{name}-[0-9]*"))[-1] / "compare.json").read_text())["methods"]
+            return [{key: value for key, value in row.items() if key != "seconds"} for row in methods]
+
+        same = table("compare") == table("compare-against")
+        say(f"  ratio compare / compare-against = {results['compare'][0] / results['compare-against'][0]:5.2f} "
+            f"({'the same table' if same else 'OTHER TABLES'}, seconds apart)")
 
 
 def bench_kernel(path, repeat):
@@ -411,10 +440,13 @@ def main(argv=None):
     parser.add_argument("--mirrored", type=int, metavar="SIZE",
                         help="time cover on the SIZE / 2 floor plan mirrored into SIZE x SIZE: its peak memory and "
                         "its time per covered pixel against the first --cover map's")
+    parser.add_argument("--compare", type=Path, metavar="MAP",
+                        help="time compare on this map with its default methods (and --against)")
     parser.add_argument("--hugepages", action="store_true",
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     parser.add_argument("--against", metavar="PYTHON",
-                        help="also time cover (and --scale) with this Python's gvgraster (another checkout's venv)")
+                        help="also time cover (and --scale, --compare) with this Python's gvgraster (another "
+                        "checkout's venv)")
     parser.add_argument("--doc", type=Path, metavar="PATH",
                         help=f"then write the printed tables, the command, date, cores and versions into the "
                         f"markdown file PATH between its {START} and {END} lines (e.g. docs/performance.md)")
@@ -472,6 +504,9 @@ def main(argv=None):
                 f"{sum(r > 10 for r, _ in ratios.values())} above 10")
             for path, (ratio, seconds) in sorted(ratios.items(), key=lambda item: -item[1][0]):
                 say(f"  {ratio:6.2f}  {seconds:7.2f} s  {shown(path)}")
+        if args.compare:
+            (tmp / "compare").mkdir()
+            bench_compare(args.compare, args.repeat, tmp / "compare", args.against)
         if args.mirrored:
             (tmp / "mirrored").mkdir()
             bench_mirrored(args.mirrored, args.repeat, tmp / "mirrored", per_pixel_of)
