@@ -28,7 +28,7 @@ from gvgraster.coverage.motion import measure, paths_geojson
 from gvgraster.exceptions import MapError, OutputError, Param
 from gvgraster.gvg.route_graph import graphml_graph, route_graph
 from gvgraster.gvg.serialise import gvg_to_dict
-from gvgraster.io.output import atomic_output_dir, write_csv, write_json, write_png
+from gvgraster.io.output import JSONPoints, atomic_output_dir, write_csv, write_json, write_png
 from gvgraster.settings import check
 
 if TYPE_CHECKING:
@@ -218,7 +218,7 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
     allocation = _allocation(run)
     write_json(folder / "allocation.json", allocation)
     _write_trajectory(folder, run, trajectory)
-    write_json(folder / "paths.geojson", paths_geojson(run.motion, _cells_under(run, run.motion.last)))
+    write_json(folder / "paths.geojson", paths_geojson(run.motion, _cells_under(run, run.motion.last), line=JSONPoints))
     with open(folder / "cost.csv", "w", newline="") as handle:
         out = csv.writer(handle, lineterminator="\n")
         out.writerow(["coverage_step", "H"])

@@ -1,8 +1,10 @@
 """The compiled kernels (the _*.pyx beside their wrappers), against references written
 here: heapq Dijkstra from every source alone, components by scipy, nearest
-samples by brute force, prefix sums by numpy, and CSV rows formatted by Python."""
+samples by brute force, prefix sums by numpy, CSV rows formatted by Python and JSON
+points by json."""
 
 import heapq
+import json
 
 import numpy as np
 import pytest
@@ -19,7 +21,7 @@ from gvgraster.gvg import _cells
 from gvgraster.gvg.band import _boundary_arcs, ridge_band
 from gvgraster.gvg.extract import _nearest
 from gvgraster.gvg.labels import padded_obstacles
-from gvgraster.io._rows import csv_rows
+from gvgraster.io._rows import csv_rows, json_points
 from references import geodesic_distances, random_hole_map, steps_of
 
 
@@ -433,6 +435,27 @@ def test_csv_rows_round_near_halves_as_python():
     f = np.concatenate([base, np.nextafter(base, np.inf), np.nextafter(base, -np.inf), rng.uniform(-1e7, 1e7, 20000),
                         [0.0, -0.0, 1e-7, -1e-7, 5e-7, 2.5e-6, 999999.9999995, 1e6, 1e300, -np.inf, np.nan]])
     assert csv_rows([f], "f", []).decode() == python_rows([f], "f", [])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e200, 1e200, width=64), min_size=2, max_size=40))
+def test_json_points_are_jsons_text_of_numpys_rounding(values):
+    xy = np.array(values[:len(values) // 2 * 2]).reshape(-1, 2)
+    assert json_points(xy) == json.dumps(np.round(xy, 9).tolist(), separators=(",", ":")).encode()
+
+
+def test_json_points_at_every_scale_and_the_exponents_of_repr():
+    """Points of every magnitude, where repr has an exponent (below 1e-4,
+    from 1e16) and where it has none, halves of the ninth decimal, signed
+    zeros; and a point JSON cannot write is refused as json refuses it."""
+    rng = np.random.default_rng(3)
+    scale = 10.0 ** rng.integers(-12, 18, (20000, 2))
+    xy = np.concatenate([rng.uniform(-1, 1, (20000, 2)) * scale, np.round(rng.uniform(-1e3, 1e3, (5000, 2)), 9) + 5e-10,
+                         [[0.0, -0.0], [-1e-10, 4e-10], [1e-4, -9.99999e-5], [1e15, 1e16], [0.1, 2.0]]])
+    assert json_points(xy) == json.dumps(np.round(xy, 9).tolist(), separators=(",", ":")).encode()
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="not JSON compliant"):
+            json_points(np.array([[0.0, bad]]))
 
 
 def test_csv_rows_refuse_bad_columns():

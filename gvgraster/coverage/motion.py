@@ -612,24 +612,27 @@ def _r(value):
     return round(float(value), 9)
 
 
-def paths_geojson(motion: Motion, goal_cells: np.ndarray, *, frame_id: str = "map") -> dict:
+def paths_geojson(motion: Motion, goal_cells: np.ndarray, *, frame_id: str = "map", line=None) -> dict:
     """paths.geojson's content: one ``LineString`` per robot, the path it
     drives (its rows' positions without repeats; ``[p, p]`` for a robot that
     does not move), with ``properties`` ``robot``, ``frame``, ``length``,
     ``start``, ``goal`` and ``goal_cell`` (``goal_cells`` (K,), the cell
-    under each robot's last position)."""
+    under each robot's last position). A LineString's coordinates are
+    ``line`` of its points (P, 2): by default ``np.round(points,
+    9).tolist()``; :class:`gvgraster.io.output.JSONPoints` writes the same
+    text, faster."""
+    line = line or (lambda points: np.round(points, 9).tolist())
     xy, robot = motion.xy[motion.by_robot], motion.robot[motion.by_robot]
     keep = np.r_[True, (robot[1:] != robot[:-1]) | (xy[1:] != xy[:-1]).any(axis=1)]  # no consecutive repeats
     xy, robot = xy[keep], robot[keep]
     bounds = np.searchsorted(robot, np.arange(motion.robots + 1))
     steps = np.hypot(*np.diff(xy, axis=0).T)  # steps[i]: from point i to i + 1
-    points = np.round(xy, 9).tolist()  # all at once: far faster than robot by robot
     features = []
     for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
-        line = points[a:b] if b - a > 1 else [points[a]] * 2
         features.append({"type": "Feature",
                          "properties": {"robot": k, "frame": frame_id, "length": _r(steps[a:b - 1].sum()),
                                         "start": [_r(v) for v in xy[a]], "goal": [_r(v) for v in xy[b - 1]],
                                         "goal_cell": int(goal_cells[k])},
-                         "geometry": {"type": "LineString", "coordinates": line}})
+                         "geometry": {"type": "LineString",
+                                      "coordinates": line(xy[a:b] if b - a > 1 else xy[[a, a]])}})
     return {"type": "FeatureCollection", "name": "paths", "features": features}

@@ -5,6 +5,8 @@
     Rows of integers, ``%.6f`` floats and strings as CSV text: the same
     text as Python's ``f"{x:.6f}"``, which rounds the exact binary value
     correctly, several times faster than a Python loop over the rows.
+:func:`json_points`
+    (P, 2) points as the JSON text of ``np.round(points, 9).tolist()``.
 """
 
 
@@ -59,7 +61,7 @@ cdef inline int _fixed6(char* out, double x) noexcept nogil:
     return width + 7
 
 
-from libc.math cimport fabs, floor, isfinite, signbit
+from libc.math cimport fabs, floor, isfinite, rint, signbit
 from libc.stdio cimport snprintf
 from libc.stdlib cimport free, malloc, realloc
 from libc.string cimport memcpy
@@ -124,6 +126,75 @@ def csv_rows(list columns, str kinds, list words):
                 used += width
                 out[used] = b"," if j < n_cols - 1 else b"\n"
                 used += 1
+        return out[:used]
+    finally:
+        free(out)
+
+
+cdef int _rounded9(char* out, double x) except -1:
+    """``repr(float(np.round(x, 9)))`` at ``out``; its width. numpy rounds
+    as ``rint(x * 1e9) / 1e9``, the double nearest the decimal ``n`` times
+    1e-9 (``n = rint(x * 1e9)``; a division is correctly rounded); of 15
+    significant digits or fewer, that decimal is the shortest that reads
+    back as it, so its digits, less trailing zeros, are the repr's. Values
+    whose repr has an exponent (below 1e-4 or of more digits) are written
+    by Python."""
+    cdef double n = rint(x * 1e9), a = fabs(n)
+    cdef long long whole, part
+    cdef int width = 0, k, last
+    if not isfinite(n):  # as json refuses numpy's inf and nan (x beyond about 1.8e299 too)
+        raise ValueError("Out of range float values are not JSON compliant")
+    if a == 0.0:
+        return snprintf(out, 8, "-0.0" if signbit(n) else "0.0")
+    if not 1e5 <= a < 1e15:
+        text = repr(n / 1e9).encode()
+        if len(text) >= 64:
+            raise ValueError("a coordinate does not fit a field")
+        memcpy(out, <char*>text, len(text))
+        return len(text)
+    if n < 0:
+        out[0] = b"-"
+        width = 1
+    whole, part = <long long>a // 1000000000, <long long>a % 1000000000
+    width += _integer(out + width, whole)
+    out[width] = b"."
+    for k in range(9, 0, -1):
+        out[width + k] = <char>(48 + part % 10)
+        part //= 10
+    last = width + 9
+    while last > width + 1 and out[last] == b"0":
+        last -= 1
+    return last + 1
+
+
+def json_points(const double[:, ::1] points):
+    """The JSON text (bytes) of ``np.round(points, 9).tolist()`` for
+    ``points`` (P, 2), as ``json.dumps`` with separators ``","`` and ``":"``
+    writes it: ``[[x,y],...]``, every float as its ``repr``."""
+    cdef Py_ssize_t n = points.shape[0], i, used = 0
+    cdef char* out
+    if points.shape[1] != 2:
+        raise ValueError("json_points: points must be (P, 2)")
+    out = <char*>malloc(2 + n * (2 * 64 + 4))
+    if out == NULL:
+        raise MemoryError()
+    try:
+        out[used] = b"["
+        used += 1
+        for i in range(n):
+            if i:
+                out[used] = b","
+                used += 1
+            out[used] = b"["
+            used += 1
+            used += _rounded9(out + used, points[i, 0])
+            out[used] = b","
+            used += 1
+            used += _rounded9(out + used, points[i, 1])
+            out[used] = b"]"
+            used += 1
+        out[used] = b"]"
+        used += 1
         return out[:used]
     finally:
         free(out)

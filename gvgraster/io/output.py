@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 
 from gvgraster.exceptions import OutputError, Param
-from gvgraster.io._rows import csv_rows
+from gvgraster.io._rows import csv_rows, json_points
 
-__all__ = ["check_output_dir", "atomic_output_dir", "write_json", "write_png", "write_csv"]
+__all__ = ["check_output_dir", "atomic_output_dir", "write_json", "JSONPoints", "write_png", "write_csv"]
 
 
 def check_output_dir(path, *, force=False, inputs=()):
@@ -117,10 +117,38 @@ def _plain(value):
     raise TypeError(f"cannot write {type(value).__name__} to JSON")
 
 
+class JSONPoints:
+    """(P, 2) float points that :func:`write_json` writes as it would write
+    ``np.round(points, 9).tolist()``, the same text, by a compiled loop
+    (:func:`gvgraster.io._rows.json_points`): for point lists of millions."""
+
+    __slots__ = ("points",)
+
+    def __init__(self, points):
+        self.points = np.ascontiguousarray(points, float).reshape(-1, 2)
+
+
+_MARK = "\x00points\x00"  # where write_json puts a JSONPoints' text; json.dumps writes it as below
+_MARKED = json.dumps(_MARK).encode()
+
+
 def write_json(path, data):
     """Write ``data`` as compact JSON with a final newline (compact, so that
-    the C encoder writes large point lists fast)."""
-    Path(path).write_text(json.dumps(data, separators=(",", ":"), default=_plain, allow_nan=False) + "\n")
+    the C encoder writes large point lists fast; :class:`JSONPoints` faster
+    still)."""
+    points = []
+
+    def plain(value):
+        if isinstance(value, JSONPoints):
+            points.append(json_points(value.points))
+            return _MARK
+        return _plain(value)
+
+    text = json.dumps(data, separators=(",", ":"), default=plain, allow_nan=False).encode()
+    pieces = text.split(_MARKED)
+    if len(pieces) != len(points) + 1:
+        raise OutputError(f"could not write {path}: a string of the data is write_json's mark")
+    Path(path).write_bytes(b"".join(piece for pair in zip(pieces, points + [b"\n"]) for piece in pair))
 
 
 def write_png(path, image):
