@@ -42,11 +42,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gvgraster._threads import second_thread
 from gvgraster.coverage.geodesic import coverage_cost
 from gvgraster.coverage.lloyd import lloyd
 from gvgraster.coverage.motion import Drive, drive_steps, summary
 from gvgraster.io.occupancy import OccupancyMap
-from gvgraster.pipeline import Scene, _executor, prepare, run_cover, run_settings
+from gvgraster.pipeline import Scene, prepare, run_cover, run_settings
 
 __all__ = ["METHODS", "parse_methods", "compare", "Comparison", "MethodResult"]
 
@@ -162,7 +163,7 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
         return MethodResult(name, start, float(j), int(steps), seconds, moved["through_walls"], motion.last,
                             int(unreached), moved["distance_total"], moved["distance_max"], moved["makespan"])
 
-    with _executor(threads) as pool:
+    with second_thread(threads) as pool:
         beside = {name: pool.submit(one, name) for name in methods if name == "lloyd"}
         rows = [beside[name].result() if name in beside else one(name) for name in methods]
     return Comparison(settings, scene, rows)

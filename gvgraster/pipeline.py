@@ -31,7 +31,6 @@ from __future__ import annotations
 import inspect
 import os
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, ThreadPoolExecutor
 import textwrap
 import time
 import warnings
@@ -42,6 +41,7 @@ import cv2
 import numpy as np
 
 from gvgraster import settings as _settings
+from gvgraster._threads import second_thread
 from gvgraster.balance import Allocation, allocate_parts, split_robots
 from gvgraster.coverage.control import CoverageResult, run_coverage
 from gvgraster.coverage.cspace import CSpace, configuration_space
@@ -602,7 +602,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
     # after the balancing, which nothing waits for but the end (seconds["J"]
     # is that wait): beside the Frenet laws' coverage, and after law
     # voronoi's, whose start's pass comes first
-    with _executor(threads) as pool:
+    with second_thread(threads) as pool:
         in_cells = None
         if voronoi and settings["coarse"]:
             in_cells = pool.submit(scene.once, ("in_cell_graph", len(xy0), group.tobytes()),
@@ -668,23 +668,6 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
                     coverage, order, group, cells, motion, scene, seconds, uncovered,
                     J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
                     polish=polish)
-
-
-def _executor(threads: int) -> Executor:
-    """Where a run makes what it does not wait for at once: a second thread, or (one thread) its own."""
-    return ThreadPoolExecutor(max_workers=1) if threads > 1 else _InThread()
-
-
-class _InThread(Executor):
-    """An executor that runs what it is given at once, in the caller's thread."""
-
-    def submit(self, fn, /, *args, **kwargs):
-        future: Future = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - the future holds it, as a thread's would
-            future.set_exception(exc)
-        return future
 
 
 def _motion(scene, settings, balance_legs, coverage, polish, final, executor):
