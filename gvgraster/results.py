@@ -136,12 +136,16 @@ def _allocation(run):
     return allocation
 
 
-def _motion_json(run):
+def _measured(run):
+    """What the rows of ``run`` hold (:func:`gvgraster.coverage.motion.measure`)."""
+    return measure(run.motion, frame=run.gvg.frame, free=run.map_gvg.occupancy.free,
+                   clearance=run.scene.cspace.clearance, dt=run.settings["dt"])
+
+
+def _motion_json(run, measured):
     """run.json's ``motion`` block: the setting, what the C-space is, and
-    what the rows hold (:func:`gvgraster.coverage.motion.measure`)."""
-    settings, scene, gvg = run.settings, run.scene, run.gvg
-    measured = measure(run.motion, frame=gvg.frame, free=run.map_gvg.occupancy.free, clearance=scene.cspace.clearance,
-                       dt=settings["dt"])
+    ``measured``, what the rows hold (:func:`_measured`)."""
+    settings, scene = run.settings, run.scene
     return {"mode": settings["motion"], "robot_radius": settings["robot_radius"],
             "max_speed": settings["max_speed"], "dt": settings["dt"], **measured,
             "entries": [{"robot": k, "start": _xy(points[0]), "entry": _xy(points[-1])}
@@ -159,9 +163,10 @@ def _xy(point):
     return [round(float(v), 9) for v in point]
 
 
-def run_json(run: CoverRun, allocation: dict) -> dict:
+def run_json(run: CoverRun, allocation: dict, measured: dict | None = None) -> dict:
     """run.json's content: the map, every setting, what was built, and the
-    costs, versions and seconds."""
+    costs, versions and seconds; ``measured`` is what the rows hold, if
+    already measured (:func:`_measured`)."""
     gvg, cov, occupancy, map_gvg = run.gvg, run.coverage, run.map_gvg.occupancy, run.map_gvg
     return {
         "command": "cover",
@@ -180,7 +185,7 @@ def run_json(run: CoverRun, allocation: dict) -> dict:
                     "drives": len(run.routes), "S_final": allocation["S_final"],
                     "S_ideal": allocation["S_ideal"], "S2": allocation["S2"], "bound": allocation["bound"]},
         "J": run.J,
-        "motion": _motion_json(run),
+        "motion": _motion_json(run, _measured(run) if measured is None else measured),
         "polish": None if run.polish is None else {"steps": int(run.polish.steps),
                                                    "converged": bool(run.polish.converged),
                                                    "J_before": float(run.polish.cost[0])},
@@ -212,19 +217,24 @@ def write_cover_files(folder: Path, run: CoverRun, *, figures: bool = True, anim
     merged = (run.group != np.arange(run.group.size)).any()
     # cells.png holds the (merged, renumbered) cells the robots cover;
     # gvg_cells.png, where they differ, one cell per GVG edge
-    write_gvg_files(folder, run.map_gvg, cells=cells if merged else None, figures=False)
-    if merged:
-        write_png(folder / "gvg_cells.png", run.map_gvg.cells.astype(np.uint16))
-    allocation = _allocation(run)
-    write_json(folder / "allocation.json", allocation)
-    _write_trajectory(folder, run, trajectory)
-    write_json(folder / "paths.geojson", paths_geojson(run.motion, _cells_under(run, run.motion.last), line=JSONPoints))
-    with open(folder / "cost.csv", "w", newline="") as handle:
-        out = csv.writer(handle, lineterminator="\n")
-        out.writerow(["coverage_step", "H"])
-        for t, h in enumerate(run.coverage.cost):
-            out.writerow([t, repr(float(h))])
-    write_json(folder / "run.json", run_json(run, allocation))
+    # what the rows hold is measured on a second core (numpy and the k-d
+    # tree let go of the GIL) while the other files are written here
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        measured = pool.submit(_measured, run)
+        write_gvg_files(folder, run.map_gvg, cells=cells if merged else None, figures=False)
+        if merged:
+            write_png(folder / "gvg_cells.png", run.map_gvg.cells.astype(np.uint16))
+        allocation = _allocation(run)
+        write_json(folder / "allocation.json", allocation)
+        _write_trajectory(folder, run, trajectory)
+        write_json(folder / "paths.geojson", paths_geojson(run.motion, _cells_under(run, run.motion.last),
+                                                           line=JSONPoints))
+        with open(folder / "cost.csv", "w", newline="") as handle:
+            out = csv.writer(handle, lineterminator="\n")
+            out.writerow(["coverage_step", "H"])
+            for t, h in enumerate(run.coverage.cost):
+                out.writerow([t, repr(float(h))])
+        write_json(folder / "run.json", run_json(run, allocation, measured.result()))
     if figures:
         from gvgraster.figures import fig_allocation, fig_balance, fig_cost, fig_coverage, fig_gvg, save
 
