@@ -137,8 +137,7 @@ def test_euclidean_regions_by_blocks_equal_the_nearest_robot(k):
     blocks of every size; up to BRUTE_ROBOTS robots (the compiled loop) the
     first of equals too, with robots doubled and robots a pixel centre is
     exactly halfway between; the regions' masses and mass centres the same
-    floats as the sums made apart from the owners, and without a density
-    the same as with 1 everywhere."""
+    floats as the sums made apart from the owners."""
     from scipy.spatial import cKDTree
 
     from gvgraster.coverage.lloyd import BRUTE_ROBOTS, _blocks, _centres_of, _euclidean_regions
@@ -166,9 +165,6 @@ def test_euclidean_regions_by_blocks_equal_the_nearest_robot(k):
             np.testing.assert_array_equal(centre, want_centre)
         got = _euclidean_regions(_blocks(grid, 8), centres, robots, phi)[0]
         assert (cKDTree(robots).query(centres)[1] == got).mean() > 0.99
-        uniform = _euclidean_regions(_blocks(grid, 8), centres, robots, None)  # no density: 1 each
-        for a, b in zip(uniform, _euclidean_regions(_blocks(grid, 8), centres, robots, np.ones(grid.n))):
-            np.testing.assert_array_equal(a, b)
 
 
 def test_nearest_member_of_each_region_by_brute_force():

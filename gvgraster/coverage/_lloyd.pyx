@@ -184,8 +184,8 @@ def euclidean_regions(const int[::1] which, const double[:, :, ::1] corners, con
                       const double[:, ::1] robots, const double[::1] weight):
     """The Euclidean Lloyd's regions of the robots ``robots`` (K, 2), K > 0:
     the robot nearest every point of ``points`` (N, 2) (the first of
-    equals), and :func:`region_sums` of ``weight`` (N,) (None: 1 each) over
-    them, in one pass. Every point lies in the block ``which`` (N,) int32
+    equals), and :func:`region_sums` of ``weight`` (N,) over them, in one
+    pass. Every point lies in the block ``which`` (N,) int32
     whose four corners are ``corners`` (B, 4, 2) and which holds no point
     outside their hull: a block whose corners share their nearest robot
     gives it to all its points (Voronoi regions are convex); the points of
@@ -201,11 +201,11 @@ def euclidean_regions(const int[::1] which, const double[:, :, ::1] corners, con
     cdef Py_ssize_t b, i, j, n = points.shape[0], nb = corners.shape[0], k = robots.shape[0]
     cdef long long first, o, current = -1
     cdef double w, m = 0.0, mx = 0.0, my = 0.0
-    cdef bint unit = weight is None, bad = False
+    cdef bint bad = False
     if k == 0:
         raise ValueError("there must be a robot")
-    if which.shape[0] != n or (not unit and weight.shape[0] != n) or corners.shape[1] != 4 \
-            or corners.shape[2] != 2 or points.shape[1] != 2:
+    if which.shape[0] != n or weight.shape[0] != n or corners.shape[1] != 4 or corners.shape[2] != 2 \
+            or points.shape[1] != 2:
         raise ValueError("which (N,), weight (N,), corners (B, 4, 2) and points (N, 2) must go together")
     block_ = np.empty(nb, np.int64)  # the corners' robot, or -1
     owner_ = np.empty(n, np.int64)
@@ -234,7 +234,7 @@ def euclidean_regions(const int[::1] which, const double[:, :, ::1] corners, con
                 if current >= 0:
                     sums[0, current], sums[1, current], sums[2, current] = m, mx, my
                 current, m, mx, my = o, sums[0, o], sums[1, o], sums[2, o]
-            w = 1.0 if unit else weight[i]
+            w = weight[i]
             m += w
             mx += w * points[i, 0]
             my += w * points[i, 1]

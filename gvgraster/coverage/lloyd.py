@@ -438,8 +438,7 @@ BRUTE_ROBOTS = 64
 
 def _euclidean_regions(blocks, centres, robots, phi):
     """The Euclidean Lloyd's regions: (N,) index of the Euclidean-nearest
-    robot of every node, and :func:`_centres_of` them (mass, mass centre)
-    for the density ``phi`` (N,) (None: 1 each).
+    robot of every node, and :func:`_centres_of` them (mass, mass centre).
 
     Voronoi regions are convex, so the pixels of a block (:func:`_blocks`)
     whose four corner pixel centres share their nearest robot all have it:
@@ -460,8 +459,7 @@ def _euclidean_regions(blocks, centres, robots, phi):
         ask = ~same[which]
         owner[ask] = tree.query(centres[ask], workers=-1)[1]
         return (owner, *_centres_of(owner, phi, centres, len(robots)))
-    weight = None if phi is None else np.ascontiguousarray(phi, float)
-    owner, sums = _lloyd.euclidean_regions(which, corners, centres, robots, weight)
+    owner, sums = _lloyd.euclidean_regions(which, corners, centres, robots, np.ascontiguousarray(phi, float))
     return (owner, *_mass_centres(sums))
 
 
@@ -497,11 +495,10 @@ def lloyd(grid: Grid, phi: np.ndarray, xy: ArrayLike, *, steps: int = 400, tol: 
     tol = 0.1 * grid.resolution if tol is None else float(tol)
     centres = grid.centres()
     blocks = _blocks(grid, TILE)
-    weight = None if (phi == 1.0).all() else phi  # a uniform density: the same sums, a pass that reads less
     history = [xy]
     converged = False
     for t in range(1, steps + 1):
-        owner, mass, centre = _euclidean_regions(blocks, centres, xy, weight)
+        owner, mass, centre = _euclidean_regions(blocks, centres, xy, phi)
         at = grid.nodes_of(centre)
         on_own = (at >= 0) & (owner[np.maximum(at, 0)] == np.arange(k))
         nearest = _nearest_member(grid.nodes_of, owner, centres, centre)
