@@ -10,6 +10,7 @@
     python tools/bench.py --sizes "" --scale 4096 --repeat 3   # the paper's controller, 1000 robots, a floor plan
     python tools/bench.py --sizes "" --cover MAP --mirrored 8192 --repeat 3   # cover's memory at 8192^2
     python tools/bench.py --sizes "" --compare ../shared/maps-public/nav2/100by100_20.yaml   # compare's time
+    python tools/bench.py --sizes "" --sweep ../shared/maps-public/nav2/100by100_20.yaml --against OLD/bin/python
 
 Every figure is the median of ``--repeat`` interleaved runs (this machine's
 timings vary by a factor of 1.5 from run to run) of a fresh process,
@@ -61,6 +62,12 @@ default methods, interleaved with the EDT process on the map (target <= 15 s
 on 100by100_20); with ``--against``, also as that Python runs it, and says
 whether the two wrote the same compare.json, ``seconds`` apart.
 
+``--sweep MAP`` times the 8-run sweep ``gvgraster sweep MAP --seed 0:4
+--method paper,ideal --law voronoi`` on the local cluster (target: at
+least 1.8x faster than the code before its runs shared a map's work), and
+with ``--against``, also as that Python runs it, and says whether the two
+wrote the same sweep.csv, ``seconds`` apart.
+
 ``--kernel MAP`` times, in this process, one multi-source Dijkstra pass over
 the map's free pixels from 1, 20 and 200 random sources: scipy's
 ``dijkstra(min_only=True)`` on the grid's sparse matrix against
@@ -76,6 +83,7 @@ the file as it was.
 """
 
 import argparse
+import csv
 import json
 import os
 import platform
@@ -178,7 +186,8 @@ def write_doc(path, command, printed):
 
 def command_line(argv, args):
     """``python tools/bench.py`` and ``argv``, its paths as shown()."""
-    paths = {Path(p) for p in [*args.cover, args.public, args.kernel, args.compare, args.doc] if p is not None}
+    named = [*args.cover, args.public, args.kernel, args.compare, args.sweep, args.doc]
+    paths = {Path(p) for p in named if p is not None}
     if args.against and "/" in args.against:  # a python on the PATH stays as it was named
         paths.add(Path(args.against))
     words = []
@@ -302,6 +311,37 @@ def bench_compare(path, repeat, tmp, against=None):
         same = table("compare") == table("compare-against")
         say(f"  ratio compare / compare-against = {results['compare'][0] / results['compare-against'][0]:5.2f} "
             f"({'the same table' if same else 'OTHER TABLES'}, seconds apart)")
+
+
+SWEEP = ["--seed", "0:4", "--method", "paper,ideal", "--law", "voronoi"]
+
+
+def sweep_process(path, out, python=None):
+    """The 8-run sweep of ``path`` (see --sweep), as :func:`cover_process` runs cover."""
+    sweep = ["-m", "gvgraster", "sweep", str(Path(path).resolve()), "--out", str(out), "--quiet", *SWEEP]
+    return [sys.executable, *sweep] if python is None else ["env", "-C", tempfile.gettempdir(), python, *sweep]
+
+
+def bench_sweep(path, repeat, tmp, against=None):
+    """The 8-run sweep (see --sweep), and with ``against``, as that Python's
+    gvgraster runs it: whether the two give the same sweep.csv, ``seconds`` apart."""
+    say(f"sweep {shown(path)} {' '.join(SWEEP)}:")
+    commands = {**references(path), "sweep": partial(sweep_process, path)}
+    if against:
+        commands["sweep-against"] = partial(sweep_process, path, python=against)
+    results = medians(commands, repeat, tmp)
+    show(results)
+    say(f"  sweep: {results['sweep'][0]:.2f} s, ratio to edt = {results['sweep'][0] / reference(results):5.2f}")
+    if against:
+        def table(name):
+            with open(sorted(tmp.glob(f"{name}-[0-9]*"))[-1] / "sweep.csv", newline="") as handle:
+                return [{key: value for key, value in row.items() if key != "seconds"}
+                        for row in csv.DictReader(handle)]
+
+        same = table("sweep") == table("sweep-against")
+        say(f"  ratio sweep-against / sweep = {results['sweep-against'][0] / results['sweep'][0]:5.2f} "
+            f"(target >= 1.8 against the code before the shared map work; "
+            f"{'the same table' if same else 'OTHER TABLES'}, seconds apart)")
 
 
 def bench_kernel(path, repeat):
@@ -442,10 +482,12 @@ def main(argv=None):
                         "its time per covered pixel against the first --cover map's")
     parser.add_argument("--compare", type=Path, metavar="MAP",
                         help="time compare on this map with its default methods (and --against)")
+    parser.add_argument("--sweep", type=Path, metavar="MAP",
+                        help="time the 8-run sweep of this map (and --against)")
     parser.add_argument("--hugepages", action="store_true",
                         help="also time gvg and cover with numpy's huge pages (its default, off in the command)")
     parser.add_argument("--against", metavar="PYTHON",
-                        help="also time cover (and --scale, --compare) with this Python's gvgraster (another "
+                        help="also time cover (and --scale, --compare, --sweep) with this Python's gvgraster (another "
                         "checkout's venv)")
     parser.add_argument("--doc", type=Path, metavar="PATH",
                         help=f"then write the printed tables, the command, date, cores and versions into the "
@@ -507,6 +549,9 @@ def main(argv=None):
         if args.compare:
             (tmp / "compare").mkdir()
             bench_compare(args.compare, args.repeat, tmp / "compare", args.against)
+        if args.sweep:
+            (tmp / "sweep").mkdir()
+            bench_sweep(args.sweep, args.repeat, tmp / "sweep", args.against)
         if args.mirrored:
             (tmp / "mirrored").mkdir()
             bench_mirrored(args.mirrored, args.repeat, tmp / "mirrored", per_pixel_of)
