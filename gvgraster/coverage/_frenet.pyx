@@ -15,7 +15,7 @@
 """
 
 from libc.float cimport DBL_MIN
-from libc.math cimport fmod, hypot, isfinite, sqrt
+from libc.math cimport fmod, isfinite, sqrt
 
 import numpy as np
 
@@ -77,7 +77,12 @@ cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize
     on a loop too, u then lies in the spline's base period), then Horner on
     the piece of u (kappa where ``kappa`` is not NULL). ``hint`` and ``piece``
     hold the last table interval and piece of the point, where the search
-    for the next starts."""
+    for the next starts. The speed |gamma'| is ``sqrt(x*x + y*y)``, where
+    Curve.evaluate takes ``hypot``: libm's hypot took 30 % of the
+    projection's time, and C libraries may round its last bit each their
+    own way, where these three operations are IEEE's. The two differ by
+    one unit in the last place at most, far inside what the Newton steps
+    leave (see frenet_project)."""
     cdef Py_ssize_t j = _seek(c.s_samples, c.samples, s, hint[0])
     cdef double u, du, speed
     cdef const double* a
@@ -102,7 +107,7 @@ cdef inline void _frame_at(const Spline* c, double s, Py_ssize_t* hint, Py_ssize
         v[axis] = ((a[axis] * du + a[2 + axis]) * du + a[4 + axis]) * du + a[6 + axis]
         d1[axis] = (3.0 * a[axis] * du + 2.0 * a[2 + axis]) * du + a[4 + axis]
         d2[axis] = 6.0 * a[axis] * du + 2.0 * a[2 + axis]
-    speed = max(hypot(d1[0], d1[1]), DBL_MIN)
+    speed = max(sqrt(d1[0] * d1[0] + d1[1] * d1[1]), DBL_MIN)
     point[0], point[1] = v[0], v[1]
     tangent[0], tangent[1] = d1[0] / speed, d1[1] / speed
     if kappa != NULL:
