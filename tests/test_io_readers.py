@@ -293,3 +293,18 @@ def test_density_image_wrong_size_is_a_density_error(tmp_path):
     path = pgm(tmp_path / "d.pgm", [[0, 1, 2]])
     with pytest.raises(DensityError, match=r"is 3 x 1 pixels \(W x H\) but the map is 1 x 3"):
         density_from_image(path, (3, 1))
+
+
+def test_written_pngs_read_back_by_pillow(tmp_path):
+    """write_png's label and mask images (rows filtered by the row above,
+    deflate told to look for runs) hold their pixels, read by another decoder."""
+    from gvgraster.io.output import write_png
+
+    rng = np.random.default_rng(4)
+    labels = np.repeat(rng.integers(0, 70000, (40, 1)), 300, axis=1).astype(np.uint16)
+    labels[:, ::7] = rng.integers(0, 65536, (40, 43))
+    mask = np.where(rng.random((50, 33)) < 0.3, 255, 0).astype(np.uint8)
+    for name, image in (("labels.png", labels), ("mask.png", mask)):
+        write_png(tmp_path / name, image)
+        with Image.open(tmp_path / name) as png:
+            np.testing.assert_array_equal(np.array(png).astype(image.dtype), image)

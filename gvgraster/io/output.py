@@ -151,12 +151,24 @@ def write_json(path, data):
     Path(path).write_bytes(b"".join(piece for pair in zip(pieces, points + [b"\n"]) for piece in pair))
 
 
+# How the PNGs are encoded, chosen by measurement on label and mask images
+# (cells.png, free.png): every row filtered by the one above (labels and
+# walls repeat from row to row), and deflate told to look for runs. At
+# 4096^2 a 16-bit cells.png takes 162 ms and 71 KB this way, 329 ms and
+# 177 KB with libpng's adaptive filters; an 8192^2 mask 259 ms and 85 KB
+# against 793 ms and 333 KB. The pixels are the same. OpenCV before 4.11
+# has no filter setting, and keeps its adaptive one.
+_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+if hasattr(cv2, "IMWRITE_PNG_FILTER"):
+    _PNG += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+
+
 def write_png(path, image):
     """Write an 8- or 16-bit single-channel PNG, or an RGB uint8 image."""
     image = np.ascontiguousarray(image)
     if image.ndim == 3:
         image = image[..., ::-1]  # cv2 writes BGR
-    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+    if not cv2.imwrite(str(path), image, _PNG):
         raise OutputError(f"could not write {path}")
 
 
