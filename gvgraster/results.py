@@ -54,9 +54,10 @@ def write_gvg_files(folder: Path, result: MapGVG, *, cells: np.ndarray | None = 
     with ThreadPoolExecutor(max_workers=2) as pool:
         pngs = [pool.submit(write_png, folder / "cells.png", cells.astype(np.uint16)),
                 pool.submit(write_png, folder / "free.png", result.occupancy.free.view(np.uint8) * np.uint8(255))]
-        write_json(folder / "gvg.json", gvg_to_dict(result.gvg))
+        write_json(folder / "gvg.json", gvg_to_dict(result.gvg, line=JSONPoints))
         cspace = result.cspace
-        write_json(folder / "route_graph.geojson", route_graph(result.gvg, clear=cspace.mask, detour=cspace.detour))
+        write_json(folder / "route_graph.geojson", route_graph(result.gvg, clear=cspace.mask, detour=cspace.detour,
+                                                                line=JSONPoints))
         nx.write_graphml(graphml_graph(result.gvg), folder / "gvg.graphml")
         for done in pngs:
             done.result()

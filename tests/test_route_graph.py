@@ -29,6 +29,7 @@ from gvgraster.exceptions import GvgrasterWarning, NoGVGError
 from gvgraster.frame import Frame
 from gvgraster.gvg.extract import GVG
 from gvgraster.gvg.route_graph import _chords_clear, route_graph
+from gvgraster.gvg.serialise import gvg_to_dict
 from gvgraster.io.inputs import read_occupancy
 from gvgraster.pipeline import build_map_gvg
 from gvgraster.results import write_gvg_files
@@ -615,11 +616,15 @@ def write_and_check(map_gvg, folder):
     """The files of a map's GVG: the route graph, on the map's C-space with
     its detours (as :func:`gvgraster.results.write_gvg_files` writes it), and
     the default one (the free pixels, no detours) hold gvg.json's GVG;
-    gvg.graphml is the GVG."""
+    gvg.graphml is the GVG. The two JSON files, whose point lists the
+    writer writes by its compiled loop, are json's text of the plain data."""
     write_gvg_files(folder, map_gvg, figures=False)
     gvg_json = json.loads((folder / "gvg.json").read_text())
     data = json.loads((folder / "route_graph.geojson").read_text())
     cspace = map_gvg.cspace
+    for name, plain_data in (("gvg.json", gvg_to_dict(map_gvg.gvg)),
+                             ("route_graph.geojson", route_graph(map_gvg.gvg, clear=cspace.mask, detour=cspace.detour))):
+        assert (folder / name).read_text() == json.dumps(plain_data, separators=(",", ":")) + "\n", name
     check_against_gvg(data, gvg_json, check_cspace(data, map_gvg.gvg, cspace.mask, cspace.detour))
     plain = route_graph(map_gvg.gvg)
     check_against_gvg(plain, gvg_json, check_cspace(plain, map_gvg.gvg, map_gvg.gvg.free))

@@ -77,12 +77,9 @@ def _xy(point):
     return [_r(point[0]), _r(point[1])]
 
 
-def _line(points):
-    return np.round(points, 9).tolist()
-
-
 def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = None,
-                detour: Callable[[tuple[int, int], tuple[int, int]], np.ndarray | None] | None = None) -> dict:
+                detour: Callable[[tuple[int, int], tuple[int, int]], np.ndarray | None] | None = None,
+                line: Callable[[np.ndarray], object] | None = None) -> dict:
     """The GVG as a Nav2 route graph: the content of ``route_graph.geojson``.
 
     A GeoJSON ``FeatureCollection`` in the map's world frame. Every GVG
@@ -162,11 +159,15 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
         a shortest 8-connected path of ``clear`` pixels from ``a`` to ``b``
         (both included, no diagonal step past a corner off ``clear``), or
         None if there is none. Default: no detours.
+    line : callable, optional
+        What a link's coordinates are, of its points (P, 2): by default
+        ``np.round(points, 9).tolist()``;
+        :class:`gvgraster.io.output.JSONPoints` writes the same text faster.
 
     Returns
     -------
     dict
-        Plain data for :func:`json.dump`.
+        Plain data for :func:`json.dump` (with the default ``line``).
 
     Raises
     ------
@@ -250,7 +251,7 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
         low, median = clearance[d["id"] - 1]
         metadata.append({"cell": int(d["id"]), "obstacles": [int(o) for o in d["obstacles"]],
                          "clearance_min": _r(low), "clearance_median": _r(median)})
-    coords = _line(points)
+    line = line or (lambda points: np.round(points, 9).tolist())
     along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))].tolist()
     head, tail = at[:-1], at[1:]
     crossed = np.r_[0, np.cumsum(cut)]  # the cut steps before every vertex
@@ -267,9 +268,9 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
     gaps = [{"cell": metadata[k]["cell"], "startid": int(a), "endid": int(b), "from": _xy(position[a]),
              "to": _xy(position[b])} for _, k, a, b in sorted(cuts)]
     for k, first, last in zip(piece[links].tolist(), head[links].tolist(), tail[links].tolist()):
-        cost, line = _r(along[last] - along[first]), coords[first:last + 1]
+        cost, link = _r(along[last] - along[first]), points[first:last + 1]
         start, end = int(node[first]), int(node[last])
-        for a, b, path in ((start, end, line), (end, start, line[::-1])):
+        for a, b, path in ((start, end, line(link)), (end, start, line(link[::-1]))):
             features.append({"type": "Feature",
                              "properties": {"id": next_id, "startid": a, "endid": b,
                                             "cost": cost, "metadata": metadata[k]},

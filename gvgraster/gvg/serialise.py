@@ -5,14 +5,18 @@ import numpy as np
 __all__ = ["gvg_to_dict"]
 
 
-def gvg_to_dict(gvg):
+def gvg_to_dict(gvg, *, line=None):
     """The GVG as the plain data of ``gvg.json`` (world coordinates).
 
     ``{"map": {"width", "height", "resolution", "origin": [x0, y0], "yaw"},
     "nodes": [{"id", "x", "y", "radius", "kind", "closest": [[obstacle, x, y], ...]}],
     "edges": [{"id", "u", "v", "obstacles": [i, j], "length", "points": [[x, y], ...]}]}``;
-    ``u`` and ``v`` are null for a loop without a node.
+    ``u`` and ``v`` are null for a loop without a node. An edge's
+    ``points`` are ``line`` of them (P, 2): by default ``np.round(points,
+    9).tolist()``; :class:`gvgraster.io.output.JSONPoints` writes the same
+    text faster.
     """
+    line = line or (lambda points: np.round(points, 9).tolist())
     height, width = gvg.free.shape
 
     def r(v):
@@ -26,7 +30,7 @@ def gvg_to_dict(gvg):
         anchor = gvg.graph.nodes[u]["kind"] == "anchor"
         edges.append({"id": d["id"], "u": None if anchor else int(u), "v": None if anchor else int(v),
                       "obstacles": list(d["obstacles"]), "length": r(d["length"]),
-                      "points": np.round(d["points"], 9).tolist()})
+                      "points": line(d["points"])})
     return {"map": {"width": width, "height": height, "resolution": gvg.resolution,
                     "origin": list(gvg.origin), "yaw": gvg.yaw},
             "nodes": nodes, "edges": edges}
