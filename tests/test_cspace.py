@@ -55,6 +55,66 @@ def test_the_cspace_is_the_edt_s_and_its_largest_piece(seed, radius):
     assert cspace.left_out["pixels"] == want.sum() - drivable.sum()
 
 
+@pytest.mark.parametrize("seed", [1, 2, 5])
+def test_detour_is_the_whole_images_path(seed):
+    """CSpace.detour searches a box about its first pixel that grows until
+    no route out of it can be as short: its path is the one the whole
+    image's C-space grid gives, step for step, for near and far pairs,
+    joined or not (the C-space in pieces), and as long as scipy's shortest
+    path on the 8-connected graph of the C-space without cut corners."""
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = np.random.default_rng(seed)
+    free, _ = random_hole_map(rng, shape=(160, 200), holes=40, gap=3)
+    cspace = configuration_space(Grid.from_mask(free), extract_gvg(free).sqdist_p, None, 3.5)
+    pieces = ndi.label(cspace.mask)[0]
+    assert pieces.max() > 1  # pieces that no route joins
+    graph, index = drivecheck.cspace_graph(cspace.mask, 1.0)
+    pixels = np.argwhere(cspace.mask)
+    pairs = 0
+    for k in range(60):
+        a = pixels[rng.integers(len(pixels))]
+        if k % 4 == 1:  # in another piece
+            others = pixels[pieces[tuple(pixels.T)] != pieces[tuple(a)]]
+            b = others[rng.integers(len(others))]
+        else:  # anywhere, or near
+            near = pixels[np.abs(pixels - a).max(axis=1) <= (400 if k % 4 == 0 else rng.integers(1, 25))]
+            b = near[rng.integers(len(near))]
+        got = cspace.detour(tuple(a), tuple(b))
+        want = cspace.path(tuple(a), tuple(b), grid=cspace.mask_grid, ends=cspace.mask)
+        length = dijkstra(graph, indices=index[tuple(a)])[index[tuple(b)]]
+        if want is None:
+            assert got is None and np.isinf(length)
+        else:
+            np.testing.assert_array_equal(got, want)
+            assert np.hypot(*np.diff(got, axis=0).T).sum() == pytest.approx(length, rel=1e-12, abs=1e-12)
+            pairs += 1
+    assert 0 < pairs < 60
+
+
+@pytest.mark.parametrize("turn", range(4))
+@pytest.mark.parametrize("inner", [True, False])
+def test_detour_leaves_its_first_box_for_a_shorter_way(turn, inner):
+    """By hand: a wall between a and b with a door at row 72, outside the
+    first box (rows 30-70), about 46 pixels away; and with ``inner`` a door
+    inside it, reached round a second wall, about 75. The detour goes
+    through the outer door, the map turned by 0, 90, 180 and 270 degrees."""
+    free = np.ones((100, 100), bool)
+    free[:, 43] = False
+    free[72, 43] = True
+    free[32, 43] = inner
+    free[45, 22:43] = False  # the way to the inner door: round the left end of this wall
+    a, b, door, other = (np.array(p) for p in ((50, 40), (50, 46), (72, 43), (32, 43)))
+    for _ in range(turn):  # np.rot90 takes (r, c) to (99 - c, r)
+        free = np.rot90(free)
+        a, b, door, other = ((99 - p[1], p[0]) for p in (a, b, door, other))
+    clearance = np.zeros((102, 102), np.int32)  # robots of radius 0: the C-space is every free pixel
+    cspace = configuration_space(Grid.from_mask(np.ascontiguousarray(free)), clearance, None, 0.0)
+    path = cspace.detour(tuple(a), tuple(b))
+    assert list(door) in path.tolist() and list(other) not in path.tolist()
+    np.testing.assert_array_equal(path, cspace.path(tuple(a), tuple(b), grid=cspace.mask_grid, ends=cspace.mask))
+
+
 def test_several_components_each_get_their_largest_piece():
     free = np.zeros((30, 60), bool)
     free[2:28, 2:28] = True  # a room of 26 px ...

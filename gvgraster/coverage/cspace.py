@@ -30,6 +30,7 @@ from functools import cached_property
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from gvgraster.coverage.geodesic import Grid
 
@@ -131,8 +132,36 @@ class CSpace:
 
     def detour(self, a, b) -> np.ndarray | None:
         """:meth:`path` in the C-space, across all its pieces: the route
-        graph's way round where the GVG leaves it (None where none joins)."""
-        return self.path(a, b, grid=self.mask_grid, ends=self.mask)
+        graph's way round where the GVG leaves it (None where none joins).
+
+        The same path as on :attr:`mask_grid`, found on the grid of a box
+        about ``a`` that doubles until every route leaving it is longer
+        than the one found in it (each crosses the box's border, at least
+        the straight run from ``a`` away). Every pixel the path's walk back
+        reads is then nearer ``a`` than any route out, so it holds the same
+        distance as on the whole image, and the walk takes the same steps;
+        the whole image's step masks are not made for a short way round."""
+        height, width = self.mask.shape
+        (ra, ca), (rb, cb) = ((int(p[0]), int(p[1])) for p in (a, b))
+        reach = 2 * max(abs(ra - rb), abs(ca - cb)) + 8
+        while True:
+            top, left = max(ra - reach, 0), max(ca - reach, 0)
+            bottom, right = min(ra + reach + 1, height), min(ca + reach + 1, width)
+            if 4 * (bottom - top) * (right - left) > height * width:  # about the whole image's cost
+                return self.path(a, b, grid=self.mask_grid, ends=self.mask)
+            box = (slice(top, bottom), slice(left, right))
+            grid = Grid.from_mask(self.covered.node.reshape(height, width)[box] >= 0,
+                                  resolution=self.covered.resolution).split(self.mask[box], sides=True)
+            path = self.path((ra - top, ca - left), (rb - top, cb - left), grid=grid, ends=self.mask[box])
+            # the shortest run out of the box: to the first row or column past a side that is not the image's
+            out = min(gap for gap, open_ in ((ra - top + 1, top > 0), (ca - left + 1, left > 0),
+                                             (bottom - ra, bottom < height), (right - ca, right < width)) if open_)
+            if path is not None and np.hypot(*np.diff(path, axis=0).T).sum() < out * (1 - 1e-9):
+                return path + (top, left)
+            if path is None and not _leave(self.mask[box], [(ra - top, ca - left), (rb - top, cb - left)],
+                                           (top > 0, left > 0, bottom < height, right < width)):
+                return None  # a's piece of the C-space, or b's, lies in the box without the other
+            reach *= 2
 
     def room(self, labels: np.ndarray, n: int) -> np.ndarray:
         """(n,) the drivable pixels of each label 1..n of ``labels`` (H, W)
@@ -161,6 +190,18 @@ class CSpace:
         """What run.json says of the C-space."""
         return {"robot_radius": self.radius, "cspace_pixels": int(np.count_nonzero(self.mask)),
                 "drivable_pixels": int(np.count_nonzero(self.allowed)), "left_out": self.left_out}
+
+
+def _leave(mask, pixels, open_sides):
+    """Whether the 4-connected pieces of ``mask`` (a box of the C-space)
+    that hold the ``pixels`` all touch one of the box's open sides (top,
+    left, bottom, right), where they may go on: the routes of the C-space's
+    grid join what its 4-connected pieces join (a diagonal step needs both
+    pixels beside it)."""
+    labels, _ = ndimage.label(mask)
+    edges = [edge for side, edge in zip(open_sides, (labels[0], labels[:, 0], labels[-1], labels[:, -1])) if side]
+    on_edge = np.unique(np.concatenate(edges))
+    return bool(np.isin([labels[p] for p in pixels], on_edge).all())
 
 
 def configuration_space(covered: Grid, sqdist_p: np.ndarray, specks: np.ndarray | None, radius: float, *,
