@@ -622,9 +622,10 @@ def write_and_check(map_gvg, folder):
     gvg_json = json.loads((folder / "gvg.json").read_text())
     data = json.loads((folder / "route_graph.geojson").read_text())
     cspace = map_gvg.cspace
-    for name, plain_data in (("gvg.json", gvg_to_dict(map_gvg.gvg)),
-                             ("route_graph.geojson", route_graph(map_gvg.gvg, clear=cspace.mask, detour=cspace.detour))):
-        assert (folder / name).read_text() == json.dumps(plain_data, separators=(",", ":")) + "\n", name
+    data_of = {"gvg.json": gvg_to_dict(map_gvg.gvg),
+               "route_graph.geojson": route_graph(map_gvg.gvg, clear=cspace.mask, detour=cspace.detour)}
+    for name, content in data_of.items():
+        assert (folder / name).read_text() == json.dumps(content, separators=(",", ":")) + "\n", name
     check_against_gvg(data, gvg_json, check_cspace(data, map_gvg.gvg, cspace.mask, cspace.detour))
     plain = route_graph(map_gvg.gvg)
     check_against_gvg(plain, gvg_json, check_cspace(plain, map_gvg.gvg, map_gvg.gvg.free))
