@@ -138,13 +138,18 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
     grid, phi = scene.grid, scene.phi_nodes
     start, _ = scene.J_start
     grid.centres()  # made here, once, before two threads read them
+    kept: dict = {}  # what the cover runs make alike for their cells (run_cover's keep)
+    frenet = [name for name in methods if (METHODS[name] or {}).get("law", "voronoi") != "voronoi"]
 
     def one(name):
         say(f"method {name}")
         t = time.perf_counter()
         spec = METHODS[name]
         if spec is not None:  # a whole cover run, as `cover` makes it with these settings
-            cover = run_cover(occupancy, {**settings, **spec}, scene=scene, threads=threads)
+            cover = run_cover(occupancy, {**settings, **spec}, scene=scene, threads=threads, keep=kept)
+            if name in frenet[-1:]:  # no later method reads the frames: not held through them
+                for made in kept.values():
+                    made.pop("frames", None)
             motion, steps, (j, unreached) = cover.motion, cover.steps, (cover.J["final"], cover.J["unreached_pixels"])
         else:
             drive = Drive(scene.xy0, settings["max_speed"], settings["dt"])

@@ -547,7 +547,7 @@ class CoverRun:
 
 def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None = None,
               phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
-              scene: Scene | None = None, threads: int = 2) -> CoverRun:
+              scene: Scene | None = None, threads: int = 2, keep: dict | None = None) -> CoverRun:
     """Run ``cover`` on a map: the paper's method, or our variants of it.
 
     Parameters
@@ -566,6 +566,13 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         2: what no stage waits for at once runs on a second thread (the
         kernels let go of the GIL); 1: everything in this thread, for a run
         that owns one core (a sweep's worker). The result is the same.
+    keep : dict, optional
+        Where runs of one ``scene`` keep for each other what they would
+        make again for the same merged cells (compare's methods): under
+        the cells' group (``group.tobytes()``), a dict of their Frenet
+        frames (``"frames"``) and their split grid (``"in_cells"``). The
+        caller owns it, and drops what no later run needs, so that a single
+        run holds nothing past its need.
 
     Returns
     -------
@@ -593,8 +600,8 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
     cells = group[edge_cells]
     masses = np.bincount(group[1:], weights=scene.edge_masses, minlength=n_cells + 1)[1:]
     cell0 = cells[rows, cols]
+    kept = None if keep is None else keep.setdefault(group.tobytes(), {})  # what runs with these cells share
     grid, phi_nodes = scene.grid, scene.phi_nodes
-    voronoi = settings["law"] == "voronoi"
     # on a second core (the kernels let go of the GIL), one thing at a time:
     # law voronoi's coarse graph while the robots are balanced and the
     # polish's is built, the Frenet laws' frames beside this thread's, the
@@ -604,7 +611,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
     # voronoi's, whose start's pass comes first
     with second_thread(threads) as pool:
         in_cells = None
-        if voronoi and settings["coarse"]:
+        if settings["law"] == "voronoi" and settings["coarse"]:
             in_cells = pool.submit(scene.once, ("in_cell_graph", len(xy0), group.tobytes()),
                                    lambda: in_cell_graph(grid, cells, scene.phi, len(xy0), allowed=cspace.allowed))
 
@@ -620,7 +627,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         t = time.perf_counter()
         transfers = net_transfers([(r, a + 1, b + 1) for r, a, b in alloc.transfers])
         say(f"driving {len(transfers)} robots along the GVG (net of {len(alloc.transfers)} passes)")
-        routes, xy1, cell1 = plan_transfers(gvg, cspace, cells, xy0, cell0, transfers, group=group)
+        routes, xy1, cell1 = plan_transfers(gvg, cspace, cells, xy0, cell0, transfers, group=group, keep=kept)
         balance_xy, balance_cells, balance_legs = transfer_rounds(routes, xy0, cell0)
         seconds["transfers"] = time.perf_counter() - t
 
@@ -631,7 +638,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         if settings["polish"] and settings["coarse"]:
             scene.coarse_graph  # noqa: B018 - built here, while law voronoi's is built on the other core
         t = time.perf_counter()
-        if voronoi:
+        if settings["law"] == "voronoi":
             say("coverage: geodesic Lloyd inside each cell")
             # before a polish, which starts on a coarse graph of its own, the
             # in-cell pixel steps would be lost (baselines' module notes)
@@ -643,7 +650,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         else:
             say("Frenet frames of the cells")
             frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1,
-                                                         drivable=cspace.drivable, executor=pool)
+                                                         drivable=cspace.drivable, executor=pool, keep=kept)
             seconds["frames"] = time.perf_counter() - t
             J_passes = passes_for_J()
             t = time.perf_counter()

@@ -177,3 +177,30 @@ def test_the_euclidean_lloyd_beside_the_other_methods_changes_no_row():
         np.testing.assert_array_equal(a.pop("final_positions"), b.pop("final_positions"))
         a.pop("seconds"), b.pop("seconds")
         assert a == b
+
+
+def test_methods_that_share_their_cells_work_change_no_row(monkeypatch):
+    """compare's cover runs keep for each other what they make alike for the
+    same merged cells (run_cover's keep: the Frenet frames, the cells' split
+    grid): gvg-ideal builds no frame after gvg-paper, and every row, the
+    final positions too, is that of the runs that keep nothing."""
+    import gvgraster.compare as compare_module
+    from gvgraster.coverage import simulate
+    from gvgraster.io.occupancy import read_map
+
+    built = []
+    build = simulate.build_cell_frame
+    monkeypatch.setattr(simulate, "build_cell_frame", lambda *a, **k: built.append(1) or build(*a, **k))
+    settings, occupancy = {"robots": 6, "seed": 2, "steps": 60}, read_map(T_JUNCTION)
+    methods = ["gvg-paper", "gvg-ideal"]
+    kept = compare_module.compare(occupancy, settings, methods, threads=1).methods
+    frames = len(built)
+    run_cover = compare_module.run_cover
+    monkeypatch.setattr(compare_module, "run_cover", lambda *a, keep=None, **k: run_cover(*a, **k))
+    alone = compare_module.compare(occupancy, settings, methods, threads=1).methods
+    assert frames > 0 and len(built) == 3 * frames  # once with keep, twice without
+    for a, b in zip(kept, alone):
+        a, b = vars(a).copy(), vars(b).copy()
+        np.testing.assert_array_equal(a.pop("final_positions"), b.pop("final_positions"))
+        a.pop("seconds"), b.pop("seconds")
+        assert a == b

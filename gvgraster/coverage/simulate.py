@@ -130,8 +130,8 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
 
 
 def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray, xy: np.ndarray,
-                cell_of: np.ndarray, *, drivable: np.ndarray | None = None, executor: Executor | None = None
-                ) -> tuple[list[CellFrame], list[np.ndarray], list[InLabel], np.ndarray]:
+                cell_of: np.ndarray, *, drivable: np.ndarray | None = None, executor: Executor | None = None,
+                keep: dict | None = None) -> tuple[list[CellFrame], list[np.ndarray], list[InLabel], np.ndarray]:
     """The Frenet frame of every merged cell and the robots in it, for
     :func:`gvgraster.coverage.control.run_coverage` (laws centroid and rewritten).
 
@@ -150,6 +150,10 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     executor : concurrent.futures.Executor, optional
         Where a second thread builds frames too (the kernels let go of the
         GIL): the two take the cells largest first. The frames are the same.
+    keep : dict, optional
+        Where the frames are kept (as ``"frames"``) for later calls with
+        the same ``gvg``, ``cells``, ``group`` and ``phi``, and taken from
+        as they are if an earlier call kept them there.
 
     Returns
     -------
@@ -163,7 +167,24 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
     """
     frame = gvg.frame
     n_cells = int(group.max())
-    frames, starts, insides, order = [], [], [], []
+    starts, insides, order = [], [], []
+    frames = None if keep is None else keep.get("frames")
+    if frames is None:
+        frames = _frames(gvg, cells, group, phi, executor)
+    if keep is not None:
+        keep["frames"] = frames
+    for cid in range(1, n_cells + 1):
+        mine = np.flatnonzero(cell_of == cid)
+        order.extend(mine.tolist())
+        starts.append(xy[mine])
+        insides.append(InLabel(frame, cells, cid, drivable))
+    return frames, starts, insides, np.array(order, int)
+
+
+def _frames(gvg, cells, group, phi, executor):
+    """:func:`cell_frames`' frames, cell by cell."""
+    frame = gvg.frame
+    n_cells = int(group.max())
     boxes = ndimage.find_objects(cells, max_label=n_cells)
     sizes = [0] + [0 if box is None else cells[box].size for box in boxes]  # to take the largest first
 
@@ -178,10 +199,4 @@ def cell_frames(gvg: GVG, cells: np.ndarray, group: np.ndarray, phi: np.ndarray,
                                 resolution=frame.resolution, pixel_area=frame.pixel_area)
 
     built = share(build, sorted(range(1, n_cells + 1), key=lambda c: -sizes[c]), executor)
-    for cid in range(1, n_cells + 1):
-        frames.append(built[cid])
-        mine = np.flatnonzero(cell_of == cid)
-        order.extend(mine.tolist())
-        starts.append(xy[mine])
-        insides.append(InLabel(frame, cells, cid, drivable))
-    return frames, starts, insides, np.array(order, int)
+    return [built[cid] for cid in range(1, n_cells + 1)]

@@ -225,7 +225,7 @@ def net_transfers(transfers):
     return sorted(moves)
 
 
-def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, group=None):
+def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, group=None, keep=None):
     """Turn the cell-level transfers of a balancing run into robot routes.
 
     Parameters
@@ -242,6 +242,10 @@ def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, grou
         Cell ids, in round order, as Algorithm 2 passed them.
     group : (E + 1,) int, optional
         The merged cell of every GVG edge id, if cells were merged.
+    keep : dict, optional
+        Where ``cspace.split(cells)``, made only if a robot's way onto its
+        edge needs it, is kept (as ``"in_cells"``) for later calls with the
+        same ``cells``, and taken from if an earlier call kept it there.
 
     Returns
     -------
@@ -260,7 +264,14 @@ def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, grou
     """
     positions = np.array(positions, float)
     robot_cell = np.array(robot_cell, int)
-    in_cells = functools.cache(lambda: cspace.split(cells))  # made if a robot's way onto its edge needs it
+    def split():
+        if keep is None:
+            return cspace.split(cells)
+        if "in_cells" not in keep:
+            keep["in_cells"] = cspace.split(cells)
+        return keep["in_cells"]
+
+    in_cells = functools.cache(split)  # made if a robot's way onto its edge needs it
     routes = []
     for rnd, src, dst in transfers:
         nodes = sorted({m[0] for m in _shared(gvg, group, src, dst)})
