@@ -301,7 +301,7 @@ def test_written_pngs_read_back_by_pillow(tmp_path):
     from gvgraster.io.output import write_png
 
     rng = np.random.default_rng(4)
-    labels = np.repeat(rng.integers(0, 70000, (40, 1)), 300, axis=1).astype(np.uint16)
+    labels = np.repeat(rng.integers(0, 65536, (40, 1)), 300, axis=1).astype(np.uint16)
     labels[:, ::7] = rng.integers(0, 65536, (40, 43))
     mask = np.where(rng.random((50, 33)) < 0.3, 255, 0).astype(np.uint8)
     for name, image in (("labels.png", labels), ("mask.png", mask)):
