@@ -768,6 +768,9 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
     one = _one_label_image(insides)  # then every robot's cell's label, and the candidates tested in the kernel
     if one is not None:
         labels = np.repeat(np.array([t.label for t in insides], np.int64), np.diff(bounds))
+        # as the kernel reads them (int32, else int64; bool), made once, not at every step
+        image = np.ascontiguousarray(one.labels, np.int32 if one.labels.dtype == np.int32 else np.int64)
+        allowed = None if one.allowed is None else np.ascontiguousarray(one.allowed, bool)
         (x0, y0), yaw = one.frame.origin, one.frame.yaw
         turn = (1.0, 0.0) if yaw == 0.0 else (math.cos(-yaw), math.sin(-yaw))  # frame._turn's, by minus the yaw
         frame = (float(x0), float(y0), float(one.frame.resolution), *turn)
@@ -777,7 +780,7 @@ def _steps(frames, state, cell_of, insides, *, gain, dt, law):
         costs = np.array([terms[a:b].sum() for a, b in zip(bounds[:-1], bounds[1:])])
         yield pos, s, delta, costs
         if one is not None:  # each robot's first candidate that passes, else it stays
-            s, delta = cells.step(s, delta, speed**3, gain, dt, one.labels, labels, one.allowed, frame)
+            s, delta = cells.step(s, delta, speed**3, gain, dt, image, labels, allowed, frame)
         else:
             cs, cd, xy, ok = cells.candidates(s, delta, speed**3, gain, dt)
             for inside, a, b in zip(insides, bounds[:-1], bounds[1:]):
