@@ -282,66 +282,72 @@ def bench_gvg(path, repeat, naive, hugepages, tmp):
     return results
 
 
+def run_by(python, args):
+    """The command line of ``args`` (``-m gvgraster ...``) as this Python
+    runs it, or as another ``python`` does, from a neutral folder (so that
+    this checkout's gvgraster/ does not shadow its own)."""
+    return [sys.executable, *args] if python is None else ["env", "-C", tempfile.gettempdir(), python, *args]
+
+
 def cover_process(path, extra, out, python=None, command="cover"):
-    """``gvgraster cover`` (or another ``command``); as another ``python``
-    runs it, from a neutral folder (so that this checkout's gvgraster/ does
-    not shadow its own)."""
-    cover = ["-m", "gvgraster", command, str(Path(path).resolve()), "--out", str(out), "--no-figures", "--quiet",
-             *map(str, extra)]
-    return [sys.executable, *cover] if python is None else ["env", "-C", tempfile.gettempdir(), python, *cover]
+    """``gvgraster cover`` (or another ``command``), as :func:`run_by` runs it."""
+    return run_by(python, ["-m", "gvgraster", command, str(Path(path).resolve()), "--out", str(out), "--no-figures",
+                           "--quiet", *map(str, extra)])
+
+
+def against_run(name, path, repeat, tmp, process, against, table):
+    """``process(out, python=None)`` interleaved with the EDT process on
+    ``path``, and with ``against``, as that Python runs it (``name``-against):
+    the results, and whether the two wrote the same ``table(folder)``."""
+    commands = {**references(path), name: process}
+    if against:
+        commands[f"{name}-against"] = partial(process, python=against)
+    results = medians(commands, repeat, tmp)
+    show(results)
+    last = {key: sorted(tmp.glob(f"{key}-[0-9]*"))[-1] for key in (name, f"{name}-against") if key in commands}
+    same = against and table(last[name]) == table(last[f"{name}-against"])
+    return results, "the same table" if same else "OTHER TABLES"
 
 
 def bench_compare(path, repeat, tmp, against=None):
     """``gvgraster compare`` with its default methods (see --compare), and
     with ``against``, as that Python's gvgraster runs it: whether the two
     give the same compare.json, ``seconds`` apart."""
+    def table(folder):
+        methods = json.loads((folder / "compare.json").read_text())["methods"]
+        return [{key: value for key, value in row.items() if key != "seconds"} for row in methods]
+
     say(f"compare {shown(path)}:")
-    commands = {**references(path), "compare": partial(cover_process, path, [], command="compare")}
-    if against:
-        commands["compare-against"] = partial(cover_process, path, [], python=against, command="compare")
-    results = medians(commands, repeat, tmp)
-    show(results)
+    results, same = against_run("compare", path, repeat, tmp, partial(cover_process, path, [], command="compare"),
+                                against, table)
     say(f"  compare: {results['compare'][0]:.2f} s (target <= 15 on 100by100_20), "
         f"ratio to edt = {results['compare'][0] / reference(results):5.2f}")
     if against:
-        def table(name):
-            methods = json.loads((sorted(tmp.glob(f"{name}-[0-9]*"))[-1] / "compare.json").read_text())["methods"]
-            return [{key: value for key, value in row.items() if key != "seconds"} for row in methods]
-
-        same = table("compare") == table("compare-against")
         say(f"  ratio compare / compare-against = {results['compare'][0] / results['compare-against'][0]:5.2f} "
-            f"({'the same table' if same else 'OTHER TABLES'}, seconds apart)")
+            f"({same}, seconds apart)")
 
 
 SWEEP = ["--seed", "0:4", "--method", "paper,ideal", "--law", "voronoi"]
 
 
 def sweep_process(path, out, python=None):
-    """The 8-run sweep of ``path`` (see --sweep), as :func:`cover_process` runs cover."""
-    sweep = ["-m", "gvgraster", "sweep", str(Path(path).resolve()), "--out", str(out), "--quiet", *SWEEP]
-    return [sys.executable, *sweep] if python is None else ["env", "-C", tempfile.gettempdir(), python, *sweep]
+    """The 8-run sweep of ``path`` (see --sweep), as :func:`run_by` runs it."""
+    return run_by(python, ["-m", "gvgraster", "sweep", str(Path(path).resolve()), "--out", str(out), "--quiet", *SWEEP])
 
 
 def bench_sweep(path, repeat, tmp, against=None):
     """The 8-run sweep (see --sweep), and with ``against``, as that Python's
     gvgraster runs it: whether the two give the same sweep.csv, ``seconds`` apart."""
+    def table(folder):
+        with open(folder / "sweep.csv", newline="") as handle:
+            return [{key: value for key, value in row.items() if key != "seconds"} for row in csv.DictReader(handle)]
+
     say(f"sweep {shown(path)} {' '.join(SWEEP)}:")
-    commands = {**references(path), "sweep": partial(sweep_process, path)}
-    if against:
-        commands["sweep-against"] = partial(sweep_process, path, python=against)
-    results = medians(commands, repeat, tmp)
-    show(results)
+    results, same = against_run("sweep", path, repeat, tmp, partial(sweep_process, path), against, table)
     say(f"  sweep: {results['sweep'][0]:.2f} s, ratio to edt = {results['sweep'][0] / reference(results):5.2f}")
     if against:
-        def table(name):
-            with open(sorted(tmp.glob(f"{name}-[0-9]*"))[-1] / "sweep.csv", newline="") as handle:
-                return [{key: value for key, value in row.items() if key != "seconds"}
-                        for row in csv.DictReader(handle)]
-
-        same = table("sweep") == table("sweep-against")
         say(f"  ratio sweep-against / sweep = {results['sweep-against'][0] / results['sweep'][0]:5.2f} "
-            f"(target >= 1.8 against the code before the shared map work; "
-            f"{'the same table' if same else 'OTHER TABLES'}, seconds apart)")
+            f"(target >= 1.8 against the code before the shared map work; {same}, seconds apart)")
 
 
 def bench_kernel(path, repeat):
