@@ -74,7 +74,8 @@ class MapGVG:
     component_sizes : (n,) int64
         Pixel counts of the free components, largest first.
     gvg : gvgraster.gvg.extract.GVG
-        The GVG of the processed (largest) component.
+        The GVG of the processed (largest) component (in a cover run, the GVG
+        after its cells: :meth:`~gvgraster.gvg.extract.GVG.after_cells`).
     cells : (H, W) int32
     seconds : dict
         Seconds spent per stage.
@@ -450,6 +451,7 @@ def _map_work(occupancy, settings, phi_image, say):
     map_gvg = build_map_gvg(occupancy, gvg=settings["gvg"], component=settings["component"],
                             min_obstacle_area=settings["min_obstacle_area"], spur_length=settings["spur_length"],
                             robot_radius=settings["robot_radius"], progress=say)
+    map_gvg = replace(map_gvg, gvg=map_gvg.gvg.after_cells())  # the rest reads only its clearance
     seconds = dict(map_gvg.seconds)
     gvg, edge_cells = map_gvg.gvg, map_gvg.cells
     t = time.perf_counter()

@@ -4,6 +4,7 @@ from scipy import ndimage as ndi
 
 from gvgraster._raster import RING
 from gvgraster.exceptions import NoGVGError
+from gvgraster.gvg.cells import gvg_cells
 from gvgraster.gvg.extract import (
     extract_gvg,
     free_components,
@@ -12,7 +13,9 @@ from gvgraster.gvg.extract import (
     thin,
 )
 from gvgraster.gvg.skeleton import _removable_lut
-from references import random_hole_map, read_free, symmetric_distances, voronoi_gvg
+from gvgraster.io.occupancy import read_map
+from gvgraster.pipeline import build_map_gvg, prepare, run_settings
+from references import MAPS, random_hole_map, read_free, symmetric_distances, voronoi_gvg
 
 HOLE_MAPS = {"paper_four_holes": 4, "corridor": 2, "t_junction": 3}
 
@@ -173,6 +176,31 @@ def test_graph_schema_and_frame():
         assert d["length"] == pytest.approx(np.linalg.norm(np.diff(d["points"], axis=0), axis=1).sum())
         assert d["obstacles"][0] < d["obstacles"][1]
     assert sorted(d["id"] for d in gvg.edges()) == list(range(1, gvg.n_edges + 1))
+
+
+def test_after_cells_keeps_only_the_clearance():
+    free = read_free("t_junction")
+    gvg = extract_gvg(free)
+    lean = gvg.after_cells()
+    assert np.array_equal(lean.sqdist_p, gvg.sqdist_p)
+    assert not np.shares_memory(lean.sqdist_p, gvg.feature_p)  # the feature transform's array can go
+    assert np.array_equal(lean.clearance, ndi.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1])
+    assert lean.graph is gvg.graph and lean.n_edges == gvg.n_edges
+    for name in ("obstacles_p", "feature_p", "near_p", "band_p", "edge_labels_p"):
+        assert getattr(lean, name) is None
+    with pytest.raises(ValueError, match="near_p was let go"):
+        lean.nearest_obstacle
+    with pytest.raises(ValueError, match="near_p was let go"):
+        gvg_cells(lean)
+
+
+def test_a_cover_scene_keeps_its_gvg_after_the_cells():
+    occupancy = read_map(MAPS / "t_junction.png")
+    scene = prepare(occupancy, run_settings({"robots": 3}))
+    gvg = scene.map_gvg.gvg
+    assert gvg.feature_p is None and gvg.near_p is None
+    assert scene.cspace.sqdist_p is gvg.sqdist_p  # the C-space holds nothing of the feature transform
+    assert np.array_equal(gvg.sqdist_p, build_map_gvg(occupancy).gvg.sqdist_p)
 
 
 def test_edge_obstacle_pairs_are_the_nearest_obstacles_along_the_edge():

@@ -68,12 +68,13 @@ def gvg_cells(gvg):
     on the GVG (a pocket of a single obstacle) are labelled by a watershed of
     the negated clearance from the labelled pixels around them.
     """
-    shape = gvg.band_p.shape
+    near_p, band_p = gvg.field("near_p"), gvg.field("band_p")
+    shape = band_p.shape
     width = shape[1]
     sq = gvg.sqdist_p.ravel()
-    near = gvg.near_p.ravel()
-    band = gvg.band_p.ravel()
-    edge_labels = gvg.edge_labels_p.ravel()
+    near = near_p.ravel()
+    band = band_p.ravel()
+    edge_labels = gvg.field("edge_labels_p").ravel()
 
     # Band pixels: the nearest edge that separates the same two obstacles.
     band_idx = np.flatnonzero(band)
@@ -89,7 +90,7 @@ def gvg_cells(gvg):
     # band pixel at the nearest angle: the label after the last change whose
     # midpoint angle it reaches. Features that no band pixel has (rays that
     # end on a ridge of one obstacle) are left to the ray ascent below.
-    feature = gvg.feature_p.ravel()
+    feature = gvg.field("feature_p").ravel()
     feat_b = feature[band_idx]
     angle_b = _pseudo_angles(band_idx, feat_b, width)
     order = np.lexsort((angle_b, feat_b))
@@ -146,7 +147,7 @@ def gvg_cells(gvg):
     cells = labels.reshape(shape)
     stuck = _chunked_flatnonzero(lambda lo, hi: (labels[lo:hi] == 0) & (near[lo:hi] >= 0), sq.size)
     if stuck.size:
-        _fill_pockets(cells, stuck, gvg.sqdist_p, gvg.near_p >= 0)
+        _fill_pockets(cells, stuck, gvg.sqdist_p, near_p >= 0)
     return cells[1:-1, 1:-1]
 
 

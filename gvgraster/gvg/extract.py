@@ -41,7 +41,9 @@ Conventions
   flat indices into that padded image.
 """
 
-from dataclasses import dataclass
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
 
 import networkx as nx
 import numpy as np
@@ -103,6 +105,10 @@ class GVG:
     edge_labels_p : (H + 2, W + 2) int32
         Id (1..E) of the edge owning each GVG pixel, 0 elsewhere. Junction
         pixels that no edge path passes through are 0.
+
+    Of the fields, only ``sqdist_p`` is read once the cells are labelled:
+    :meth:`after_cells` gives the GVG without the others (None), for a run
+    to keep.
     """
 
     free: np.ndarray
@@ -110,18 +116,36 @@ class GVG:
     graph: nx.MultiGraph
     resolution: float
     origin: tuple
-    obstacles_p: np.ndarray
+    obstacles_p: np.ndarray | None
     sqdist_p: np.ndarray
-    feature_p: np.ndarray
-    near_p: np.ndarray
-    band_p: np.ndarray
-    edge_labels_p: np.ndarray
+    feature_p: np.ndarray | None
+    near_p: np.ndarray | None
+    band_p: np.ndarray | None
+    edge_labels_p: np.ndarray | None
     yaw: float = 0.0
+
+    def after_cells(self) -> GVG:
+        """This GVG without the fields that only :func:`gvg_cells` reads
+        (obstacles_p, feature_p, near_p, band_p and edge_labels_p are None)
+        and ``sqdist_p`` a copy out of the feature transform's array, so
+        that a run that keeps its GVG after the cells holds 17 bytes a pixel
+        less (1.1 GB at 8192^2)."""
+        return replace(self, sqdist_p=self.sqdist_p.copy(), obstacles_p=None, feature_p=None, near_p=None,
+                       band_p=None, edge_labels_p=None)
+
+    def field(self, name: str) -> np.ndarray:
+        """The field ``name`` (e.g. "near_p"); ValueError if
+        :meth:`after_cells` let it go."""
+        value = getattr(self, name)
+        if value is None:
+            raise ValueError(f"this GVG's {name} was let go once its cells were labelled (GVG.after_cells); "
+                             "read it from the GVG that extract_gvg returns")
+        return value
 
     @property
     def obstacles(self):
         """(H, W) int32 obstacle ids, -1 on free pixels."""
-        return self.obstacles_p[1:-1, 1:-1]
+        return self.field("obstacles_p")[1:-1, 1:-1]
 
     @property
     def frame(self):
@@ -136,23 +160,24 @@ class GVG:
     @property
     def nearest_obstacle(self):
         """(H, W) int32 id of the nearest obstacle of every free pixel, -1 on obstacles."""
-        return self.near_p[1:-1, 1:-1]
+        return self.field("near_p")[1:-1, 1:-1]
 
     @property
     def feature(self):
         """(2, H, W) int32 (row, col) of the nearest blocked pixel; -1, H or W on the frame."""
-        rows, cols = np.divmod(self.feature_p[1:-1, 1:-1], self.feature_p.shape[1])
+        feature_p = self.field("feature_p")
+        rows, cols = np.divmod(feature_p[1:-1, 1:-1], feature_p.shape[1])
         return np.stack([rows - 1, cols - 1]).astype(np.int32)
 
     @property
     def band(self):
         """(H, W) bool GVG band."""
-        return self.band_p[1:-1, 1:-1]
+        return self.field("band_p")[1:-1, 1:-1]
 
     @property
     def edge_labels(self):
         """(H, W) int32 edge id of every GVG pixel, 0 elsewhere."""
-        return self.edge_labels_p[1:-1, 1:-1]
+        return self.field("edge_labels_p")[1:-1, 1:-1]
 
     @property
     def n_edges(self):
