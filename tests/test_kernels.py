@@ -353,10 +353,9 @@ def test_nearest_members_is_the_lowest_of_the_nearest():
 
 
 def test_an_image_too_large_for_32_bit_places_is_refused():
-    node = np.lib.stride_tricks.as_strided(np.array([-1], np.int64), shape=(50_000 * 50_000,), strides=(0,))
-    grid = Grid((50_000, 50_000), 1.0, (0.0, 0.0), np.array([0]), node)
+    covered = np.lib.stride_tricks.as_strided(np.array([True]), shape=(50_000, 50_000), strides=(0, 0))
     with pytest.raises(MapError, match="50000 x 50000 pixels is too large"):
-        grid.nearest([0])
+        Grid.from_mask(covered)
 
 
 def ridge_band_by_arrays(free_p, obstacles_p, feature_flat, sqdist, ratio):

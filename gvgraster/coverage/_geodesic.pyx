@@ -69,7 +69,7 @@ cdef extern from *:
 
 
 
-def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long long[::1] labels, bint sides=False):
+def step_mask(const int[:, ::1] node, const long long[::1] pixels, const int[::1] labels, bint sides=False):
     """The step mask of a pixel grid (see the module notes), N > 0: (H + 2,
     W + 2) uint8, at every node's place bit k set where its step k is
     allowed (k in the order of the module notes), 0 elsewhere. With
@@ -79,7 +79,7 @@ def step_mask(const int[:, ::1] node, const long long[::1] pixels, const long lo
     mask_ = np.zeros((node.shape[0], node.shape[1]), np.uint8)
     cdef unsigned char[:, ::1] mask_view = mask_
     cdef unsigned char* mask = &mask_view[0, 0]
-    cdef const long long* label = &labels[0] if labels is not None else NULL
+    cdef const int* label = &labels[0] if labels is not None else NULL
     cdef Py_ssize_t u, here, row = 0
     cdef int k, v
     cdef unsigned int bits

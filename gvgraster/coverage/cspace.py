@@ -126,7 +126,7 @@ class CSpace:
             if not ends[int(p[0]), int(p[1])]:
                 raise ValueError(f"pixel {tuple(int(v) for v in p)} is not one a route may start or end on")
         width = grid.shape[1]
-        source, target = (int(grid.node[int(p[0]) * width + int(p[1])]) for p in (a, b))
+        source, target = (int(grid.node_at(int(p[0]), int(p[1]))) for p in (a, b))
         nodes = grid.routes(source, [target], until=0)[2][0]
         return None if nodes is None else np.column_stack(np.divmod(grid.pixels[nodes], width))
 
@@ -150,7 +150,7 @@ class CSpace:
             if 4 * (bottom - top) * (right - left) > height * width:  # about the whole image's cost
                 return self.path(a, b, grid=self.mask_grid, ends=self.mask)
             box = (slice(top, bottom), slice(left, right))
-            grid = Grid.from_mask(self.covered.node.reshape(height, width)[box] >= 0,
+            grid = Grid.from_mask(self.covered.padded[1:-1, 1:-1][box] >= 0,
                                   resolution=self.covered.resolution).split(self.mask[box], sides=True)
             path = self.path((ra - top, ca - left), (rb - top, cb - left), grid=grid, ends=self.mask[box])
             # the shortest run out of the box: to the first row or column past a side that is not the image's

@@ -113,11 +113,13 @@ class Grid:
     pixels : (N,) int64
         Flat indices of the covered pixels, ascending: node ``i`` is pixel
         ``pixels[i]``.
-    node : (H W,) int64
-        Node of every pixel, -1 where it is not covered.
+    padded : (H + 2, W + 2) int32
+        The node of every pixel of the image padded by one pixel, -1 where
+        not covered (the kernels' view of the grid; :attr:`node` and
+        :meth:`node_at` read it).
     yaw : float
         The image's rotation about its origin (see :mod:`gvgraster.frame`).
-    labels : (N,) int64 or None
+    labels : (N,) int32 or None
         With labels, steps join only nodes of equal label.
     sides : bool
         With labels, a diagonal step also needs both pixels beside it of its
@@ -125,15 +127,15 @@ class Grid:
     workspace : Workspace
         What its passes borrow memory from (shared with its splits).
     shared : dict
-        What a grid and its splits compute once, when first asked for: the
-        padded image and the pixel centres.
+        What a grid and its splits compute once, when first asked for (the
+        pixel centres).
     """
 
     shape: tuple
     resolution: float
     origin: tuple
     pixels: np.ndarray
-    node: np.ndarray
+    padded: np.ndarray
     yaw: float = 0.0
     labels: np.ndarray | None = None
     sides: bool = False
@@ -146,10 +148,14 @@ class Grid:
         """The grid of ``covered`` (H, W) bool; with ``labels`` (H, W) int,
         steps join only pixels of equal label."""
         covered = np.asarray(covered, bool)
+        height, width = covered.shape
+        if (height + 2) * (width + 2) > np.iinfo(np.intc).max:
+            raise MapError(f"an image of {height} x {width} pixels is too large for the geodesic passes, "
+                           "whose kernels index it with 32-bit integers; crop or downsample the map")
         pixels = np.flatnonzero(covered)
-        node = np.full(covered.size, -1, np.int64)
-        node[pixels] = np.arange(pixels.size)
-        grid = cls(covered.shape, float(resolution), tuple(map(float, origin)), pixels, node, float(yaw))
+        padded = np.full((height + 2, width + 2), -1, np.intc)
+        padded[1:-1, 1:-1][covered] = np.arange(pixels.size, dtype=np.intc)
+        grid = cls(covered.shape, float(resolution), tuple(map(float, origin)), pixels, padded, float(yaw))
         return grid if labels is None else grid.split(labels)
 
     def split(self, labels: np.ndarray, *, sides: bool = False) -> Grid:
@@ -158,22 +164,24 @@ class Grid:
         with ``sides``, a diagonal step only where both pixels beside it
         have its label too (so that a label's grid cuts no corner of
         another's: the drivable pixels of :mod:`gvgraster.coverage.cspace`)."""
-        own = np.asarray(labels).ravel()[self.pixels].astype(np.int64)
-        if self.labels is not None:
-            own = np.unique(np.stack([self.labels, own]), axis=1, return_inverse=True)[1].ravel()
+        own = np.asarray(labels).ravel()[self.pixels]
+        small = np.iinfo(np.intc)
+        if self.labels is not None or (own.size and (own.min() < small.min or own.max() > small.max)):
+            pairs = own if self.labels is None else np.stack([self.labels, own])
+            own = np.unique(pairs, axis=pairs.ndim - 1, return_inverse=True)[1].ravel()
+        own = own.astype(np.intc, copy=False)
         return replace(self, labels=own, sides=sides or self.sides)  # the workspace and the shared, shared
 
     @property
-    def padded(self) -> np.ndarray:
-        """(H + 2, W + 2) int32: the node of every pixel of the image padded
-        by one pixel, -1 where not covered (the kernels' view of the grid)."""
-        if "padded" not in self.shared:
-            height, width = self.shape
-            if (height + 2) * (width + 2) > np.iinfo(np.intc).max:
-                raise MapError(f"an image of {height} x {width} pixels is too large for the geodesic passes, "
-                               "whose kernels index it with 32-bit integers; crop or downsample the map")
-            self.shared["padded"] = np.pad(self.node.reshape(self.shape).astype(np.intc), 1, constant_values=-1)
-        return self.shared["padded"]
+    def node(self) -> np.ndarray:
+        """(H W,) int32 node of every pixel, -1 where it is not covered (a
+        copy, made at each call: :meth:`node_at` reads pixels without one)."""
+        return self.padded[1:-1, 1:-1].ravel()
+
+    def node_at(self, rows, cols):
+        """The node of pixels (``rows``, ``cols``) of the image (-1 where
+        not covered)."""
+        return self.padded[np.asarray(rows) + 1, np.asarray(cols) + 1]
 
     @cached_property
     def mask(self) -> np.ndarray:
@@ -216,7 +224,7 @@ class Grid:
         (K, 2); -1 for a point off the covered pixels."""
         rows, cols, inside = self.frame.pixel_of(xy)
         out = np.full(len(rows), -1, np.int64)
-        out[inside] = self.node[rows[inside] * self.shape[1] + cols[inside]]
+        out[inside] = self.node_at(rows[inside], cols[inside])
         return out
 
     def nearest(self, sources, *, out=None):
@@ -291,7 +299,7 @@ class Grid:
         runs = [(diagonal, short), (straight, long - short)][::1 if which == 1 else -1]
         steps = np.concatenate([np.zeros((1, 2), np.int64)] + [np.repeat(step[None], n, axis=0) for step, n in runs])
         rc = np.array([r0, c0]) + np.cumsum(steps, axis=0)
-        return self.node[rc[:, 0] * self.shape[1] + rc[:, 1]]
+        return self.node_at(rc[:, 0], rc[:, 1]).astype(np.int64)
 
 
 def _checked(sources, n):

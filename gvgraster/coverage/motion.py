@@ -396,13 +396,13 @@ def _diagonal_extremes(grid) -> list:
     """The nodes of ``grid`` of greatest row + col, row - col, col - row and
     -row - col (of equal ones the first), without repeats: from every row's
     first and last covered pixel."""
-    free = grid.node.reshape(grid.shape) >= 0
+    free = grid.padded[1:-1, 1:-1] >= 0
     rows = np.flatnonzero(free.any(axis=1))
     first = free[rows].argmax(axis=1)
     last = grid.shape[1] - 1 - free[rows, ::-1].argmax(axis=1)
     picks = [(rows + last, last), (rows - first, first), (last - rows, last), (-rows - first, first)]
     at = [int(np.argmax(value)) for value, _ in picks]
-    return list(dict.fromkeys(int(grid.node[rows[i] * grid.shape[1] + col[i]]) for i, (_, col) in zip(at, picks)))
+    return list(dict.fromkeys(int(grid.node_at(rows[i], col[i])) for i, (_, col) in zip(at, picks)))
 
 
 def drive_to_goals(cspace: CSpace, starts: np.ndarray, goals: np.ndarray, *, executor: Executor | None = None
