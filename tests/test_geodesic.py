@@ -165,7 +165,7 @@ def test_a_workspace_lends_each_thing_to_one_borrower_at_a_time_and_reuses_it():
     with ws.records(10) as (again, clean):
         assert clean and (again is first or again is second)
     with ws.arrays(7) as (dist, owner), ws.arrays(7) as (dist2, owner2):
-        assert dist.shape == (7,) and owner.dtype == np.int64 and dist2 is not dist and owner2 is not owner
+        assert dist.shape == (7,) and owner.dtype == np.intc and dist2 is not dist and owner2 is not owner
     with ws.arrays(7) as out, ws.arrays(8) as other:
         assert (out[0] is dist or out[0] is dist2) and other[0].shape == (8,)
     with pytest.raises(RuntimeError), ws.records(5):  # the records of a pass that raised are not given back

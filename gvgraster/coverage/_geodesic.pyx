@@ -212,9 +212,9 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
                const long long[::1] sources, double shortest, double longest):
     """The Dijkstra pass over a CSR graph, a record a node."""
     dist_ = np.empty(n)
-    owner_ = np.empty(n, np.int64)
+    owner_ = np.empty(n, np.intc)
     cdef double[::1] dist_out = dist_
-    cdef long long[::1] owner_out = owner_
+    cdef int[::1] owner_out = owner_
     cdef Pass s = _open_pass(n, shortest, longest, NULL)
     cdef Py_ssize_t i, e, current = 0
     cdef int u, o
@@ -260,9 +260,9 @@ cdef _dijkstra_grid(const PixelGrid* grid, Py_ssize_t n, const long long[::1] so
     ``owner_`` if given, else new arrays), and the records left clean (none
     reached) for the next pass, on this grid or any of the same image."""
     dist_ = np.empty(n) if dist_ is None else dist_
-    owner_ = np.empty(n, np.int64) if owner_ is None else owner_
+    owner_ = np.empty(n, np.intc) if owner_ is None else owner_
     cdef double[::1] dist_out = dist_
-    cdef long long[::1] owner_out = owner_
+    cdef int[::1] owner_out = owner_
     cdef Pass s = _open_pass(grid.node_rows * grid.stride, grid.length[0], grid.length[1], records)
     cdef Py_ssize_t i, j, current = 0, here, there, u, row = 0
     cdef int k, o
@@ -345,7 +345,7 @@ def nearest_grid(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     in. A pass that returns leaves them clean; one that raises, not. Reused
     from pass to pass, they are not faulted in again
     (:class:`gvgraster.coverage.geodesic.Workspace`). The results go into
-    ``dist`` (N,) float64 and ``owner`` (N,) int64 if given."""
+    ``dist`` (N,) float64 and ``owner`` (N,) int32 if given."""
     cdef PixelGrid g = _pixel_grid(node, mask, pixels, resolution)
     cdef Py_ssize_t n = pixels.shape[0]
     if records.shape[0] != node.shape[0] * node.shape[1] * sizeof(Place):

@@ -18,8 +18,13 @@ import numpy as np
 
 from gvgraster.coverage._pixelgrid cimport PixelGrid, _next_place, _pixel_grid
 
+# a node's group or region: the passes' owners and the pieces are int32, other callers' int64
+ctypedef fused index_t:
+    int
+    long long
 
-cdef inline Py_ssize_t _root(long long* parent, Py_ssize_t u) noexcept nogil:
+
+cdef inline Py_ssize_t _root(int* parent, Py_ssize_t u) noexcept nogil:
     while parent[u] != u:
         parent[u] = parent[parent[u]]  # path halving
         u = parent[u]
@@ -47,7 +52,7 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
 
     Returns
     -------
-    piece : (N,) int64
+    piece : (N,) int32
         Every node's piece.
     pairs : (P, 2) int64
         The pairs (a, b), a < b, of pieces that a step joins (each pair at
@@ -57,8 +62,8 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     cdef Py_ssize_t n = pixels.shape[0], u, a, b, m = 0, count = 0, row = 0, here
     cdef Py_ssize_t height = g.node_rows - 2, across = (g.width + side - 1) // side  # blocks in a row
     cdef int j, v
-    piece_ = np.arange(n, dtype=np.int64)
-    cdef long long[::1] piece = piece_
+    piece_ = np.arange(n, dtype=np.intc)
+    cdef int[::1] piece = piece_
     block_ = np.empty(n, np.intc)
     cdef int[::1] block = block_
     # the block of every image row and column, so that no node needs a division
@@ -112,7 +117,7 @@ def block_pieces(const int[:, ::1] node, const unsigned char[:, ::1] mask, const
     return piece_, pairs_[:count]
 
 
-def nearest_members(const long long[::1] group, const double[:, ::1] points, const double[:, ::1] targets,
+def nearest_members(const index_t[::1] group, const double[:, ::1] points, const double[:, ::1] targets,
                     const unsigned char[::1] allowed=None, const unsigned char[::1] wanted=None):
     """For every group, its node nearest the group's target point (the
     lowest of equals): ``group`` (N,) the group of every node (-1 for none),
@@ -144,7 +149,7 @@ def nearest_members(const long long[::1] group, const double[:, ::1] points, con
     return best_
 
 
-def region_sums(const long long[::1] owner, const double[::1] weight, const double[:, :] points, Py_ssize_t k):
+def region_sums(const index_t[::1] owner, const double[::1] weight, const double[:, :] points, Py_ssize_t k):
     """Over the nodes of each of ``k`` regions (``owner`` (N,), -1 for
     none), the sums of ``weight`` (N,) (None: 1 each) and of ``weight``
     times each coordinate of ``points`` (N, 2) (any strides), in node order,

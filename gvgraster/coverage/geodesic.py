@@ -88,9 +88,9 @@ class Workspace:
 
     @contextmanager
     def arrays(self, n: int):
-        """``(dist, owner)``: (N,) float and int64 arrays for a pass over
+        """``(dist, owner)``: (N,) float and int32 arrays for a pass over
         ``n`` nodes to write into."""
-        with self._lend(("arrays", n), lambda: (np.empty(n), np.empty(n, np.int64))) as (out, _):
+        with self._lend(("arrays", n), lambda: (np.empty(n), np.empty(n, np.intc))) as (out, _):
             yield out
 
 
@@ -236,13 +236,13 @@ class Grid:
         -------
         dist : (N,) float
             ``inf`` where no source can be reached.
-        owner : (N,) int64
+        owner : (N,) int32
             Index into ``sources`` of the nearest one (of equals, the lowest),
             -1 where none is reached.
         """
         sources = _checked(sources, self.n)
         if self.n == 0:
-            return np.empty(0), np.empty(0, np.int64)
+            return np.empty(0), np.empty(0, np.intc)
         dist, owner = (None, None) if out is None else out
         with self.workspace.records(self.padded.size) as (records, clean):
             return _geodesic.nearest_grid(self.padded, self.mask, self.pixels, self.resolution, sources, records,

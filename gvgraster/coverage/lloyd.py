@@ -133,7 +133,14 @@ def _centres_of(owner, weight, points, k):
     every node's robot ``owner`` (N,) (-1 for none), ``weight`` (N,) (None:
     1 each) and ``points`` (N, 2), where its mass lies."""
     weight = None if weight is None else np.ascontiguousarray(weight, float)
-    return _mass_centres(_lloyd.region_sums(np.ascontiguousarray(owner, np.int64), weight, np.asarray(points, float), k))
+    return _mass_centres(_lloyd.region_sums(_index(owner), weight, np.asarray(points, float), k))
+
+
+def _index(nodes):
+    """``nodes`` (N,) as the compiled kernels read an index array: int32
+    or int64, contiguous (as they are, if they are)."""
+    nodes = np.ascontiguousarray(nodes)
+    return nodes if nodes.dtype in (np.intc, np.int64) else nodes.astype(np.int64)
 
 
 def _mass_centres(sums):
@@ -162,7 +169,7 @@ def _nearest_member(locate, owner, centres, centre, allowed=None):
     out = np.where(hit, at, -1)
     fail = np.flatnonzero(out < 0)
     if fail.size:  # one pass over the nodes, for those robots (ties to the lower node)
-        out[fail] = _lloyd.nearest_members(owner, centres, np.ascontiguousarray(centre, float), allowed,
+        out[fail] = _lloyd.nearest_members(_index(owner), centres, np.ascontiguousarray(centre, float), allowed,
                                            (out < 0).view(np.uint8))[fail]
     return out
 
