@@ -615,7 +615,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         in_cells = None
         if settings["law"] == "voronoi" and settings["coarse"]:
             in_cells = pool.submit(scene.once, ("in_cell_graph", len(xy0), group.tobytes()),
-                                   lambda: in_cell_graph(grid, cells, scene.phi, len(xy0), allowed=cspace.allowed))
+                                   lambda: in_cell_graph(grid, cells, phi_nodes, len(xy0), allowed=cspace.allowed))
 
         def passes_for_J():
             return pool.submit(lambda: scene.J_start), pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
@@ -645,7 +645,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
             # before a polish, which starts on a coarse graph of its own, the
             # in-cell pixel steps would be lost (baselines' module notes)
             coarse = None if in_cells is None else in_cells.result()
-            coverage, order = cover_voronoi(grid, cells, scene.phi, xy1, cell1, steps=settings["steps"],
+            coverage, order = cover_voronoi(grid, cells, phi_nodes, xy1, cell1, steps=settings["steps"],
                                             coarse=coarse, refine=not settings["polish"], allowed=cspace.allowed,
                                             progress=report, executor=pool)
             J_passes = passes_for_J()

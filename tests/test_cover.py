@@ -316,6 +316,10 @@ def test_in_cell_graph_built_ahead_runs_law_voronoi_as_its_own_would(monkeypatch
     given, _ = cover_voronoi(grid, cells, phi, xy, cell_of, steps=50, coarse=ahead, refine=False)
     np.testing.assert_array_equal(given.positions, own.positions)
     np.testing.assert_array_equal(given.cost, own.cost)
+    on_nodes, _ = cover_voronoi(grid, cells, phi.ravel()[grid.pixels], xy, cell_of, steps=50, refine=False,
+                                coarse=in_cell_graph(grid, cells, phi.ravel()[grid.pixels], len(xy)))
+    np.testing.assert_array_equal(on_nodes.positions, own.positions)
+    np.testing.assert_array_equal(on_nodes.cost, own.cost)
     with pytest.raises(ValueError, match="not the in_cell_graph of this grid"):
         cover_voronoi(Grid.from_mask(covered), cells, phi, xy, cell_of, steps=50, coarse=ahead)
 

@@ -69,15 +69,17 @@ def in_cell_graph(grid: Grid, cells: np.ndarray, phi: np.ndarray, robots: int, *
     robots: that of ``grid`` split by ``cells`` (H, W), with density ``phi``
     (H, W) and robots standing where ``allowed`` (N,) is not 0 (see
     :func:`gvgraster.coverage.lloyd.coarse_graph`); None where it runs on the
-    pixels. The pipeline builds it while the robots are balanced."""
+    pixels. ``phi`` may also be (N,), on the nodes of ``grid``. The pipeline
+    builds it while the robots are balanced."""
     in_cells, phi_in = _cut(grid, cells, phi)
     return coarse_graph(in_cells, phi_in, robots, allowed=allowed)
 
 
 def _cut(grid: Grid, cells: np.ndarray, phi: np.ndarray) -> tuple[Grid, np.ndarray]:
-    """``grid`` split by ``cells`` (H, W), and ``phi`` (H, W) on its nodes."""
+    """``grid`` split by ``cells`` (H, W), and ``phi`` (H, W) on its nodes
+    (a ``phi`` (N,) is on them already: the split has the grid's nodes)."""
     in_cells = grid.split(cells)
-    return in_cells, phi.ravel()[in_cells.pixels]
+    return in_cells, phi if np.ndim(phi) == 1 else phi.ravel()[in_cells.pixels]
 
 
 def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray, cell_of: np.ndarray, *,
@@ -93,6 +95,7 @@ def cover_voronoi(grid: Grid, cells: np.ndarray, phi: np.ndarray, xy: np.ndarray
     cells : (H, W) int
         Cell labels, 0 off the covered pixels.
     phi : (H, W) float
+        Or (N,), on the nodes of ``grid``.
     xy : (K, 2)
         Start positions, each in its cell ``cell_of`` (K,) (1..G).
     steps : int
