@@ -6,6 +6,7 @@ from gvgraster._raster import RING
 from gvgraster.exceptions import NoGVGError
 from gvgraster.gvg.cells import gvg_cells
 from gvgraster.gvg.extract import (
+    _nearest,
     extract_gvg,
     free_components,
     gvg_to_dict,
@@ -13,6 +14,7 @@ from gvgraster.gvg.extract import (
     thin,
 )
 from gvgraster.gvg.skeleton import _removable_lut
+from gvgraster.gvg.labels import padded_obstacles
 from gvgraster.io.occupancy import read_map
 from gvgraster.pipeline import build_map_gvg, prepare, run_settings
 from references import MAPS, random_hole_map, read_free, symmetric_distances, voronoi_gvg
@@ -176,6 +178,25 @@ def test_graph_schema_and_frame():
         assert d["length"] == pytest.approx(np.linalg.norm(np.diff(d["points"], axis=0), axis=1).sum())
         assert d["obstacles"][0] < d["obstacles"][1]
     assert sorted(d["id"] for d in gvg.edges()) == list(range(1, gvg.n_edges + 1))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nearest_blocked_pixels_from_the_free_box_are_scipys_on_the_whole_image(seed):
+    """_nearest runs the feature transform on the free pixels' bounding box:
+    its features, ties included, must be those of the whole image."""
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        height, width = rng.integers(5, 60, 2)
+        free = np.zeros((height, width), bool)
+        h, w = rng.integers(1, height + 1), rng.integers(1, width + 1)
+        top, left = rng.integers(0, height - h + 1), rng.integers(0, width - w + 1)
+        free[top:top + h, left:left + w] = rng.random((h, w)) < rng.uniform(0.5, 1.0)  # many equal distances
+        free_p = np.pad(free, 1)
+        feature_flat, sqdist, near_p = _nearest(free_p, padded_obstacles(free))
+        rows, cols = ndi.distance_transform_edt(free_p, return_distances=False, return_indices=True)
+        own_rows, own_cols = np.indices(free_p.shape)
+        np.testing.assert_array_equal(feature_flat, rows * free_p.shape[1] + cols)
+        np.testing.assert_array_equal(sqdist, (rows - own_rows) ** 2 + (cols - own_cols) ** 2)
 
 
 def test_after_cells_keeps_only_the_clearance():

@@ -372,6 +372,17 @@ def _check_arguments(free, criterion, resolution, ratio, spur_length, robot_radi
                          f"got {np.shape(components)}")
 
 
+def _free_box(free_p):
+    """The slices of the bounding box of the free pixels of the padded image
+    and one pixel round it (the whole image if none is free)."""
+    rows, cols = np.flatnonzero(free_p.any(axis=1)), np.flatnonzero(free_p.any(axis=0))
+    if rows.size == 0:
+        return np.s_[:, :]
+    height_p, width_p = free_p.shape
+    return (slice(max(rows[0] - 1, 0), min(rows[-1] + 2, height_p)),
+            slice(max(cols[0] - 1, 0), min(cols[-1] + 2, width_p)))
+
+
 def _nearest(free_p, obstacles_p):
     """The nearest blocked pixel of every pixel of the padded image.
 
@@ -390,9 +401,25 @@ def _nearest(free_p, obstacles_p):
     squared distance replace its row and column images in place, a few rows
     at a time (small temporaries: fresh memory is slow), in a fraction of
     the time and memory of scipy's float64 distances. O(H W).
+
+    The transform runs on the free pixels' bounding box and the blocked
+    pixels round it (:func:`_free_box`): every pixel outside is blocked, its
+    own nearest, and every pixel past that ring is farther from a pixel of
+    the box than the ring's pixel on its row or column, so the box's result
+    is the whole image's (a test holds it to scipy's on the whole image).
     """
     height_p, width_p = free_p.shape
-    feature = ndi.distance_transform_edt(free_p, return_distances=False, return_indices=True)
+    box = _free_box(free_p)
+    inner = ndi.distance_transform_edt(free_p[box], return_distances=False, return_indices=True)
+    if inner.shape[1:] == free_p.shape:
+        feature = inner
+    else:  # the row and column images of the whole image: each pixel's own outside the box
+        feature = np.empty((2,) + free_p.shape, inner.dtype)
+        feature[0] = np.arange(height_p, dtype=inner.dtype)[:, None]
+        feature[1] = np.arange(width_p, dtype=inner.dtype)
+        for k, start in enumerate((box[0].start, box[1].start)):
+            np.add(inner[k], start, out=feature[k][box])
+        del inner
     feature_flat, sqdist = feature
     cols = np.arange(width_p, dtype=np.int32)
     step = max(1, CHUNK // width_p)
