@@ -320,7 +320,7 @@ class Scene:
     """What every method run on a map starts from (see :func:`prepare`)."""
 
     map_gvg: MapGVG
-    phi: np.ndarray           # (H, W) density, 0 off the covered pixels
+    density: np.ndarray | None  # (H, W) the density, 0 off the covered pixels; None: 1 on them (see phi)
     edge_masses: np.ndarray   # (E,) mass of every GVG edge's cell
     component_of: np.ndarray  # (E + 1,) free component of every edge (all 0 unless component="all")
     components: list          # the components with an edge and room for a robot
@@ -341,9 +341,20 @@ class Scene:
         return self.shared[key]
 
     @property
+    def phi(self) -> np.ndarray:
+        """(H, W) the density, 0 off the covered pixels: made when first
+        read where it is uniform (law voronoi and the polish read only
+        :attr:`phi_nodes`; 8 bytes a pixel)."""
+        if self.density is not None:
+            return self.density
+        return self.once("phi", lambda: density_map(self.map_gvg.gvg.frame, self.map_gvg.cells > 0))
+
+    @property
     def phi_nodes(self):
-        """(N,) the density on the grid's nodes."""
-        return self.once("phi_nodes", lambda: self.phi.ravel()[self.grid.pixels])
+        """(N,) the density on the grid's nodes (the covered pixels)."""
+        if self.density is None:
+            return self.once("phi_nodes", lambda: np.ones(self.grid.n))
+        return self.once("phi_nodes", lambda: self.density.ravel()[self.grid.pixels])
 
     @property
     def adjacency(self):
@@ -456,10 +467,11 @@ def _map_work(occupancy, settings, phi_image, say):
     gvg, edge_cells = map_gvg.gvg, map_gvg.cells
     t = time.perf_counter()
     say("density and cell masses")
-    phi = density_map(gvg.frame, edge_cells > 0, density=settings["density"], image=phi_image)
-    if settings["density"] is None and phi_image is None:  # uniform: the masses are the areas
+    if settings["density"] is None and phi_image is None:  # uniform: the masses are the areas (see Scene.phi)
+        phi = None
         edge_masses = cell_areas(edge_cells, gvg.n_edges, pixel_area=gvg.resolution ** 2)
     else:
+        phi = density_map(gvg.frame, edge_cells > 0, density=settings["density"], image=phi_image)
         edge_masses = cell_masses(edge_cells, phi, gvg.resolution ** 2, gvg.n_edges)
     seconds["density"] = time.perf_counter() - t
     labels = map_gvg.components  # with component="all"
@@ -497,7 +509,6 @@ class CoverRun:
 
     settings: dict
     map_gvg: MapGVG
-    phi: np.ndarray
     masses: np.ndarray             # (G,) of the merged cells
     allocation: Allocation
     routes: list[Route]
@@ -518,6 +529,11 @@ class CoverRun:
     def gvg(self):
         """The :class:`gvgraster.gvg.extract.GVG`."""
         return self.map_gvg.gvg
+
+    @property
+    def phi(self):
+        """(H, W) the density (:attr:`Scene.phi`)."""
+        return self.scene.phi
 
     @property
     def H(self):
@@ -673,7 +689,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
          "final": (float(polish.cost[-1]), polish.unreached) if polish is not None
          else coverage_cost(grid, phi_nodes, final)}
     seconds["J"] = time.perf_counter() - t
-    return CoverRun(settings, scene.map_gvg, scene.phi, masses, alloc, routes, balance_xy, balance_cells,
+    return CoverRun(settings, scene.map_gvg, masses, alloc, routes, balance_xy, balance_cells,
                     coverage, order, group, cells, motion, scene, seconds, uncovered,
                     J={**{name: j for name, (j, _) in J.items()}, "unreached_pixels": J["final"][1]},
                     polish=polish)

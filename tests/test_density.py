@@ -285,5 +285,8 @@ def test_a_run_gets_the_cells_masses_as_the_sum_of_phi(density):
 
     scene = prepare(read_map(MAPS / "rooms_doors.png", resolution=0.25), {"density": density, "robots": 4})
     cells = scene.map_gvg.cells
+    assert (scene.density is None) == (density is None)  # a uniform density's image is made only when read
     assert np.isin(scene.phi[cells > 0], 1.0).all() == (density is None)
+    assert (scene.phi[cells == 0] == 0).all()
     np.testing.assert_array_equal(scene.edge_masses, den.cell_masses(cells, scene.phi, 0.0625, int(cells.max())))
+    np.testing.assert_array_equal(scene.phi_nodes, scene.phi.ravel()[scene.grid.pixels])
