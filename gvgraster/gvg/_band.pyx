@@ -36,6 +36,8 @@ def ridge_band(const unsigned char[:, ::1] free, const int[:, ::1] feature, cons
                 for k in range(2):  # the pairs (i, j) with its right and its lower neighbour
                     if i + di[k] >= height or j + dj[k] >= width:
                         continue
+                    if not free[i, j] and not free[i + di[k], j + dj[k]]:
+                        continue  # two blocked pixels: no band pixel (and no look-up of their arcs)
                     fb = feature[i + di[k], j + dj[k]]
                     cb = contour[fb]
                     wide = ca != cb
