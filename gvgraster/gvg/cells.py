@@ -111,15 +111,19 @@ def gvg_cells(gvg):
     kind = np.int16 if code.size == 0 or (small.min <= code.min() and code.max() <= small.max) else np.int32
     by_feature = np.full(sq.size, _NO_BAND, kind)
     by_feature[fb[starts]] = code
-    labels = np.empty(sq.size, np.int32)
-    for lo in range(0, sq.size, CHUNK):  # in chunks: small temporaries stay cached
-        part = labels[lo:lo + CHUNK]
-        part[:] = by_feature[feature[lo:lo + CHUNK]]
-        part[near[lo:lo + CHUNK] < 0] = 0
+    # only the rows that hold free pixels: the others are blocked, 0 (pages never touched)
+    rows = np.flatnonzero(gvg.free.any(axis=1))
+    span = (int(rows[0] + 1) * width, int(rows[-1] + 2) * width) if rows.size else (0, 0)
+    labels = np.zeros(sq.size, np.int32)
+    for lo in range(*span, CHUNK):  # in chunks: small temporaries stay cached
+        hi = min(lo + CHUNK, span[1])
+        part = labels[lo:hi]
+        part[:] = by_feature[feature[lo:hi]]
+        part[near[lo:hi] < 0] = 0
     del by_feature
     labels[band_idx] = band_label
     labels[on_edge] = edge_labels[on_edge]  # every edge pixel is its own cell's, band or not
-    fans = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] <= _FAN, sq.size)
+    fans = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] <= _FAN, span)
     for fan in np.split(fans, np.arange(CHUNK, fans.size, CHUNK)):  # small temporaries stay cached
         g = fan_groups[_FAN - labels[fan]]
         angle = _pseudo_angles(fan, feature[fan], width)
@@ -131,7 +135,7 @@ def gvg_cells(gvg):
 
     # The rest ascend along their rays to a labelled pixel: pointer jumping
     # on their own (compact) indices; a labelled parent is a root.
-    idx = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] == _NO_BAND, sq.size)
+    idx = _chunked_flatnonzero(lambda lo, hi: labels[lo:hi] == _NO_BAND, span)
     if idx.size:
         parent = _ray_parents(idx, feature[idx], sq, near, width)
         up = lookup(idx, parent).astype(idx.dtype)  # -1: the parent is labelled (or none)
@@ -145,18 +149,20 @@ def gvg_cells(gvg):
         labels[idx] = np.maximum(labels[root[up]], 0)
 
     cells = labels.reshape(shape)
-    stuck = _chunked_flatnonzero(lambda lo, hi: (labels[lo:hi] == 0) & (near[lo:hi] >= 0), sq.size)
+    stuck = _chunked_flatnonzero(lambda lo, hi: (labels[lo:hi] == 0) & (near[lo:hi] >= 0), span)
     if stuck.size:
         _fill_pockets(cells, stuck, gvg.sqdist_p, near_p >= 0)
     return cells[1:-1, 1:-1]
 
 
-def _chunked_flatnonzero(test, size):
-    """``np.flatnonzero`` of the boolean ``test(lo, hi)`` of [lo, hi), chunk by
-    chunk, as int32 (half the memory of the index arrays derived from it)
-    where the image allows."""
-    kind = np.int32 if size < np.iinfo(np.int32).max else np.int64
-    return np.concatenate([(np.flatnonzero(test(lo, lo + CHUNK)) + lo).astype(kind) for lo in range(0, size, CHUNK)])
+def _chunked_flatnonzero(test, span):
+    """``np.flatnonzero`` of the boolean ``test(lo, hi)`` of the flat pixels
+    [start, stop) of ``span``, chunk by chunk, as int32 (half the memory of
+    the index arrays derived from it) where the image allows."""
+    start, stop = span
+    kind = np.int32 if stop < np.iinfo(np.int32).max else np.int64
+    return np.concatenate([np.empty(0, kind)] + [(np.flatnonzero(test(lo, min(lo + CHUNK, stop))) + lo).astype(kind)
+                                                 for lo in range(start, stop, CHUNK)])
 
 
 def _ray_parents(idx, feat, sq, near, width):
