@@ -192,7 +192,7 @@ def test_nearest_blocked_pixels_from_the_free_box_are_scipys_on_the_whole_image(
         top, left = rng.integers(0, height - h + 1), rng.integers(0, width - w + 1)
         free[top:top + h, left:left + w] = rng.random((h, w)) < rng.uniform(0.5, 1.0)  # many equal distances
         free_p = np.pad(free, 1)
-        feature_flat, sqdist, near_p = _nearest(free_p, padded_obstacles(free))
+        feature_flat, sqdist, _ = _nearest(free_p, padded_obstacles(free))
         rows, cols = ndi.distance_transform_edt(free_p, return_distances=False, return_indices=True)
         own_rows, own_cols = np.indices(free_p.shape)
         np.testing.assert_array_equal(feature_flat, rows * free_p.shape[1] + cols)
