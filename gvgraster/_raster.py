@@ -5,7 +5,7 @@ Pixels are flat indices into a C-ordered image; N is a number of pixels.
 
 import numpy as np
 
-__all__ = ["CHUNK", "RING", "lookup", "segments_clear"]
+__all__ = ["CHUNK", "RING", "bounding_box", "lookup", "segments_clear"]
 
 #: The 8-neighbourhood in ring order: bit k of a neighbourhood code is the
 #: neighbour at RING[k] (E, NE, N, NW, W, SW, S, SE).
@@ -21,6 +21,19 @@ _TOUCH = 1e-9
 
 # The 3 x 3 neighbourhood of a pixel.
 _NEAR = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 2)
+
+
+def bounding_box(mask, pad=0, relative=0.0):
+    """The (rows, cols) slices of the bounding box of the True pixels of
+    ``mask`` (H, W), widened on every side by ``pad`` pixels or ``relative``
+    times its longer extent (the larger; as far as the image goes); None
+    where no pixel is True."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if not rows.size:
+        return None
+    pad = max(pad, int(relative * max(rows[-1] - rows[0], cols[-1] - cols[0])))
+    return (slice(max(rows[0] - pad, 0), min(rows[-1] + pad + 1, mask.shape[0])),
+            slice(max(cols[0] - pad, 0), min(cols[-1] + pad + 1, mask.shape[1])))
 
 
 def lookup(sorted_keys, queries):

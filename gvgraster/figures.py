@@ -27,6 +27,8 @@ from matplotlib.patches import Circle
 from matplotlib.transforms import Affine2D
 from PIL import Image
 
+from gvgraster._raster import bounding_box
+
 if TYPE_CHECKING:
     from gvgraster.compare import Comparison
     from gvgraster.pipeline import CoverRun, MapGVG
@@ -52,13 +54,9 @@ def _view(cells, frame, margin=0.05):
     """The part of the map worth drawing: the cells' bounding box with a
     margin (a SLAM map's unknown border can be most of the image). Returns
     the (rows, cols) slices and the :class:`~gvgraster.frame.Frame` of that part."""
-    rows, cols = np.flatnonzero(cells.any(axis=1)), np.flatnonzero(cells.any(axis=0))
-    if not rows.size:
+    box = bounding_box(cells, pad=2, relative=margin)
+    if box is None:
         return (slice(None), slice(None)), frame
-    pad = max(2, int(margin * max(rows[-1] - rows[0], cols[-1] - cols[0])))
-    r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, cells.shape[0])
-    c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, cells.shape[1])
-    box = (slice(r0, r1), slice(c0, c1))
     return box, frame.crop(*box)
 
 

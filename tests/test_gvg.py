@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy import ndimage as ndi
 
-from gvgraster._raster import RING
+from gvgraster._raster import RING, bounding_box
 from gvgraster.exceptions import NoGVGError
 from gvgraster.gvg.cells import gvg_cells
 from gvgraster.gvg.extract import (
@@ -178,6 +178,16 @@ def test_graph_schema_and_frame():
         assert d["length"] == pytest.approx(np.linalg.norm(np.diff(d["points"], axis=0), axis=1).sum())
         assert d["obstacles"][0] < d["obstacles"][1]
     assert sorted(d["id"] for d in gvg.edges()) == list(range(1, gvg.n_edges + 1))
+
+
+def test_bounding_box_by_hand():
+    mask = np.zeros((10, 12), bool)
+    mask[3, 4] = mask[5, 9] = True
+    assert bounding_box(mask) == (slice(3, 6), slice(4, 10))
+    assert bounding_box(mask, pad=1) == (slice(2, 7), slice(3, 11))
+    assert bounding_box(mask, pad=4) == (slice(0, 10), slice(0, 12))  # as far as the image goes
+    assert bounding_box(mask, pad=1, relative=0.5) == (slice(1, 8), slice(2, 12))  # 0.5 * 5 columns: 2
+    assert bounding_box(np.zeros((3, 3), bool)) is None
 
 
 @pytest.mark.parametrize("seed", range(6))

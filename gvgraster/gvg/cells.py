@@ -26,7 +26,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from skimage.segmentation import watershed
 
-from gvgraster._raster import CHUNK, RING, lookup
+from gvgraster._raster import CHUNK, RING, bounding_box, lookup
 from gvgraster.gvg import _cells
 
 __all__ = ["gvg_cells", "cell_adjacency", "cell_areas", "cell_moments"]
@@ -112,8 +112,8 @@ def gvg_cells(gvg):
     by_feature = np.full(sq.size, _NO_BAND, kind)
     by_feature[fb[starts]] = code
     # only the rows that hold free pixels: the others are blocked, 0 (pages never touched)
-    rows = np.flatnonzero(gvg.free.any(axis=1))
-    span = (int(rows[0] + 1) * width, int(rows[-1] + 2) * width) if rows.size else (0, 0)
+    box = bounding_box(gvg.free)
+    span = (0, 0) if box is None else ((box[0].start + 1) * width, (box[0].stop + 1) * width)
     labels = np.zeros(sq.size, np.int32)
     for lo in range(*span, CHUNK):  # in chunks: small temporaries stay cached
         hi = min(lo + CHUNK, span[1])

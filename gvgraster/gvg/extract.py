@@ -49,7 +49,7 @@ import networkx as nx
 import numpy as np
 from scipy import ndimage as ndi
 
-from gvgraster._raster import CHUNK
+from gvgraster._raster import CHUNK, bounding_box
 from gvgraster._validate import nonnegative_number, positive_number
 from gvgraster.exceptions import NoGVGError, Param
 from gvgraster.frame import Frame
@@ -372,17 +372,6 @@ def _check_arguments(free, criterion, resolution, ratio, spur_length, robot_radi
                          f"got {np.shape(components)}")
 
 
-def _free_box(free_p):
-    """The slices of the bounding box of the free pixels of the padded image
-    and one pixel round it (the whole image if none is free)."""
-    rows, cols = np.flatnonzero(free_p.any(axis=1)), np.flatnonzero(free_p.any(axis=0))
-    if rows.size == 0:
-        return np.s_[:, :]
-    height_p, width_p = free_p.shape
-    return (slice(max(rows[0] - 1, 0), min(rows[-1] + 2, height_p)),
-            slice(max(cols[0] - 1, 0), min(cols[-1] + 2, width_p)))
-
-
 def _nearest(free_p, obstacles_p):
     """The nearest blocked pixel of every pixel of the padded image.
 
@@ -403,13 +392,13 @@ def _nearest(free_p, obstacles_p):
     the time and memory of scipy's float64 distances. O(H W).
 
     The transform runs on the free pixels' bounding box and the blocked
-    pixels round it (:func:`_free_box`): every pixel outside is blocked, its
+    pixels round it: every pixel outside is blocked, its
     own nearest, and every pixel past that ring is farther from a pixel of
     the box than the ring's pixel on its row or column, so the box's result
     is the whole image's (a test holds it to scipy's on the whole image).
     """
     height_p, width_p = free_p.shape
-    box = _free_box(free_p)
+    box = bounding_box(free_p, pad=1) or np.s_[:, :]
     inner = ndi.distance_transform_edt(free_p[box], return_distances=False, return_indices=True)
     if inner.shape[1:] == free_p.shape:
         feature = inner
