@@ -27,6 +27,7 @@ import numpy as np
 
 from gvgraster._raster import segments_clear
 from gvgraster.exceptions import NoGVGError
+from gvgraster.gvg.serialise import point_list
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -79,7 +80,7 @@ def _xy(point):
 
 def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = None,
                 detour: Callable[[tuple[int, int], tuple[int, int]], np.ndarray | None] | None = None,
-                line: Callable[[np.ndarray], object] | None = None) -> dict:
+                line: Callable[[np.ndarray], object] = point_list) -> dict:
     """The GVG as a Nav2 route graph: the content of ``route_graph.geojson``.
 
     A GeoJSON ``FeatureCollection`` in the map's world frame. Every GVG
@@ -160,9 +161,8 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
         (both included, no diagonal step past a corner off ``clear``), or
         None if there is none. Default: no detours.
     line : callable, optional
-        What a link's coordinates are, of its points (P, 2): by default
-        ``np.round(points, 9).tolist()``;
-        :class:`gvgraster.io.output.JSONPoints` writes the same text faster.
+        What a link's coordinates are, of its points (P, 2)
+        (:func:`gvgraster.gvg.serialise.point_list`).
 
     Returns
     -------
@@ -251,7 +251,6 @@ def route_graph(gvg: GVG, *, frame_id: str = "map", clear: np.ndarray | None = N
         low, median = clearance[d["id"] - 1]
         metadata.append({"cell": int(d["id"]), "obstacles": [int(o) for o in d["obstacles"]],
                          "clearance_min": _r(low), "clearance_median": _r(median)})
-    line = line or (lambda points: np.round(points, 9).tolist())
     along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))].tolist()
     head, tail = at[:-1], at[1:]
     crossed = np.r_[0, np.cumsum(cut)]  # the cut steps before every vertex

@@ -2,21 +2,25 @@
 
 import numpy as np
 
-__all__ = ["gvg_to_dict"]
+__all__ = ["gvg_to_dict", "point_list"]
 
 
-def gvg_to_dict(gvg, *, line=None):
+def point_list(points):
+    """World points (P, 2) as JSON's lists, to 9 decimals (the GVG's files'
+    default; :class:`gvgraster.io.output.JSONPoints` writes the same text
+    faster)."""
+    return np.round(points, 9).tolist()
+
+
+def gvg_to_dict(gvg, *, line=point_list):
     """The GVG as the plain data of ``gvg.json`` (world coordinates).
 
     ``{"map": {"width", "height", "resolution", "origin": [x0, y0], "yaw"},
     "nodes": [{"id", "x", "y", "radius", "kind", "closest": [[obstacle, x, y], ...]}],
     "edges": [{"id", "u", "v", "obstacles": [i, j], "length", "points": [[x, y], ...]}]}``;
     ``u`` and ``v`` are null for a loop without a node. An edge's
-    ``points`` are ``line`` of them (P, 2): by default ``np.round(points,
-    9).tolist()``; :class:`gvgraster.io.output.JSONPoints` writes the same
-    text faster.
+    ``points`` are ``line`` of them (P, 2) (:func:`point_list`).
     """
-    line = line or (lambda points: np.round(points, 9).tolist())
     height, width = gvg.free.shape
 
     def r(v):
