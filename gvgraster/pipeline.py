@@ -352,9 +352,8 @@ class Scene:
     @property
     def phi_nodes(self):
         """(N,) the density on the grid's nodes (the covered pixels)."""
-        if self.density is None:
-            return self.once("phi_nodes", lambda: np.ones(self.grid.n))
-        return self.once("phi_nodes", lambda: self.density.ravel()[self.grid.pixels])
+        return self.once("phi_nodes", lambda: np.ones(self.grid.n) if self.density is None
+                         else self.density.ravel()[self.grid.pixels])
 
     @property
     def adjacency(self):

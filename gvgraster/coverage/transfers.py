@@ -264,14 +264,13 @@ def plan_transfers(gvg, cspace, cells, positions, robot_cell, transfers, *, grou
     """
     positions = np.array(positions, float)
     robot_cell = np.array(robot_cell, int)
-    def split():
-        if keep is None:
-            return cspace.split(cells)
-        if "in_cells" not in keep:
-            keep["in_cells"] = cspace.split(cells)
-        return keep["in_cells"]
+    kept = {} if keep is None else keep
 
-    in_cells = functools.cache(split)  # made if a robot's way onto its edge needs it
+    def in_cells():  # made if a robot's way onto its edge needs it
+        if "in_cells" not in kept:
+            kept["in_cells"] = cspace.split(cells)
+        return kept["in_cells"]
+
     routes = []
     for rnd, src, dst in transfers:
         nodes = sorted({m[0] for m in _shared(gvg, group, src, dst)})
