@@ -159,11 +159,12 @@ def test_grid_steps_are_the_tests_own_steps():
     covered = rng.random((23, 31)) > 0.3  # many diagonal gaps
     grid = Grid.from_mask(covered, resolution=0.5)
     width = covered.shape[1]
+    node = np.cumsum(covered.ravel()) - 1  # the covered pixels numbered in order
     for i, pixel in enumerate(grid.pixels):
         r, c = divmod(int(pixel), width)
         row = slice(grid.graph.indptr[i], grid.graph.indptr[i + 1])
         got = sorted(zip(grid.graph.indices[row].tolist(), grid.graph.data[row].tolist()))
-        want = sorted((int(grid.node[rr * width + cc]), 0.5 * step) for rr, cc, step in steps_of(covered, r, c))
+        want = sorted((int(node[rr * width + cc]), 0.5 * step) for rr, cc, step in steps_of(covered, r, c))
         assert got == want
 
 

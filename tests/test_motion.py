@@ -127,7 +127,7 @@ def test_the_assignment_keeps_to_each_part():
     covered[1:9, 1:10] = covered[1:9, 11:20] = True  # two rooms, no door
     grid = Grid.from_mask(covered)
     # the goal nearer each start lies across the wall
-    starts, goals = grid.node[[4 * 21 + 2, 4 * 21 + 18]], grid.node[[4 * 21 + 12, 4 * 21 + 8]]
+    starts, goals = grid.node_at([4, 4], [2, 18]), grid.node_at([4, 4], [12, 8])
     parts = ([0, 1], [1, 0])
     goal, _ = assign_goals(grid, starts, goals, parts=parts)
     assert goal.tolist() == [1, 0]

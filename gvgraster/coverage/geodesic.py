@@ -115,8 +115,8 @@ class Grid:
         ``pixels[i]``.
     padded : (H + 2, W + 2) int32
         The node of every pixel of the image padded by one pixel, -1 where
-        not covered (the kernels' view of the grid; :attr:`node` and
-        :meth:`node_at` read it).
+        not covered (the kernels' view of the grid; :meth:`node_at` reads
+        it by pixel).
     yaw : float
         The image's rotation about its origin (see :mod:`gvgraster.frame`).
     labels : (N,) int32 or None
@@ -171,12 +171,6 @@ class Grid:
             own = np.unique(pairs, axis=pairs.ndim - 1, return_inverse=True)[1].ravel()
         own = own.astype(np.intc, copy=False)
         return replace(self, labels=own, sides=sides or self.sides)  # the workspace and the shared, shared
-
-    @property
-    def node(self) -> np.ndarray:
-        """(H W,) int32 node of every pixel, -1 where it is not covered (a
-        copy, made at each call: :meth:`node_at` reads pixels without one)."""
-        return self.padded[1:-1, 1:-1].ravel()
 
     def node_at(self, rows, cols):
         """The node of pixels (``rows``, ``cols``) of the image (-1 where
