@@ -30,8 +30,9 @@ imports, reading and writing included:
   ``--public`` for every public map as tools/realmaps.py finds them, with
   their resolution flags);
 
-and the ratios gvg / edt (target <= 2), naive / gvg (target >= 4) and
-cover / edt (target <= 5 on nav2's 100by100_20, <= 10 on every public map),
+and the ratios gvg / edt (target <= 1.5 at 4096^2 with 400 obstacles),
+naive / gvg (target >= 4) and cover / edt (target <= 3.5 on nav2's
+100by100_20, <= 8 on every public map),
 the peak memory of each gvg process (target <= 2.5 GB at 8192^2) and, with
 several sizes, the time per pixel against the smallest size's.
 ``--hugepages`` also times ``gvg`` and ``cover`` with
@@ -276,7 +277,7 @@ def bench_gvg(path, repeat, naive, hugepages, tmp):
     results = medians(commands, repeat, tmp)
     show(results)
     edt, gvg = reference(results), results["gvg"][0]
-    say(f"  ratio gvg / edt   = {gvg / edt:5.2f}  (target <= 2)")
+    say(f"  ratio gvg / edt   = {gvg / edt:5.2f}  (target <= 1.5 at 4096 with 400 obstacles)")
     if naive:
         say(f"  ratio naive / gvg = {results['naive'][0] / gvg:5.2f}  (target >= 4)")
     return results
@@ -543,13 +544,13 @@ def main(argv=None):
             if per_pixel_of is None:
                 per_pixel_of = seconds_per_covered_pixel(results, tmp / f"cover{i}")[0], path
             say(f"  ratio cover / edt = {ratios[path][0]:5.2f}  "
-                "(target <= 5 on 100by100_20, <= 10 on every public map)")
+                "(target <= 3.5 on 100by100_20, <= 8 on every public map)")
             if args.against:
                 say(f"  ratio cover / cover-against = {results['cover'][0] / results['cover-against'][0]:5.2f}")
         if len(ratios) > 1:
             say(f"cover / edt over {len(ratios)} maps, worst first: median "
                 f"{np.median([r for r, _ in ratios.values()]):.2f}, "
-                f"{sum(r > 10 for r, _ in ratios.values())} above 10")
+                f"{sum(r > 8 for r, _ in ratios.values())} above 8")
             for path, (ratio, seconds) in sorted(ratios.items(), key=lambda item: -item[1][0]):
                 say(f"  {ratio:6.2f}  {seconds:7.2f} s  {shown(path)}")
         if args.compare:
