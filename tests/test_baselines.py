@@ -291,6 +291,26 @@ def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch)
     assert res.cost[-1] < res.cost[0] and refined.cost[-1] <= res.cost[-1]
 
 
+def test_coarse_steps_whose_passes_redo_only_what_moved_are_those_of_whole_passes(monkeypatch):
+    """On a coarse graph each pass starts from the last one's and redoes what
+    the robots that moved change: the same steps and J as whole passes."""
+    from gvgraster.coverage import geodesic
+
+    _coarse_everywhere(monkeypatch)
+    covered = np.ones((80, 140), bool)
+    covered[20:60, 40:48] = covered[:50, 90:96] = False
+    grid = Grid.from_mask(covered)
+    phi = np.random.default_rng(3).random(grid.n)
+    start = random_starts(covered, 5, 4)
+    runs = []
+    for share in (-1.0, 1.0):  # never, always made again
+        monkeypatch.setattr(geodesic, "AGAIN_AT_MOST", share)
+        runs.append(coarse_lloyd(grid, phi, start))
+    assert runs[0].coarse > 3
+    np.testing.assert_array_equal(runs[0].positions, runs[1].positions)
+    np.testing.assert_array_equal(runs[0].cost, runs[1].cost)
+
+
 def _wall_map(seed):
     """A room with a wall in it, its grid and a random density on its nodes."""
     covered = np.ones((80, 140), bool)

@@ -70,6 +70,37 @@ def test_nearest_is_the_nearest_source_and_the_lowest_of_equals(low, high):
         np.testing.assert_array_equal(got[1], want[1])
 
 
+@pytest.mark.parametrize("low,high", [(1.0, 1.0), (1.0, 2 ** 0.5), (0.01, 100.0)])
+def test_a_pass_made_again_after_sources_moved_is_the_reference(low, high, monkeypatch):
+    """nearest_sources(previous=) redoes only what the sources that moved
+    change, from the last pass: the reference's answer after every share of
+    moves, repeated sources and unreached nodes included."""
+    from gvgraster.coverage import geodesic
+
+    made_again = []
+    again = _geodesic.nearest_again
+    monkeypatch.setattr(geodesic, "AGAIN_AT_MOST", 1.0)  # however many moved
+    monkeypatch.setattr(_geodesic, "nearest_again", lambda *a: made_again.append(1) or again(*a))
+    rng = np.random.default_rng(int(low * 100) + 7)
+    calls = 0
+    for _ in range(6):
+        graph = random_graph(rng, 120, 0.03, low, high)
+        graph.data = np.round(graph.data) if low >= 1 else graph.data
+        sources = rng.choice(120, 8)  # with repeats
+        last = (sources, *nearest_sources(graph, sources))
+        for share in (0.0, 0.125, 0.5, 1.0, 0.25):
+            new = last[0].copy()
+            moved = rng.random(8) < share
+            new[moved] = rng.choice(120, np.count_nonzero(moved))
+            got = nearest_sources(graph, new, previous=last)
+            calls += 1
+            want = reference_nearest(graph, new)
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])
+            last = (new, *got)
+    assert len(made_again) == calls
+
+
 def test_looser_bounds_give_the_same_answer():
     """The kernel's ring of buckets, made from bounds on the weights, works
     with any bounds that hold, not only the tightest."""

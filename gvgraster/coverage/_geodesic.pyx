@@ -19,6 +19,10 @@ neighbours' labels and the pixels beside its diagonals.
 
 :func:`nearest` (a CSR graph) and :func:`nearest_grid` (a pixel grid)
     Multi-source Dijkstra (:func:`gvgraster.coverage.geodesic.nearest_sources`).
+:func:`nearest_again`
+    The pass of :func:`nearest` made again after some sources moved, from
+    the last one's distances and owners: it redoes only what they change
+    (the coarse steps of geodesic Lloyd, where a step moves some robots).
 :func:`grid_route`
     A single-source pass that stops at the goals asked for, and the paths
     to them.
@@ -45,7 +49,7 @@ of lowest index.
 """
 
 from libc.math cimport INFINITY
-from libc.stdlib cimport calloc, free, malloc, realloc
+from libc.stdlib cimport calloc, free, malloc, qsort, realloc
 from libc.string cimport memset
 
 import numpy as np
@@ -328,6 +332,114 @@ def nearest(const int[::1] indptr, const int[::1] indices, const double[::1] wei
     if indices.shape[0] == 0:
         return _dijkstra(n, &indptr[0], NULL, NULL, sources, 1.0, 1.0)
     return _dijkstra(n, &indptr[0], &indices[0], &weights[0], sources, shortest, longest)
+
+
+cdef struct Seed:
+    Py_ssize_t bucket
+    int node
+
+
+cdef int _by_bucket(const void* a, const void* b) noexcept nogil:
+    cdef Py_ssize_t x = (<const Seed*>a).bucket, y = (<const Seed*>b).bucket
+    return (x > y) - (x < y)
+
+
+cdef inline void _reach_again(Pass* s, Py_ssize_t item, double d, int o) noexcept nogil:
+    """:func:`_reach` for :func:`nearest_again`, whose unsettled records may
+    hold a value from the last pass: queued again on every gain, owner ties
+    included (that record's neighbours learn of it only from its turn)."""
+    cdef Place* p = &s.at[item]
+    if p.settled:
+        return
+    if p.owner == 0 or d < p.dist or (d == p.dist and o < p.owner):
+        p.dist = d
+        p.owner = o
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
+        s.queued += 1
+
+
+def nearest_again(const int[::1] indptr, const int[::1] indices, const double[::1] weights,
+                  const long long[::1] sources, const unsigned char[::1] moved, double[::1] dist, int[::1] owner,
+                  double shortest, double longest):
+    """:func:`nearest` for the sources ``sources`` (K,), made from ``dist``
+    and ``owner`` (N,), what it gave for sources that differ from these
+    only where ``moved`` (K,) is not 0; both updated in place to what it
+    gives for ``sources``: the same floats and owners. N > 0 and an edge.
+
+    A node whose source stayed keeps its distance and owner unless a source
+    that moved now reaches it first (a node's distance and owner depend only
+    on those of its neighbours); the nodes of the sources that moved start
+    unreached. The pass starts from the sources and from every kept node
+    beside an unreached one, each taken in its bucket's turn, and reaches
+    only what changes: far less than the whole graph when few sources move.
+    """
+    cdef Py_ssize_t n = indptr.shape[0] - 1, k = sources.shape[0]
+    cdef Pass s = _open_pass(n, shortest, longest, NULL)
+    cdef unsigned char* state = <unsigned char*>calloc(max(n, 1), 1)  # 1 unreached here, 2 a seed
+    cdef Seed* seeds = <Seed*>malloc(max(n + k, 1) * sizeof(Seed))
+    cdef Py_ssize_t i, e, u, count = 0, next_seed = 0, current = 0
+    cdef int o
+    cdef double du
+    cdef Bucket* b
+    try:
+        if state == NULL or seeds == NULL:
+            raise MemoryError()
+        with nogil:
+            for i in range(n):  # the nodes of the sources that stayed keep what they had
+                if owner[i] >= 0 and not moved[owner[i]]:
+                    s.at[i].dist, s.at[i].owner = dist[i], owner[i] + 1
+                else:
+                    state[i] = 1
+            for i in range(k):
+                u = sources[i]
+                if s.at[u].owner == 0 or s.at[u].dist > 0.0 or i + 1 < s.at[u].owner:
+                    s.at[u].dist, s.at[u].owner = 0.0, <int>i + 1
+                if not state[u] & 2:
+                    state[u] |= 2
+                    seeds[count].bucket, seeds[count].node = 0, <int>u
+                    count += 1
+            for i in range(n):  # kept nodes beside an unreached one: they reach it in their turn
+                if state[i] & 1:
+                    for e in range(indptr[i], indptr[i + 1]):
+                        u = indices[e]
+                        if not state[u] and s.at[u].owner:
+                            state[u] = 2
+                            seeds[count].bucket, seeds[count].node = <Py_ssize_t>(s.at[u].dist * s.per_bucket), <int>u
+                            count += 1
+            qsort(seeds, count, sizeof(Seed), _by_bucket)
+            while not s.failed:
+                if s.queued == 0:
+                    if next_seed == count:
+                        break
+                    current = max(current, seeds[next_seed].bucket)
+                while next_seed < count and seeds[next_seed].bucket == current:
+                    s.failed |= _push(&s.buckets[current & s.mask], seeds[next_seed].node)
+                    s.queued += 1
+                    next_seed += 1
+                b = &s.buckets[current & s.mask]
+                i = 0
+                while i < b.size:
+                    u = b.nodes[i]
+                    i += 1
+                    if s.at[u].settled:
+                        continue
+                    s.at[u].settled = 1
+                    du, o = s.at[u].dist, s.at[u].owner
+                    for e in range(indptr[u], indptr[u + 1]):
+                        _reach_again(&s, indices[e], du + weights[e], o)
+                s.queued -= b.size
+                b.size = 0
+                current += 1
+            if not s.failed:
+                for i in range(n):
+                    dist[i] = s.at[i].dist if s.at[i].owner else INFINITY
+                    owner[i] = s.at[i].owner - 1
+    finally:
+        _close_pass(&s)
+        free(state)
+        free(seeds)
+    if s.failed:
+        raise MemoryError()
 
 
 RECORD_BYTES = sizeof(Place)

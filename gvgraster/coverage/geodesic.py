@@ -304,19 +304,41 @@ def _checked(sources, n):
     return sources
 
 
-def nearest_sources(graph: csr_matrix, sources: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def nearest_sources(graph: csr_matrix, sources: ArrayLike, *,
+                    previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:meth:`Grid.nearest` on any graph (M, M) of positive weights: the
     distance of every node to the nearest of the nodes ``sources`` (K,), and
     the index into ``sources`` of that one, the lowest of equals (-1 and
-    ``inf`` where none is reached)."""
+    ``inf`` where none is reached).
+
+    ``previous`` (sources, dist, owner) is what an earlier call gave on the
+    same graph (a symmetric one) for K sources too: then only what the
+    sources that moved change is made again (:func:`gvgraster.coverage._geodesic.nearest_again`),
+    when at most ``AGAIN_AT_MOST`` of them moved. The result is the same.
+    """
     sources = _checked(sources, graph.shape[0])
     graph = csr_matrix(graph)
     # the kernel's buckets are made from the least and greatest weights
     shortest, longest = (graph.data.min(), graph.data.max()) if graph.nnz else (1.0, 1.0)
     if not shortest > 0:
         raise ValueError("the graph's weights must be positive")
-    return _geodesic.nearest(graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False),
-                             graph.data.astype(float, copy=False), sources, float(shortest), float(longest))
+    arrays = (graph.indptr.astype(np.intc, copy=False), graph.indices.astype(np.intc, copy=False),
+              graph.data.astype(float, copy=False))
+    if previous is not None and graph.nnz and len(previous[0]) == len(sources):
+        if not previous[1].shape == previous[2].shape == (graph.shape[0],):
+            raise ValueError("previous must be what nearest_sources gave on this graph")
+        moved = np.asarray(previous[0]) != sources
+        if np.count_nonzero(moved) <= AGAIN_AT_MOST * len(sources):
+            dist, owner = previous[1].copy(), previous[2].copy()
+            _geodesic.nearest_again(*arrays, sources, moved.view(np.uint8), dist, owner, float(shortest),
+                                    float(longest))
+            return dist, owner
+    return _geodesic.nearest(*arrays, sources, float(shortest), float(longest))
+
+
+#: The share of sources that may have moved for :func:`nearest_sources` to
+#: redo only what they change (beyond it, a whole pass costs less).
+AGAIN_AT_MOST = 0.75
 
 
 def reached_cost(grid: Grid, phi: np.ndarray, dist: np.ndarray, *, overwrite: bool = False) -> tuple[float, int]:

@@ -202,17 +202,23 @@ class _Graph:
         return cls(grid, None, centres, phi, centres, grid.nodes_of, allowed)
 
     def arrays(self):
-        """A context that lends the (dist, owner) arrays for :meth:`nearest`
-        (on the pixels, from the grid's workspace; None on a coarse graph,
-        whose passes make their own)."""
-        return self.grid.workspace.arrays(self.grid.n) if self.graph is None else nullcontext(None)
+        """A context that lends what :meth:`nearest` writes into: on the
+        pixels the (dist, owner) arrays, from the grid's workspace; on a
+        coarse graph a dict where a pass leaves what the next one starts from
+        (its passes make their own arrays)."""
+        return self.grid.workspace.arrays(self.grid.n) if self.graph is None else nullcontext({})
 
     def nearest(self, nodes, out=None):
         """(J, unreached) of robots on ``nodes``, and every node's robot (in
-        ``out``, from :meth:`arrays`, if given)."""
-        dist, owner = (self.grid.nearest(nodes, out=out) if self.graph is None
-                       else nearest_sources(self.graph, nodes))
-        return reached_cost(self.grid, self.mass, dist, overwrite=True), owner
+        ``out``, from :meth:`arrays`, if given; on a coarse graph, the next
+        pass with ``out`` redoes only what the robots that moved change)."""
+        if self.graph is None:
+            dist, owner = self.grid.nearest(nodes, out=out)
+            return reached_cost(self.grid, self.mass, dist, overwrite=True), owner
+        dist, owner = nearest_sources(self.graph, nodes, previous=None if out is None else out.get("last"))
+        if out is not None:
+            out["last"] = (np.array(nodes), dist, owner)
+        return reached_cost(self.grid, self.mass, dist), owner
 
     def cost(self, nodes):
         """(J, unreached) of robots on ``nodes``."""
