@@ -133,6 +133,8 @@ def test_bad_sources_and_weights_are_refused():
     zero = csr_matrix((np.array([0.0, 0.0]), np.array([1, 0]), np.array([0, 1, 2])), shape=(2, 2))
     with pytest.raises(ValueError, match="positive"):
         nearest_sources(zero, [0])
+    with pytest.raises(ValueError, match="previous must be what nearest_sources gave on this graph"):
+        nearest_sources(graph, [0], previous=(np.array([1]), np.zeros(3), np.zeros(3, np.intc)))
 
 
 @pytest.mark.parametrize("seed,split", [(0, False), (1, False), (2, True)])
