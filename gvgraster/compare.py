@@ -146,7 +146,8 @@ def compare(occupancy: OccupancyMap, settings: dict, methods: Sequence[str], *, 
         t = time.perf_counter()
         spec = METHODS[name]
         if spec is not None:  # a whole cover run, as `cover` makes it with these settings
-            cover = run_cover(occupancy, {**settings, **spec}, scene=scene, threads=threads, keep=kept)
+            cover = run_cover(occupancy, {**settings, **spec}, scene=scene, threads=threads, keep=kept,
+                              balanced_J=False)
             if name in frenet[-1:]:  # no later method reads the frames: not held through them
                 for made in kept.values():
                     made.pop("frames", None)

@@ -521,7 +521,7 @@ class CoverRun:
     scene: Scene                   # what the run started from
     seconds: dict = field(default_factory=dict)
     uncovered: list = field(default_factory=list)  # px of the free components left without a robot
-    J: dict = field(default_factory=dict)  # the geodesic cost at start, balanced and final; unreached_pixels
+    J: dict = field(default_factory=dict)  # the geodesic cost at start, balanced (or None) and final; unreached_pixels
     polish: LloydResult | None = None  # the polish (robots in id order), if any
 
     @property
@@ -564,7 +564,8 @@ class CoverRun:
 
 def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None = None,
               phi_image: np.ndarray | None = None, progress: Callable[[str], None] | None = None,
-              scene: Scene | None = None, threads: int = 2, keep: dict | None = None) -> CoverRun:
+              scene: Scene | None = None, threads: int = 2, keep: dict | None = None,
+              balanced_J: bool = True) -> CoverRun:
     """Run ``cover`` on a map: the paper's method, or our variants of it.
 
     Parameters
@@ -590,6 +591,11 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         frames (``"frames"``) and their split grid (``"in_cells"``). The
         caller owns it, and drops what no later run needs, so that a single
         run holds nothing past its need.
+    balanced_J : bool
+        Measure J after the balancing (``J["balanced"]``, which run.json
+        reports); False leaves it None and saves a pass over the pixels, for
+        a caller that reads only J at the start and at the end (compare's
+        rows, and a sweep's without run files).
 
     Returns
     -------
@@ -633,7 +639,8 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
                                    lambda: in_cell_graph(grid, cells, phi_nodes, len(xy0), allowed=cspace.allowed))
 
         def passes_for_J():
-            return pool.submit(lambda: scene.J_start), pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1])
+            balanced = pool.submit(coverage_cost, grid, phi_nodes, balance_xy[-1]) if balanced_J else None
+            return pool.submit(lambda: scene.J_start), balanced
 
         say(f"balancing {len(xy0)} robots over {n_cells} cells ({settings['method']})")
         alloc = allocate_parts(masses, merged_graph(adjacency, group), np.bincount(cell0 - 1, minlength=n_cells),
@@ -663,13 +670,13 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
             coverage, order = cover_voronoi(grid, cells, phi_nodes, xy1, cell1, steps=settings["steps"],
                                             coarse=coarse, refine=not settings["polish"], allowed=cspace.allowed,
                                             progress=report, executor=pool)
-            J_passes = passes_for_J()
+            J_at_start, J_balanced = passes_for_J()
         else:
             say("Frenet frames of the cells")
             frames, starts, insides, order = cell_frames(gvg, cells, group, scene.phi, xy1, cell1,
                                                          drivable=cspace.drivable, executor=pool, keep=kept)
             seconds["frames"] = time.perf_counter() - t
-            J_passes = passes_for_J()
+            J_at_start, J_balanced = passes_for_J()
             t = time.perf_counter()
             coverage = run_coverage(frames, starts, gain=settings["gain"], dt=settings["dt"],
                                     steps=settings["steps"], inside=insides, progress=report, law=settings["law"])
@@ -682,8 +689,7 @@ def run_cover(occupancy: OccupancyMap, settings: dict, *, xy0: np.ndarray | None
         motion = _motion(scene, settings, balance_legs, coverage.positions[:, np.argsort(order)], polish, final, pool)
         seconds["motion"] = time.perf_counter() - t
         t = time.perf_counter()
-        start, balanced = (future.result() for future in J_passes)
-    J = {"start": start, "balanced": balanced,
+    J = {"start": J_at_start.result(), "balanced": (None, 0) if J_balanced is None else J_balanced.result(),
          # the polish ends where it measured J (on the same grid): no pass more
          "final": (float(polish.cost[-1]), polish.unreached) if polish is not None
          else coverage_cost(grid, phi_nodes, final)}

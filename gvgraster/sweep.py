@@ -204,10 +204,13 @@ class _Scenes:
     :func:`gvgraster.pipeline.prepare`'s ``like``) the next runs on the same
     map and map settings share; one map's at a time, so that a worker's
     memory stays that of one run. A sweep plans a map's tasks together, and
-    Dask runs a worker's tasks one after another (one thread each)."""
+    Dask runs a worker's tasks one after another (one thread each).
+    ``keep`` is what the runs on the scene keep for each other for their
+    merged cells (:func:`gvgraster.pipeline.run_cover`'s ``keep``), those of
+    the last run's cells only."""
 
     def __init__(self):
-        self.key, self.scene, self.built = None, None, 0
+        self.key, self.scene, self.built, self.keep = None, None, 0, {}
 
     def prepare(self, task, values):
         """The occupancy of ``task``'s map and a scene of it for ``values``,
@@ -218,7 +221,7 @@ class _Scenes:
         values = run_settings(values)
         key = (task.map,) + tuple(repr(values[name]) for name in _MAP_SETTINGS)
         if key != self.key:
-            self.key, self.scene = None, None  # another map's work let go before this one's is done
+            self.key, self.scene, self.keep = None, None, {}  # another map's work let go before this one's is done
         like = self.scene
         occupancy = read_occupancy(task.map, values) if like is None else like.map_gvg.occupancy
         scene = prepare(occupancy, values, like=like, **read_inputs(values, occupancy.free.shape))
@@ -252,7 +255,11 @@ def _cover(task, settings, run_dir, figures):
 
     values = {**_settings_of(task, settings), "method": task.method, "law": task.law}
     occupancy, scene = _SCENES.prepare(task, values)
-    run = run_cover(occupancy, values, scene=scene, threads=_threads())
+    run = run_cover(occupancy, values, scene=scene, threads=_threads(), keep=_SCENES.keep,
+                    balanced_J=run_dir is not None)
+    cells = run.group.tobytes()
+    for other in [group for group in _SCENES.keep if group != cells]:
+        del _SCENES.keep[other]
     if run_dir is not None:
         from gvgraster.io.output import atomic_output_dir
 

@@ -401,6 +401,29 @@ def test_a_run_on_one_thread_gives_what_a_run_on_two_gives(law, monkeypatch):
     np.testing.assert_array_equal(runs[0].coverage.cost, runs[1].coverage.cost)
 
 
+def test_a_run_without_J_after_the_balancing_makes_one_pass_less_and_the_same_run(monkeypatch):
+    """balanced_J=False (compare's rows, a sweep's without run files) leaves
+    J["balanced"] None, makes one J pass over the pixels fewer, and changes
+    nothing else."""
+    import gvgraster.pipeline as pipeline
+    from gvgraster.io.occupancy import read_map
+
+    passes = []
+    cost = pipeline.coverage_cost
+    monkeypatch.setattr(pipeline, "coverage_cost", lambda *a, **k: passes.append(1) or cost(*a, **k))
+    occupancy = read_map(MAPS / "rooms_doors.png")
+    runs, made = [], []
+    for balanced_J in (True, False):
+        passes.clear()
+        runs.append(pipeline.run_cover(occupancy, {"robots": 6, "seed": 2}, threads=1, balanced_J=balanced_J))
+        made.append(len(passes))
+    assert made[0] == made[1] + 1
+    full, lean = runs
+    assert lean.J["balanced"] is None and full.J["balanced"] > full.J["final"]
+    assert {k: v for k, v in lean.J.items() if k != "balanced"} == {k: v for k, v in full.J.items() if k != "balanced"}
+    np.testing.assert_array_equal(lean.motion.xy, full.motion.xy)
+
+
 @pytest.mark.parametrize("motion", ["plan", "phases"])
 def test_trajectory_csv_rebuilds_every_position_of_the_run(motion, tmp_path):
     """Every robot's position at every step of trajectory.csv, interpolated

@@ -316,3 +316,15 @@ def test_a_worker_does_a_map_s_work_once_for_its_rows_and_the_rows_do_not_change
         assert scenes.built == len(built) == (1 if type(scenes) is sweep._Scenes else 6)
     assert len(tables[0]) == 6  # two seeds: two methods and the baseline each
     pd.testing.assert_frame_equal(tables[0], tables[1])
+
+
+def test_a_worker_keeps_what_runs_share_for_the_last_cells_only(tmp_path, monkeypatch):
+    """What the runs keep for each other for their merged cells (their split
+    grid) is that of the last run's cells: two robot counts, two mergings,
+    one kept."""
+    scenes = sweep._Scenes()
+    monkeypatch.setattr(sweep, "_SCENES", scenes)
+    args = ["--seed", "0", "--method", "ideal", "--robots", "3,8", "--steps", "20", "--scheduler", "none", "--quiet"]
+    assert main(["sweep", str(MAPS / "rooms_doors.png"), *args, "--out", str(tmp_path / "out")]) == 0
+    rows = table(tmp_path / "out")
+    assert rows["cells"].nunique() == 2 and len(scenes.keep) == 1
