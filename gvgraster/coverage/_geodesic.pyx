@@ -212,6 +212,53 @@ cdef inline void _reach(Pass* s, Py_ssize_t item, double d, int o) noexcept nogi
         p.owner = o
 
 
+cdef inline void _reach_again(Pass* s, Py_ssize_t item, double d, int o) noexcept nogil:
+    """:func:`_reach` for :func:`nearest_again`, whose unsettled records may
+    hold a value from the last pass: queued again on every gain, owner ties
+    included (that record's neighbours learn of it only from its turn)."""
+    cdef Place* p = &s.at[item]
+    if p.settled:
+        return
+    if p.owner == 0 or d < p.dist or (d == p.dist and o < p.owner):
+        p.dist = d
+        p.owner = o
+        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
+        s.queued += 1
+
+
+cdef inline void _settle_bucket(Pass* s, Bucket* b, const int* indptr, const int* indices, const double* weights,
+                                bint again) noexcept nogil:
+    """Settle the nodes of bucket ``b`` of a pass over a CSR graph in turn
+    (no node goes into the bucket that is being read), each reaching its
+    neighbours (by :func:`_reach_again` in :func:`nearest_again`'s pass),
+    and empty it."""
+    cdef Py_ssize_t i = 0, e
+    cdef int u, o
+    cdef double du
+    while i < b.size:
+        u = b.nodes[i]
+        i += 1
+        if s.at[u].settled:
+            continue
+        s.at[u].settled = 1
+        du, o = s.at[u].dist, s.at[u].owner
+        for e in range(indptr[u], indptr[u + 1]):
+            if again:
+                _reach_again(s, indices[e], du + weights[e], o)
+            else:
+                _reach(s, indices[e], du + weights[e], o)
+    s.queued -= b.size
+    b.size = 0
+
+
+cdef inline void _read_out(const Pass* s, Py_ssize_t n, double* dist, int* owner) noexcept nogil:
+    """Every node's distance and owner (index) from its record: ``inf`` and -1 where unreached."""
+    cdef Py_ssize_t i
+    for i in range(n):
+        dist[i] = s.at[i].dist if s.at[i].owner else INFINITY
+        owner[i] = s.at[i].owner - 1
+
+
 cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double* weights,
                const long long[::1] sources, double shortest, double longest):
     """The Dijkstra pass over a CSR graph, a record a node."""
@@ -220,33 +267,16 @@ cdef _dijkstra(Py_ssize_t n, const int* indptr, const int* indices, const double
     cdef double[::1] dist_out = dist_
     cdef int[::1] owner_out = owner_
     cdef Pass s = _open_pass(n, shortest, longest, NULL)
-    cdef Py_ssize_t i, e, current = 0
-    cdef int u, o
-    cdef double du
-    cdef Bucket* b
+    cdef Py_ssize_t i, current = 0
     try:
         with nogil:
             for i in range(sources.shape[0]):
                 _source(&s, sources[i], <int>i)
             while s.queued > 0 and not s.failed:
-                b = &s.buckets[current & s.mask]
-                i = 0
-                while i < b.size:  # no node goes into the bucket that is being read
-                    u = b.nodes[i]
-                    i += 1
-                    if s.at[u].settled:
-                        continue
-                    s.at[u].settled = 1
-                    du, o = s.at[u].dist, s.at[u].owner
-                    for e in range(indptr[u], indptr[u + 1]):
-                        _reach(&s, indices[e], du + weights[e], o)
-                s.queued -= b.size
-                b.size = 0
+                _settle_bucket(&s, &s.buckets[current & s.mask], indptr, indices, weights, False)
                 current += 1
             if not s.failed:
-                for i in range(n):
-                    dist_out[i] = s.at[i].dist if s.at[i].owner else INFINITY
-                    owner_out[i] = s.at[i].owner - 1
+                _read_out(&s, n, &dist_out[0], &owner_out[0])
     finally:
         _close_pass(&s)
     if s.failed:
@@ -344,20 +374,6 @@ cdef int _by_bucket(const void* a, const void* b) noexcept nogil:
     return (x > y) - (x < y)
 
 
-cdef inline void _reach_again(Pass* s, Py_ssize_t item, double d, int o) noexcept nogil:
-    """:func:`_reach` for :func:`nearest_again`, whose unsettled records may
-    hold a value from the last pass: queued again on every gain, owner ties
-    included (that record's neighbours learn of it only from its turn)."""
-    cdef Place* p = &s.at[item]
-    if p.settled:
-        return
-    if p.owner == 0 or d < p.dist or (d == p.dist and o < p.owner):
-        p.dist = d
-        p.owner = o
-        s.failed |= _push(&s.buckets[<Py_ssize_t>(d * s.per_bucket) & s.mask], <int>item)
-        s.queued += 1
-
-
 def nearest_again(const int[::1] indptr, const int[::1] indices, const double[::1] weights,
                   const long long[::1] sources, const unsigned char[::1] moved, double[::1] dist, int[::1] owner,
                   double shortest, double longest):
@@ -378,9 +394,6 @@ def nearest_again(const int[::1] indptr, const int[::1] indices, const double[::
     cdef unsigned char* state = <unsigned char*>calloc(max(n, 1), 1)  # 1 unreached here, 2 a seed
     cdef Seed* seeds = <Seed*>malloc(max(n + k, 1) * sizeof(Seed))
     cdef Py_ssize_t i, e, u, count = 0, next_seed = 0, current = 0
-    cdef int o
-    cdef double du
-    cdef Bucket* b
     try:
         if state == NULL or seeds == NULL:
             raise MemoryError()
@@ -416,24 +429,10 @@ def nearest_again(const int[::1] indptr, const int[::1] indices, const double[::
                     s.failed |= _push(&s.buckets[current & s.mask], seeds[next_seed].node)
                     s.queued += 1
                     next_seed += 1
-                b = &s.buckets[current & s.mask]
-                i = 0
-                while i < b.size:
-                    u = b.nodes[i]
-                    i += 1
-                    if s.at[u].settled:
-                        continue
-                    s.at[u].settled = 1
-                    du, o = s.at[u].dist, s.at[u].owner
-                    for e in range(indptr[u], indptr[u + 1]):
-                        _reach_again(&s, indices[e], du + weights[e], o)
-                s.queued -= b.size
-                b.size = 0
+                _settle_bucket(&s, &s.buckets[current & s.mask], &indptr[0], &indices[0], &weights[0], True)
                 current += 1
             if not s.failed:
-                for i in range(n):
-                    dist[i] = s.at[i].dist if s.at[i].owner else INFINITY
-                    owner[i] = s.at[i].owner - 1
+                _read_out(&s, n, &dist[0], &owner[0])
     finally:
         _close_pass(&s)
         free(state)
