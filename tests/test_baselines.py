@@ -274,11 +274,16 @@ def test_coarse_start_ends_with_true_J_below_the_start(name, covered, monkeypatc
     assert res.cost[-1] <= 1.1 * j_ref, (res.cost[-1], j_ref)
 
 
-def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch):
-    _coarse_everywhere(monkeypatch)
+def _two_walls():
+    """A room with two walls in it, and its grid."""
     covered = np.ones((80, 140), bool)
     covered[20:60, 40:48] = covered[:50, 90:96] = False
-    grid = Grid.from_mask(covered)
+    return covered, Grid.from_mask(covered)
+
+
+def test_without_refine_it_stops_at_the_coarse_best_with_its_true_J(monkeypatch):
+    _coarse_everywhere(monkeypatch)
+    covered, grid = _two_walls()
     phi = np.random.default_rng(1).random(covered.shape)
     start = random_starts(covered, 3, 2)
     assert coarse_factor(grid.n, 3) > 1
@@ -297,9 +302,7 @@ def test_coarse_steps_whose_passes_redo_only_what_moved_are_those_of_whole_passe
     from gvgraster.coverage import geodesic
 
     _coarse_everywhere(monkeypatch)
-    covered = np.ones((80, 140), bool)
-    covered[20:60, 40:48] = covered[:50, 90:96] = False
-    grid = Grid.from_mask(covered)
+    covered, grid = _two_walls()
     phi = np.random.default_rng(3).random(grid.n)
     start = random_starts(covered, 5, 4)
     runs = []
