@@ -257,9 +257,8 @@ def _cover(task, settings, run_dir, figures):
     occupancy, scene = _SCENES.prepare(task, values)
     run = run_cover(occupancy, values, scene=scene, threads=_threads(), keep=_SCENES.keep,
                     balanced_J=run_dir is not None)
-    cells = run.group.tobytes()
-    for other in [group for group in _SCENES.keep if group != cells]:
-        del _SCENES.keep[other]
+    cells = run.group.tobytes()  # what run_cover keeps them under
+    _SCENES.keep = {cells: _SCENES.keep[cells]}  # the last run's cells' only
     if run_dir is not None:
         from gvgraster.io.output import atomic_output_dir
 
